@@ -1,0 +1,34 @@
+"""rodopt: stable inverse dynamic curves.
+
+Data flow::
+
+    sketch (points / CSV / SVG)
+      -> fitting.fit_arcs        floating-tangents G1 arc fit      -> ArcSpline
+      -> statics.inverse_statics rest curvatures k0 (closed form or NLP with bounds)
+      -> stability               Hessian PD? critical stiffness EI_c
+      -> statics.forward_statics verification: k0 -> equilibrium shape
+      -> scene / plot / cli      TOML scenes, JSON results, pictures
+
+Conventions: y up, gravity (0, -g), angles counter-clockwise from +x,
+curvature positive when turning left, rod clamped at its first node.
+"""
+
+from . import energy, errors, paper
+from .errors import InfeasibleError, InputError, RodoptError, SceneError, SolverError
+from .geometry import ArcSpline
+from .material import Material
+
+__all__ = [
+    "ArcSpline",
+    "Material",
+    "energy",
+    "paper",
+    "errors",
+    "RodoptError",
+    "InputError",
+    "InfeasibleError",
+    "SolverError",
+    "SceneError",
+]
+
+__version__ = "0.1.0"

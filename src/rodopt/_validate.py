@@ -1,0 +1,82 @@
+"""Input validation shared by the public entry points.
+
+Each helper returns a cleaned copy (float64, contiguous) or raises
+:class:`rodopt.errors.InputError` naming the field and the value.
+"""
+
+import math
+import numbers
+
+import numpy as np
+
+from .errors import InputError
+
+__all__ = ["real_array", "real_scalar", "point2", "choice"]
+
+
+def _short(value):
+    text = repr(value)
+    return text if len(text) <= 80 else text[:77] + "..."
+
+
+def real_array(name, value, *, ndim=1, shape=None, min_size=0, positive=False,
+               nonnegative=False):
+    """Return ``value`` as a finite float64 array, or raise InputError."""
+    try:
+        arr = np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        raise InputError(f"{name}: expected an array of real numbers, got {_short(value)}") from None
+    if arr.ndim != ndim:
+        raise InputError(f"{name}: expected a {ndim}-d array, got shape {arr.shape}")
+    if shape is not None:
+        for want, got in zip(shape, arr.shape):
+            if want is not None and want != got:
+                raise InputError(f"{name}: expected shape {tuple(shape)}, got {arr.shape}")
+    if arr.shape[0] < min_size:
+        raise InputError(f"{name}: expected at least {min_size} entries, got {arr.shape[0]}")
+    bad = ~np.isfinite(arr)
+    if bad.any():
+        idx = np.argwhere(bad)[0]
+        raise InputError(f"{name}: expected finite values, got {arr[tuple(idx)]} at index {tuple(int(i) for i in idx)}")
+    if positive and (arr <= 0).any():
+        idx = np.argwhere(arr <= 0)[0]
+        raise InputError(f"{name}: expected positive values, got {arr[tuple(idx)]} at index {tuple(int(i) for i in idx)}")
+    if nonnegative and (arr < 0).any():
+        idx = np.argwhere(arr < 0)[0]
+        raise InputError(f"{name}: expected non-negative values, got {arr[tuple(idx)]} at index {tuple(int(i) for i in idx)}")
+    return np.ascontiguousarray(arr)
+
+
+def real_scalar(name, value, *, positive=False, nonnegative=False, allow_none=False):
+    """Return ``value`` as a finite float, or raise InputError."""
+    if value is None and allow_none:
+        return None
+    if isinstance(value, bool) or not isinstance(value, (numbers.Real, np.floating, np.integer)):
+        if isinstance(value, np.ndarray) and value.shape == () and np.isrealobj(value):
+            value = value.item()
+        else:
+            raise InputError(f"{name}: expected a real number, got {_short(value)}")
+    value = float(value)
+    if not math.isfinite(value):
+        raise InputError(f"{name}: expected a finite number, got {value}")
+    if positive and value <= 0:
+        raise InputError(f"{name}: expected a positive number, got {value}")
+    if nonnegative and value < 0:
+        raise InputError(f"{name}: expected a non-negative number, got {value}")
+    return value
+
+
+def point2(name, value):
+    """Return a 2-vector of finite floats."""
+    return real_array(name, value, ndim=1, shape=(2,))
+
+
+def choice(name, value, options):
+    """Return ``value`` if it is one of ``options``, else raise with a hint."""
+    if value in options:
+        return value
+    import difflib
+
+    hint = difflib.get_close_matches(str(value), [str(o) for o in options], n=1)
+    extra = f"; did you mean {hint[0]!r}?" if hint else ""
+    raise InputError(f"{name}: expected one of {', '.join(repr(o) for o in options)}, got {value!r}{extra}")

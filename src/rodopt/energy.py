@@ -1,0 +1,336 @@
+r"""Potential energy of a super-circle under gravity, its gradient and Hessian.
+
+.. math::
+
+    E_p = \sum_i \frac{EI}{2} (k_i - k^0_i)^2 l_i
+        + q \sum_i \int_0^{l_i} (a_i - u) \sin(\theta_i + k_i u)\, du,
+    \qquad a_i = L - s_i,\; q = \rho S g .
+
+Two coordinate systems (design.md section 3):
+
+* **curvatures** ``k`` (the paper's): gradient by suffix sums in O(N), Hessian dense;
+* **node angles** ``theta_1 .. theta_N`` (``theta_0`` clamped): each arc's energy
+  depends only on its two end angles, so the Hessian is tridiagonal. The map
+  ``theta_{1:N} = theta_0 + M k`` with ``M = T diag(l)`` (``T`` lower-triangular
+  ones) is a linear bijection, hence ``grad_k = M^T grad_theta`` and
+  ``H_k = M^T H_theta M`` (congruent: same inertia).
+
+With ``phi = k l`` and the moments ``P_n, Q_n`` of :mod:`rodopt.moments`, one
+arc's gravity energy per unit ``q`` and its partials in ``(theta, phi)`` are::
+
+    g      =  l (a P0 - l P1)        g_t  =  l (a Q0 - l Q1)    g_p = l (a Q1 - l Q2)
+    g_tt   = -g                      g_tp = -l (a P1 - l P2)    g_pp = -l (a P2 - l P3)
+
+All builders here are pure and backend-generic: numpy arrays in, numpy out;
+CasADi ``SX``/``MX`` in, expressions out (the NLPs reuse them).
+"""
+
+import numpy as np
+
+from . import _validate as V
+from .errors import InputError
+from .geometry import ArcSpline, node_angles
+from .moments import rotated_moments
+
+__all__ = [
+    "lever_arms",
+    "segment_gravity",
+    "potential",
+    "gradient",
+    "hessian",
+    "gravity_gradient",
+    "gravity_hessian",
+    "potential_angles",
+    "gradient_angles",
+    "hessian_angles",
+    "tridiagonal_to_dense",
+    "curvature_map",
+    "curvatures_from_angles",
+    "gradient_to_curvatures",
+    "hessian_to_curvatures",
+    "potential_curvatures_expr",
+    "gradient_curvatures_expr",
+    "equilibrium_rest_curvatures",
+]
+
+
+# ---------------------------------------------------------------------------
+# per-segment building blocks (backend-generic)
+
+def lever_arms(lengths):
+    """``a_i = L - s_i``: length of rod from the start of arc i to the free end.
+
+    Works for numpy arrays and CasADi column vectors.
+    """
+    if isinstance(lengths, np.ndarray):
+        return np.cumsum(lengths[::-1])[::-1].copy()
+    import casadi
+
+    return casadi.cumsum(lengths[::-1])[::-1]
+
+
+def segment_gravity(theta, phi, length, lever, order=2):
+    """Gravity energy of arcs per unit weight ``q``, with partials in (theta, phi).
+
+    Parameters
+    ----------
+    theta, phi, length, lever : array_like or casadi.SX/MX, shape (N,)
+        Start angle, turning angle ``k l``, arc length and lever ``a = L - s``.
+    order : {0, 1, 2}
+        Highest derivative returned.
+
+    Returns
+    -------
+    dict
+        ``g`` and, by order, ``g_t``, ``g_p``, ``g_tt``, ``g_tp``, ``g_pp``
+        (units: length^2 per radian^order).
+    """
+    m = rotated_moments(theta, phi, order + 1)
+    l, a = length, lever
+    out = {"g": l * (a * m[0][0] - l * m[1][0])}
+    if order >= 1:
+        out["g_t"] = l * (a * m[0][1] - l * m[1][1])
+        out["g_p"] = l * (a * m[1][1] - l * m[2][1])
+    if order >= 2:
+        out["g_tt"] = -out["g"]
+        out["g_tp"] = -l * (a * m[1][0] - l * m[2][0])
+        out["g_pp"] = -l * (a * m[2][0] - l * m[3][0])
+    return out
+
+
+def _suffix_after(x):
+    """``S_j = sum_{i > j} x_i`` (numpy or CasADi)."""
+    if isinstance(x, np.ndarray):
+        out = np.zeros_like(x)
+        out[:-1] = np.cumsum(x[::-1])[::-1][1:]
+        return out
+    import casadi
+
+    rev = casadi.cumsum(x[::-1])[::-1]
+    return casadi.vertcat(rev[1:], 0)
+
+
+def _pad_end(x):
+    if isinstance(x, np.ndarray):
+        return np.concatenate((x, [0.0]))
+    import casadi
+
+    return casadi.vertcat(x, 0)
+
+
+# ---------------------------------------------------------------------------
+# node-angle coordinates
+
+def potential_angles(lengths, angles, rest_curvatures, EI, q):
+    """E_p from node angles.
+
+    Parameters
+    ----------
+    lengths : shape (N,)
+    angles : shape (N+1,)
+        Node angles, ``angles[0] = theta_0`` (the clamp).
+    rest_curvatures : shape (N,)
+    EI, q : float or symbol
+        Bending stiffness and weight per unit length.
+
+    Returns
+    -------
+    float or expression
+    """
+    u, v = angles[:-1], angles[1:]
+    phi = v - u
+    g = segment_gravity(u, phi, lengths, lever_arms(lengths), order=0)["g"]
+    strain = phi - rest_curvatures * lengths
+    return _sum(0.5 * EI * strain * strain / lengths + q * g)
+
+
+def gradient_angles(lengths, angles, rest_curvatures, EI, q):
+    """dE_p/dtheta_m for m = 1..N, shape (N,)."""
+    u, v = angles[:-1], angles[1:]
+    phi = v - u
+    t = segment_gravity(u, phi, lengths, lever_arms(lengths), order=1)
+    moment = EI * (phi / lengths - rest_curvatures)
+    e_u = -moment + q * (t["g_t"] - t["g_p"])
+    e_v = moment + q * t["g_p"]
+    return e_v + _pad_end(e_u[1:])
+
+
+def hessian_angles(lengths, angles, EI, q):
+    """Tridiagonal Hessian of E_p in node angles theta_1..theta_N.
+
+    Returns
+    -------
+    diag : shape (N,)
+    off : shape (N-1,)
+        ``off[m] = d2E/dtheta_{m+1} dtheta_{m+2}``.
+    """
+    u, v = angles[:-1], angles[1:]
+    t = segment_gravity(u, v - u, lengths, lever_arms(lengths), order=2)
+    stiff = EI / lengths
+    h_uu = stiff + q * (t["g_tt"] - 2.0 * t["g_tp"] + t["g_pp"])
+    h_uv = -stiff + q * (t["g_tp"] - t["g_pp"])
+    h_vv = stiff + q * t["g_pp"]
+    return h_vv + _pad_end(h_uu[1:]), h_uv[1:]
+
+
+def tridiagonal_to_dense(diag, off):
+    """Dense symmetric matrix from its diagonal and first off-diagonal."""
+    return np.diag(diag) + np.diag(off, 1) + np.diag(off, -1)
+
+
+# ---------------------------------------------------------------------------
+# the linear map between curvatures and node angles
+
+def curvature_map(lengths):
+    """``M`` with ``theta_{1:N} = theta_0 + M k``: ``M[m, j] = l_j`` for ``j <= m``.
+
+    Returns
+    -------
+    ndarray, shape (N, N), lower triangular.
+    """
+    lengths = np.asarray(lengths, dtype=float)
+    return np.tril(np.broadcast_to(lengths, (lengths.size, lengths.size)))
+
+
+def curvatures_from_angles(lengths, angles):
+    """Inverse of the map: ``k_i = (theta_{i+1} - theta_i) / l_i``."""
+    return np.diff(angles) / lengths
+
+
+def gradient_to_curvatures(lengths, grad_angles):
+    """``M^T g``: a node-angle gradient as a curvature gradient, O(N)."""
+    return lengths * np.cumsum(grad_angles[::-1])[::-1]
+
+
+def hessian_to_curvatures(lengths, diag, off):
+    """``M^T H M`` for tridiagonal ``H``: dense (N, N), O(N^2).
+
+    ``(T^T H T)[j, m] = sum_{r >= j, c >= m} H[r, c]`` is a 2-d suffix sum.
+    """
+    dense = tridiagonal_to_dense(diag, off)
+    suffix = np.cumsum(np.cumsum(dense[::-1, ::-1], axis=0), axis=1)[::-1, ::-1]
+    return lengths[:, None] * suffix * lengths[None, :]
+
+
+# ---------------------------------------------------------------------------
+# curvature coordinates (the paper's)
+
+def _gravity_terms(spline, order):
+    angles = spline.angles()
+    return segment_gravity(angles[:-1], spline.turning, spline.lengths,
+                           lever_arms(spline.lengths), order=order)
+
+
+def gravity_gradient(spline, q):
+    """dE_g/dk, shape (N,): ``q l_j (g_p[j] + sum_{i>j} g_t[i])``."""
+    t = _gravity_terms(spline, 1)
+    return q * spline.lengths * (t["g_p"] + _suffix_after(t["g_t"]))
+
+
+def gravity_hessian(spline, q):
+    """d2E_g/dk2, dense (N, N).
+
+    ``H[j, m] = q l_j l_m (g_tp[m] + S_tt[m])`` for ``j < m`` (symmetric),
+    ``H[j, j] = q l_j^2 (g_pp[j] + S_tt[j])``, ``S_tt[m] = sum_{i>m} g_tt[i]``.
+    """
+    t = _gravity_terms(spline, 2)
+    s_tt = _suffix_after(t["g_tt"])
+    off = t["g_tp"] + s_tt
+    n = spline.n_segments
+    idx = np.maximum.outer(np.arange(n), np.arange(n))
+    core = off[idx]
+    core[np.diag_indices(n)] = t["g_pp"] + s_tt
+    lengths = spline.lengths
+    return q * lengths[:, None] * core * lengths[None, :]
+
+
+def _check(spline, rest_curvatures=None, material=None, need_EI=True):
+    if not isinstance(spline, ArcSpline):
+        raise InputError(f"spline: expected an ArcSpline, got {type(spline).__name__}")
+    out = []
+    if rest_curvatures is not None:
+        out.append(V.real_array("rest_curvatures", rest_curvatures, shape=(spline.n_segments,)))
+    if material is not None:
+        if not hasattr(material, "rhoS") or not hasattr(material, "EI"):
+            raise InputError(f"material: expected a rodopt.Material, got {type(material).__name__}")
+        if need_EI and material.EI is None:
+            raise InputError("material.EI: expected a positive bending stiffness, got None")
+    return out
+
+
+def potential(spline, rest_curvatures, material):
+    """Potential energy E_p of ``spline`` with rest curvatures ``k0`` (J).
+
+    Parameters
+    ----------
+    spline : ArcSpline
+        The current shape.
+    rest_curvatures : array_like, shape (N,)
+        Rest curvatures ``k0`` (1/length).
+    material : Material
+
+    Returns
+    -------
+    float
+    """
+    (k0,) = _check(spline, rest_curvatures, material)
+    return float(potential_angles(spline.lengths, spline.angles(), k0, material.EI, material.q))
+
+
+def gradient(spline, rest_curvatures, material):
+    """dE_p/dk, shape (N,), O(N) by suffix sums (J m)."""
+    (k0,) = _check(spline, rest_curvatures, material)
+    lengths = spline.lengths
+    return (material.EI * (spline.curvatures - k0) * lengths
+            + gravity_gradient(spline, material.q))
+
+
+def hessian(spline, material):
+    """d2E_p/dk2, shape (N, N), dense; independent of the rest curvatures."""
+    _check(spline, None, material)
+    out = gravity_hessian(spline, material.q)
+    out[np.diag_indices(spline.n_segments)] += material.EI * spline.lengths
+    return out
+
+
+def equilibrium_rest_curvatures(spline, EI, q):
+    """Closed-form inverse statics: ``k0_j = k_j + (q/EI)(g_p[j] + sum_{i>j} g_t[i])``.
+
+    The ``l_j`` of ``dE_g/dk_j`` cancels against the elastic ``EI l_j``, so no
+    division by a length occurs. O(N).
+    """
+    t = _gravity_terms(spline, 1)
+    return spline.curvatures + (q / EI) * (t["g_p"] + _suffix_after(t["g_t"]))
+
+
+# ---------------------------------------------------------------------------
+# CasADi builders in curvature coordinates (O(N) graphs)
+
+def potential_curvatures_expr(k, k0, lengths, theta0, EI, q):
+    """E_p as an expression of curvatures ``k`` (CasADi column vectors)."""
+    import casadi
+
+    angles = casadi.vertcat(theta0, theta0 + casadi.cumsum(k * lengths))
+    return potential_angles(lengths, angles, k0, EI, q)
+
+
+def gradient_curvatures_expr(k, k0, lengths, theta0, EI, q):
+    """dE_p/dk as an expression, O(N) nodes (suffix sums, no N^2 graph)."""
+    import casadi
+
+    phi = k * lengths
+    theta = theta0 + casadi.vertcat(0, casadi.cumsum(phi)[:-1])
+    t = segment_gravity(theta, phi, lengths, lever_arms(lengths), order=1)
+    return lengths * (EI * (k - k0) + q * (t["g_p"] + _suffix_after(t["g_t"])))
+
+
+def _sum(x):
+    if isinstance(x, np.ndarray):
+        return x.sum()
+    import casadi
+
+    return casadi.sum1(x)
+
+
+def _angles_of(spline):
+    return node_angles(spline.lengths, spline.curvatures, spline.theta0)

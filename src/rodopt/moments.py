@@ -1,0 +1,135 @@
+r"""Entire functions of the turning angle ``phi = k l`` of one arc.
+
+Every per-segment quantity of a super-circle (chord, gravity energy and its
+derivatives) is a combination of the moments
+
+.. math:: C_n(\phi) = \int_0^1 t^n e^{i \phi t}\, dt = R_n(\phi) + i J_n(\phi),
+
+which are entire in ``phi``. The closed forms divide by powers of ``phi`` and
+cancel catastrophically as ``phi -> 0``; here ``|phi| < SERIES_RADIUS`` uses the
+Taylor series (truncated far below float64 rounding, also after two
+derivatives), elsewhere the closed form with ``phi`` replaced by a safe value
+in the unused branch, so neither the value nor CasADi's AD through the chosen
+branch ever sees a division by zero.
+
+The builders are *pure* and backend-generic: given numpy arrays they return
+numpy arrays, given CasADi ``SX``/``MX`` symbols they return expressions.
+"""
+
+import math
+
+import numpy as np
+
+__all__ = ["SERIES_RADIUS", "backend", "moments", "rotated_moments"]
+
+#: Below this |phi| the Taylor series is used.
+SERIES_RADIUS = 1.5
+# Terms j = 0 .. _TERMS-1 of the even/odd series; the first omitted term is
+# below 1.5**26/26! ~ 1e-22 relative for |phi| <= 1.5, and two derivatives
+# later still below 1e-19.
+_TERMS = 13
+
+
+class _NumpyOps:
+    sin = staticmethod(np.sin)
+    cos = staticmethod(np.cos)
+    fabs = staticmethod(np.abs)
+    where = staticmethod(np.where)
+
+
+class _CasadiOps:
+    def __init__(self):
+        import casadi
+
+        self.sin = casadi.sin
+        self.cos = casadi.cos
+        self.fabs = casadi.fabs
+        self.where = casadi.if_else
+
+
+_NUMPY = _NumpyOps()
+_CASADI = None
+
+
+def backend(*values):
+    """Return the math namespace for ``values``: CasADi if any is symbolic."""
+    global _CASADI
+    for value in values:
+        mod = type(value).__module__
+        if mod.startswith("casadi"):
+            if _CASADI is None:
+                _CASADI = _CasadiOps()
+            return _CASADI
+    return _NUMPY
+
+
+def _series_coefficients(n):
+    """Coefficients of R_n and J_n/phi as polynomials in phi**2."""
+    even = [(-1) ** j / (math.factorial(2 * j) * (n + 2 * j + 1)) for j in range(_TERMS)]
+    odd = [(-1) ** j / (math.factorial(2 * j + 1) * (n + 2 * j + 2)) for j in range(_TERMS)]
+    return even, odd
+
+
+_COEFFS = [_series_coefficients(n) for n in range(6)]
+
+
+def _horner(coeffs, x):
+    acc = coeffs[-1]
+    for c in reversed(coeffs[:-1]):
+        acc = acc * x + c
+    return acc
+
+
+def moments(phi, nmax):
+    r"""Real and imaginary parts of :math:`C_0 .. C_{nmax}` at ``phi``.
+
+    Parameters
+    ----------
+    phi : array_like or casadi.SX/MX
+        Turning angles ``k l`` (radians), any shape.
+    nmax : int
+        Highest moment, ``0 <= nmax <= 5``.
+
+    Returns
+    -------
+    list of (R_n, J_n)
+        ``R_n = int_0^1 t^n cos(phi t) dt``, ``J_n = int_0^1 t^n sin(phi t) dt``,
+        same shape as ``phi``; relative accuracy ~1e-15 for every ``phi``.
+    """
+    ops = backend(phi)
+    if ops is _NUMPY:
+        phi = np.asarray(phi, dtype=float)
+    small = ops.fabs(phi) < SERIES_RADIUS
+    x = phi * phi
+    # Closed-form branch evaluated at a safe argument where the series is used.
+    safe = ops.where(small, SERIES_RADIUS, phi)
+    sin_s, cos_s = ops.sin(safe), ops.cos(safe)
+    half = ops.sin(0.5 * safe)
+    r_closed = sin_s / safe
+    j_closed = 2.0 * half * half / safe
+    out = []
+    for n in range(nmax + 1):
+        if n > 0:
+            r_closed, j_closed = (sin_s - n * j_closed) / safe, (n * r_closed - cos_s) / safe
+        even, odd = _COEFFS[n]
+        r_series = _horner(even, x)
+        j_series = phi * _horner(odd, x)
+        out.append((ops.where(small, r_series, r_closed), ops.where(small, j_series, j_closed)))
+    return out
+
+
+def rotated_moments(theta, phi, nmax):
+    r"""``P_n = Im(e^{i theta} C_n(phi))`` and ``Q_n = Re(e^{i theta} C_n(phi))``.
+
+    With these, one arc that starts at angle ``theta`` and turns by ``phi``
+    over length ``l`` has chord ``l (Q_0, P_0)``, and
+    ``d/dtheta P_n = Q_n``, ``d/dtheta Q_n = -P_n``, ``d/dphi P_n = Q_{n+1}``,
+    ``d/dphi Q_n = -P_{n+1}``.
+
+    Returns
+    -------
+    list of (P_n, Q_n) for n = 0 .. nmax.
+    """
+    ops = backend(theta, phi)
+    c, s = ops.cos(theta), ops.sin(theta)
+    return [(s * r + c * j, c * r - s * j) for r, j in moments(phi, nmax)]
