@@ -97,7 +97,6 @@ def hessian(spline, material):
     after = np.zeros(n)
     after[:-1] = np.cumsum(beyond[::-1])[::-1][1:]
     idx = np.maximum.outer(np.arange(n), np.arange(n))
-    core = mixed[idx] + after[idx]
-    out = l[:, None] * core * l[None, :]
+    out = l[:, None] * after[idx] * l[None, :] + mixed[idx] * np.minimum.outer(l, l)
     out[np.diag_indices(n)] = same + l**2 * after + material.EI * l
     return out
