@@ -96,7 +96,8 @@ def hessian(spline, material):
     # sum_{i > max(j, m)} beyond_i, then the i = max(j, m) term
     after = np.zeros(n)
     after[:-1] = np.cumsum(beyond[::-1])[::-1][1:]
-    idx = np.maximum.outer(np.arange(n), np.arange(n))
-    out = l[:, None] * after[idx] * l[None, :] + mixed[idx] * np.minimum.outer(l, l)
+    rows = np.arange(n)
+    late, early = np.maximum.outer(rows, rows), np.minimum.outer(rows, rows)
+    out = l[:, None] * after[late] * l[None, :] + mixed[late] * l[early]
     out[np.diag_indices(n)] = same + l**2 * after + material.EI * l
     return out
