@@ -1,0 +1,261 @@
+r"""Stability of an equilibrium and the critical bending stiffness.
+
+In node-angle coordinates the Hessian of the potential energy is the
+tridiagonal pencil ``H = EI K + G``: ``K`` the elastic stiffness per unit
+``EI`` (``K = D^T diag(1/l) D``, positive definite since the rod is clamped)
+and ``G`` the gravity Hessian. The curvature Hessian is congruent to it, so
+both have the same inertia and the same generalised eigenvalues against the
+elastic metric:
+
+* ``stable``: ``H`` positive definite, tested by the pivots of ``LDL^T``;
+* ``min_eigenvalue``: the smallest ``lambda`` with ``H_k x = lambda diag(l) x``
+  (curvature coordinates, measured in the elastic metric). It has the units
+  of ``EI`` (N m^2) and equals ``EI + mu_min``, ``mu_min`` the smallest
+  generalised eigenvalue of ``(G, K)``: the rod is stable iff it is positive,
+  and lowering ``EI`` by exactly ``min_eigenvalue`` makes it critical;
+* ``critical_stiffness``: ``EI_c = max(0, -mu_min)``, the least stiffness for
+  which the shape is a stable equilibrium (0 when gravity alone stabilises it,
+  as for a rod hanging straight down).
+
+``mu_min`` is found by bisection on Sylvester's inertia of ``G - mu K``,
+counted by a sparse ``LDL^T`` (CasADi's ``ldl`` linear solver, built once per
+N): O(N) per test, about 50 tests to reach float64 resolution.
+"""
+
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+
+from . import _validate as V
+from .energy import hessian_angles
+from .errors import InputError
+from .geometry import ArcSpline
+
+__all__ = [
+    "StabilityReport",
+    "stability",
+    "critical_stiffness",
+    "elastic_stiffness",
+    "gravity_stiffness",
+    "ldl_pivots",
+    "min_generalized_eigenvalue",
+]
+
+
+@dataclass(frozen=True)
+class StabilityReport:
+    """Stability of a shape as an equilibrium.
+
+    Attributes
+    ----------
+    stable : bool
+        Hessian positive definite (strict local minimum of E_p).
+    min_eigenvalue : float
+        Smallest eigenvalue of the curvature Hessian in the elastic metric
+        (N m^2); ``EI - critical_stiffness`` whenever the latter is positive.
+    critical_stiffness : float
+        Least EI making the shape stable (N m^2), 0 if gravity stabilises it.
+    min_pivot : float
+        Smallest ``LDL^T`` pivot of the node-angle Hessian (N m).
+    """
+
+    stable: bool
+    min_eigenvalue: float
+    critical_stiffness: float
+    min_pivot: float
+
+    def to_dict(self):
+        return {"stable": self.stable, "min_eigenvalue": self.min_eigenvalue,
+                "critical_stiffness": self.critical_stiffness, "min_pivot": self.min_pivot}
+
+
+def elastic_stiffness(lengths):
+    """Tridiagonal ``K`` (per unit EI) in node angles theta_1..theta_N.
+
+    Returns
+    -------
+    diag : ndarray, shape (N,)
+    off : ndarray, shape (N-1,)
+    """
+    inv = 1.0 / np.asarray(lengths, dtype=float)
+    diag = inv.copy()
+    diag[:-1] += inv[1:]
+    return diag, -inv[1:]
+
+
+def gravity_stiffness(spline, q):
+    """Tridiagonal gravity Hessian ``G`` in node angles (diag, off)."""
+    return hessian_angles(spline.lengths, spline.angles(), 0.0, q)
+
+
+def ldl_pivots(diag, off):
+    """Pivots ``d`` of ``H = L D L^T`` for a symmetric tridiagonal ``H``.
+
+    Returns
+    -------
+    ndarray, shape (N,)
+        All pivots; ``H`` is positive definite iff all are positive. A zero
+        pivot is followed by ``-inf`` (the factorisation breaks down there).
+    """
+    diag = np.asarray(diag, dtype=float).tolist()
+    off2 = (np.asarray(off, dtype=float) ** 2).tolist()
+    out = [0.0] * len(diag)
+    d = diag[0]
+    out[0] = d
+    for j in range(1, len(diag)):
+        d = diag[j] - off2[j - 1] / d if d != 0.0 else -np.inf
+        out[j] = d
+    return np.array(out)
+
+
+@lru_cache(maxsize=16)
+def _inertia_solver(n):
+    import casadi
+
+    sparsity = casadi.Sparsity.banded(n, 1)
+    return sparsity, casadi.Linsol(f"tridiag_{n}", "ldl", sparsity)
+
+
+def _tridiagonal_nonzeros(diag, off):
+    """Nonzeros of a symmetric tridiagonal matrix in CasADi's column-major order."""
+    n = diag.size
+    nz = np.empty(3 * n - 2)
+    # column j holds rows j-1, j, j+1 (first and last column: two entries)
+    nz[0] = diag[0]
+    if n > 1:
+        nz[1] = off[0]
+        body = np.column_stack((off[:-1], diag[1:-1], off[1:])).ravel() if n > 2 else np.empty(0)
+        nz[2:2 + body.size] = body
+        nz[-2:] = (off[-1], diag[-1])
+    return nz
+
+
+class _Pencil:
+    """``G - mu K`` for tridiagonal G, K, with a positive-definiteness test.
+
+    The matrices are converted to CasADi once; each test forms ``G - mu K``
+    in C++ and counts negative pivots of its sparse LDL^T (O(N)).
+    """
+
+    def __init__(self, g_diag, g_off, k_diag, k_off):
+        import casadi
+
+        self.n = g_diag.size
+        self._dense = None
+        if self.n <= 2:
+            self._dense = (g_diag, g_off, k_diag, k_off)
+            return
+        sparsity, self._solver = _inertia_solver(self.n)
+        self._g = casadi.DM(sparsity, _tridiagonal_nonzeros(g_diag, g_off))
+        self._k = casadi.DM(sparsity, _tridiagonal_nonzeros(k_diag, k_off))
+        self._solver.sfact(self._g)
+
+    def positive_definite(self, mu):
+        if self._dense is not None:
+            g_diag, g_off, k_diag, k_off = self._dense
+            return bool(np.all(ldl_pivots(g_diag - mu * k_diag, g_off - mu * k_off) > 0))
+        matrix = self._g - mu * self._k
+        self._solver.nfact(matrix)
+        return int(self._solver.neig(matrix)) == 0
+
+
+def min_generalized_eigenvalue(g_diag, g_off, k_diag, k_off, rtol=4e-16):
+    """Smallest ``mu`` with ``G - mu K`` singular (``K`` positive definite).
+
+    Bisection on "``G - mu K`` is positive definite", bracketed above by
+    Rayleigh quotients (which bound ``mu_min`` from above) and below by
+    stepping down until the test passes.
+
+    Returns
+    -------
+    float
+    """
+    g_diag, g_off = np.asarray(g_diag, float), np.asarray(g_off, float)
+    k_diag, k_off = np.asarray(k_diag, float), np.asarray(k_off, float)
+    if not (np.all(np.isfinite(g_diag)) and np.all(np.isfinite(g_off))):
+        raise InputError("stability: the gravity Hessian has non-finite entries")
+    pencil = _Pencil(g_diag, g_off, k_diag, k_off)
+    ones_g = g_diag.sum() + 2.0 * g_off.sum()
+    ones_k = k_diag.sum() + 2.0 * k_off.sum()
+    hi = min(float(np.min(g_diag / k_diag)), ones_g / ones_k)
+    step = max(float(np.max(np.abs(g_diag) / k_diag)), abs(hi), np.finfo(float).tiny)
+    lo = hi - step
+    while not pencil.positive_definite(lo):
+        hi, step = lo, 2.0 * step
+        lo = hi - step
+    while hi - lo > rtol * max(abs(lo), abs(hi)) + np.finfo(float).tiny:
+        mid = 0.5 * (lo + hi)
+        if mid in (lo, hi):
+            break
+        if pencil.positive_definite(mid):
+            lo = mid
+        else:
+            hi = mid
+    return 0.5 * (lo + hi)
+
+
+def _spline_and_q(spline, rhoS, g):
+    if not isinstance(spline, ArcSpline):
+        raise InputError(f"spline: expected an ArcSpline, got {type(spline).__name__}")
+    rhoS = V.real_scalar("rhoS", rhoS, nonnegative=True)
+    g = V.real_scalar("g", g, nonnegative=True)
+    return rhoS * g
+
+
+def _mu_min(spline, q):
+    g_diag, g_off = gravity_stiffness(spline, q)
+    k_diag, k_off = elastic_stiffness(spline.lengths)
+    return min_generalized_eigenvalue(g_diag, g_off, k_diag, k_off)
+
+
+def critical_stiffness(spline, rhoS, g=9.81):
+    """Smallest EI for which ``spline`` is a stable equilibrium (N m^2).
+
+    The rest curvatures are whatever makes the shape an equilibrium (inverse
+    statics); the Hessian does not depend on them, so stability depends on
+    EI alone and is monotone in it.
+
+    Parameters
+    ----------
+    spline : ArcSpline
+    rhoS : float
+        Mass per unit length (kg/m).
+    g : float, optional
+        Gravity (m/s^2).
+
+    Returns
+    -------
+    float
+        ``max(0, -mu_min)``; 0 when gravity alone keeps the shape stable.
+    """
+    q = _spline_and_q(spline, rhoS, g)
+    if q == 0.0:
+        return 0.0
+    return max(0.0, -_mu_min(spline, q))
+
+
+def stability(spline, material):
+    """Stability report of ``spline`` as an equilibrium of ``material``.
+
+    Parameters
+    ----------
+    spline : ArcSpline
+    material : Material
+        ``material.EI`` must be set.
+
+    Returns
+    -------
+    StabilityReport
+    """
+    q = _spline_and_q(spline, material.rhoS, material.g)
+    if material.EI is None:
+        raise InputError("material.EI: expected a positive bending stiffness, got None")
+    diag, off = hessian_angles(spline.lengths, spline.angles(), material.EI, q)
+    pivots = ldl_pivots(diag, off)
+    mu = _mu_min(spline, q) if q > 0 else float(np.min(pivots) * 0.0)
+    min_eig = material.EI + mu if q > 0 else material.EI
+    stable = bool(np.all(pivots > 0))
+    return StabilityReport(stable=stable, min_eigenvalue=float(min_eig),
+                           critical_stiffness=max(0.0, -mu) if q > 0 else 0.0,
+                           min_pivot=float(np.min(pivots)))
