@@ -240,8 +240,8 @@ def gravity_hessian(spline, q):
     idx = np.maximum.outer(np.arange(n), np.arange(n))
     core = off[idx]
     core[np.diag_indices(n)] = t["g_pp"] + s_tt
-    lengths = spline.lengths
-    return q * lengths[:, None] * core * lengths[None, :]
+    # np.outer(l, l) is bitwise symmetric, so the result is too
+    return q * core * np.outer(spline.lengths, spline.lengths)
 
 
 def _check(spline, rest_curvatures=None, material=None, need_EI=True):

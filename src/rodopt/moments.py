@@ -94,7 +94,9 @@ def moments(phi, nmax):
     -------
     list of (R_n, J_n)
         ``R_n = int_0^1 t^n cos(phi t) dt``, ``J_n = int_0^1 t^n sin(phi t) dt``,
-        same shape as ``phi``; relative accuracy ~1e-15 for every ``phi``.
+        same shape as ``phi``; relative accuracy better than 1e-14 for every
+        ``phi`` (measured against mpmath; worst just above ``SERIES_RADIUS``,
+        where the upward recurrence of the closed form amplifies rounding).
     """
     ops = backend(phi)
     if ops is _NUMPY:

@@ -98,6 +98,6 @@ def hessian(spline, material):
     after[:-1] = np.cumsum(beyond[::-1])[::-1][1:]
     rows = np.arange(n)
     late, early = np.maximum.outer(rows, rows), np.minimum.outer(rows, rows)
-    out = l[:, None] * after[late] * l[None, :] + mixed[late] * l[early]
+    out = after[late] * np.outer(l, l) + mixed[late] * l[early]
     out[np.diag_indices(n)] = same + l**2 * after + material.EI * l
     return out

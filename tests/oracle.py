@@ -1,0 +1,86 @@
+"""High-precision reference values by direct quadrature of the definitions.
+
+Independent of rodopt's closed forms: the energy, its gradient and its
+Hessian in curvature coordinates are integrals of the continuous rod,
+
+    E_g      = q sum_i int_0^{l_i} (a_i - u) sin(theta(s)) du
+    dE_g/dk_j = q int (L - s) cos(theta(s)) dtheta(s)/dk_j ds
+    d2E_g/dk_j dk_m = -q int (L - s) sin(theta(s)) dtheta/dk_j dtheta/dk_m ds
+
+with dtheta(s)/dk_j = l_j on arcs after j, u on arc j, 0 before; evaluated
+with mpmath's tanh-sinh quadrature on each arc, from the exact binary values
+of the float64 inputs.
+"""
+
+import mpmath as mp
+import numpy as np
+
+
+def _arcs(lengths, curvatures, theta0):
+    lengths = [mp.mpf(float(x)) for x in lengths]
+    curvatures = [mp.mpf(float(x)) for x in curvatures]
+    total = mp.fsum(lengths)
+    theta, s, out = mp.mpf(float(theta0)), mp.mpf(0), []
+    for l, k in zip(lengths, curvatures):
+        out.append((l, k, theta, total - s))
+        theta += k * l
+        s += l
+    return out
+
+
+def energy(lengths, curvatures, rest, theta0, EI, q, dps=34):
+    with mp.workdps(dps):
+        arcs = _arcs(lengths, curvatures, theta0)
+        EI, q = mp.mpf(float(EI)), mp.mpf(float(q))
+        total = mp.mpf(0)
+        for (l, k, th, a), k0 in zip(arcs, rest):
+            total += EI / 2 * (k - mp.mpf(float(k0))) ** 2 * l
+            total += q * mp.quad(lambda u: (a - u) * mp.sin(th + k * u), [0, l])
+        return total
+
+
+def _dtheta(j, i, arcs, u):
+    if i < j:
+        return mp.mpf(0)
+    return u if i == j else arcs[j][0]
+
+
+def gravity_gradient(lengths, curvatures, theta0, q, dps=34):
+    with mp.workdps(dps):
+        arcs = _arcs(lengths, curvatures, theta0)
+        q = mp.mpf(float(q))
+        out = []
+        for j in range(len(arcs)):
+            acc = mp.mpf(0)
+            for i in range(j, len(arcs)):
+                l, k, th, a = arcs[i]
+                acc += mp.quad(lambda u: (a - u) * mp.cos(th + k * u) * _dtheta(j, i, arcs, u), [0, l])
+            out.append(q * acc)
+        return out
+
+
+def gravity_hessian(lengths, curvatures, theta0, q, dps=34):
+    with mp.workdps(dps):
+        arcs = _arcs(lengths, curvatures, theta0)
+        q = mp.mpf(float(q))
+        n = len(arcs)
+        out = [[None] * n for _ in range(n)]
+        for j in range(n):
+            for m in range(j, n):
+                acc = mp.mpf(0)
+                for i in range(m, n):
+                    l, k, th, a = arcs[i]
+                    acc += mp.quad(lambda u: (a - u) * mp.sin(th + k * u)
+                                   * _dtheta(j, i, arcs, u) * _dtheta(m, i, arcs, u), [0, l])
+                out[j][m] = out[m][j] = -q * acc
+        return out
+
+
+def relative_error(value, reference):
+    """Norm-wise relative error max|value - ref| / max|ref|, computed in mpmath."""
+    value = np.atleast_1d(np.asarray(value, dtype=float)).ravel()
+    if isinstance(reference, list) and reference and isinstance(reference[0], list):
+        reference = [x for row in reference for x in row]
+    reference = reference if isinstance(reference, list) else [reference]
+    scale = max(abs(r) for r in reference)
+    return float(max(abs(mp.mpf(float(v)) - r) for v, r in zip(value, reference)) / scale)
