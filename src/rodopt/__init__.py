@@ -17,6 +17,8 @@ from . import energy, errors, paper
 from .errors import InfeasibleError, InputError, RodoptError, SceneError, SolverError
 from .geometry import ArcSpline
 from .material import Material
+from .scene import Scene, load_scene
+from .pipeline import run_scene, solve_scene
 
 __all__ = [
     "ArcSpline",
@@ -29,6 +31,10 @@ __all__ = [
     "InfeasibleError",
     "SolverError",
     "SceneError",
+    "Scene",
+    "load_scene",
+    "solve_scene",
+    "run_scene",
 ]
 
 __version__ = "0.1.0"

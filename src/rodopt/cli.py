@@ -1,0 +1,209 @@
+"""The ``rodopt`` command.
+
+::
+
+    rodopt solve SCENE... --out DIR [--quiet] [--jobs N] [--no-plots]
+
+Exit status: 0 success; 2 bad input (a scene, its files, infeasible bounds:
+one line ``rodopt: error: FILE: [table].field: ...`` on stderr, no
+traceback); 3 a solver did not converge. Outputs of a scene are written to
+a temporary folder inside DIR and renamed into place only when complete.
+
+A ``bench`` subcommand is registered when a ``rodopt.bench`` module exists
+and provides ``register(subparsers)``.
+"""
+
+import argparse
+import importlib.util
+import os
+import sys
+import time
+
+from .errors import RodoptError, SolverError
+
+__all__ = ["main", "build_parser"]
+
+EXIT_INPUT = 2
+EXIT_SOLVER = 3
+
+
+def _exit_code(exc):
+    return EXIT_SOLVER if isinstance(exc, SolverError) else EXIT_INPUT
+
+
+def _one_line(exc):
+    return " ".join(str(exc).split())
+
+
+def _jobs(text):
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {value}")
+    return value
+
+
+def build_parser():
+    from . import __version__
+
+    parser = argparse.ArgumentParser(
+        prog="rodopt",
+        description="Stable inverse dynamic curves: turn a sketched planar curve into an elastic "
+                    "rod that hangs in stable equilibrium under gravity in exactly that shape.",
+        epilog="Scene files are documented in docs/scenes.md; run 'rodopt solve --help' for the "
+               "options of solve.")
+    parser.add_argument("--version", action="version", version=f"rodopt {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    solve = sub.add_parser(
+        "solve", help="solve scene files and write results and pictures",
+        description="Solve each scene (fit arcs to the sketch, inverse statics, stability, "
+                    "optional forward-statics check) and write DIR/<name>/result.json and the "
+                    "pictures the scene asks for (overview, curvature, stability).",
+        epilog="Exit status: 0 ok, 2 bad scene or input (one line on stderr naming file, field "
+               "and problem), 3 solver failure. Nothing half-written is left in DIR.")
+    solve.add_argument("scenes", nargs="+", metavar="SCENE", help="scene files (TOML)")
+    solve.add_argument("--out", "-o", required=True, metavar="DIR",
+                       help="output folder; each scene writes DIR/<name>/ (replaced if present)")
+    solve.add_argument("--quiet", "-q", action="store_true",
+                       help="no progress lines and no summary table (errors still go to stderr)")
+    solve.add_argument("--jobs", "-j", type=_jobs, default=1, metavar="N",
+                       help="solve up to N scenes in parallel processes (default 1: one process, "
+                            "which reuses solvers across scenes of the same shape)")
+    solve.add_argument("--no-plots", action="store_true",
+                       help="write result.json only, no pictures")
+    solve.set_defaults(func=_cmd_solve)
+    if importlib.util.find_spec("rodopt.bench") is not None:
+        from . import bench
+
+        if hasattr(bench, "register"):
+            bench.register(sub)
+    return parser
+
+
+# ---------------------------------------------------------------------------
+# solve
+
+
+def _progress_printer(stream):
+    def progress(name, stage, seconds, text):
+        extra = f": {text}" if text else ""
+        print(f"[{name}] {stage} {seconds:.3f} s{extra}", file=stream, flush=True)
+    return progress
+
+
+def _solve_one(source, out, plots, quiet):
+    """Worker: solve and write one scene. Returns (summary or None, error line, code)."""
+    from .pipeline import run_scene
+
+    progress = None if quiet else _progress_printer(sys.stderr)
+    try:
+        result = run_scene(source, out, plots=plots, progress=progress)
+    except RodoptError as exc:
+        return None, _one_line(exc), _exit_code(exc)
+    return _summary_row(result), None, 0
+
+
+def _summary_row(result):
+    return {
+        "scene": result["scene"],
+        "N": result["fit"]["segments"],
+        "fit_rms": result["fit"]["rms_error"],
+        "stable": result["stable"],
+        "EI": result["material"]["EI"],
+        "EI_c": result["critical_stiffness"],
+        "residual": result["residual"],
+        "verify": (result["verify"] or {}).get("max_error"),
+        "time": result["timings"]["total"],
+        "folder": result["folder"],
+    }
+
+
+def _g(value):
+    return "-" if value is None else f"{value:.3g}"
+
+
+def _table(rows):
+    head = ("scene", "N", "fit rms (m)", "stable", "EI (N m^2)", "EI_c (N m^2)", "residual",
+            "verify (m)", "time (s)")
+    body = [(r["scene"], str(r["N"]), _g(r["fit_rms"]),
+             "-" if r["stable"] is None else ("yes" if r["stable"] else "NO"),
+             _g(r["EI"]), _g(r["EI_c"]), _g(r["residual"]), _g(r["verify"]), f"{r['time']:.2f}")
+            for r in rows]
+    widths = [max(len(x) for x in col) for col in zip(head, *body)]
+    lines = ["  ".join(c.ljust(w) for c, w in zip(row, widths)).rstrip() for row in [head] + body]
+    lines.insert(1, "  ".join("-" * w for w in widths))
+    return "\n".join(lines)
+
+
+def _cmd_solve(args):
+    from .scene import load_scene
+
+    # validate every scene before solving any: a typo costs no compute
+    scenes, failed = [], False
+    for path in args.scenes:
+        try:
+            scenes.append(load_scene(path))
+        except RodoptError as exc:
+            print(f"rodopt: error: {_one_line(exc)}", file=sys.stderr)
+            failed = True
+    if failed:
+        return EXIT_INPUT
+    names = {}
+    for scene in scenes:
+        if scene.name in names:
+            print(f"rodopt: error: {scene.source}: name: {scene.name!r} is also the name of "
+                  f"{names[scene.name]}; both would write {os.path.join(args.out, scene.name)}",
+                  file=sys.stderr)
+            return EXIT_INPUT
+        names[scene.name] = scene.source
+
+    plots = not args.no_plots
+    t0 = time.perf_counter()
+    if args.jobs > 1 and len(scenes) > 1:
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
+
+        ctx = multiprocessing.get_context("spawn")
+        with ProcessPoolExecutor(max_workers=min(args.jobs, len(scenes)), mp_context=ctx) as pool:
+            futures = [pool.submit(_solve_one, s.source, args.out, plots, args.quiet)
+                       for s in scenes]
+            outcomes = [f.result() for f in futures]
+    else:
+        outcomes = [_solve_one(scene, args.out, plots, args.quiet) for scene in scenes]
+
+    code, rows = 0, []
+    for row, error, status in outcomes:
+        if error is not None:
+            print(f"rodopt: error: {error}", file=sys.stderr)
+            code = max(code, status)
+        else:
+            rows.append(row)
+    if not args.quiet and rows:
+        if len(scenes) > 1:
+            print(_table(rows))
+            print(f"{len(rows)} of {len(scenes)} scenes solved in "
+                  f"{time.perf_counter() - t0:.2f} s; results in {args.out}")
+        else:
+            print(f"{rows[0]['scene']}: {'-' if rows[0]['stable'] is None else ('stable' if rows[0]['stable'] else 'UNSTABLE')}"
+                  f", EI_c {_g(rows[0]['EI_c'])} N m^2, residual {_g(rows[0]['residual'])}, "
+                  f"fit rms {_g(rows[0]['fit_rms'])} m -> {rows[0]['folder']}")
+    return code
+
+
+def main(argv=None):
+    """Entry point of the ``rodopt`` command; returns the exit status."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if getattr(args, "func", None) is None:
+        parser.print_help()
+        return EXIT_INPUT
+    try:
+        return args.func(args)
+    except RodoptError as exc:
+        print(f"rodopt: error: {_one_line(exc)}", file=sys.stderr)
+        return _exit_code(exc)
+    except KeyboardInterrupt:
+        print("rodopt: interrupted", file=sys.stderr)
+        return 130

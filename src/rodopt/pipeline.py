@@ -1,0 +1,439 @@
+"""The main job: a scene in, a JSON-ready result and pictures out.
+
+Stages, each run only when the scene asks for it, each timed::
+
+    sketch     read points (inline, CSV, SVG path), y-flip, scale, reverse
+    fit        rodopt.fit_arcs              (tangents given: none estimated)
+    inverse    rodopt.inverse_statics       (no bounds: closed form, no NLP built;
+                                             [statics].stability = "none": no Hessian)
+    sweep      stability against EI         (only for the "stability" picture)
+    verify     rodopt.forward_statics       (only with a [verify] table)
+    plots      rodopt.plot                  (only the pictures in [output].plots)
+
+Solvers are built by the fitting and statics modules once per problem shape
+and cached for the process, so the next scene of the same shape reuses them.
+
+:func:`solve_scene` computes; :func:`write_outputs` writes
+``DIR/<name>/result.json`` and the pictures into a temporary folder inside
+``DIR`` and renames it into place, so an interrupted or failed scene leaves
+nothing half-written.
+"""
+
+import json
+import math
+import os
+import shutil
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .errors import InputError, RodoptError, SceneError, SolverError
+from .geometry import ArcSpline
+from .scene import Scene, load_scene
+
+__all__ = ["SceneRun", "solve_scene", "write_outputs", "run_scene", "to_json_value",
+           "read_sketch"]
+
+
+@dataclass(frozen=True)
+class SceneRun:
+    """What :func:`solve_scene` computed.
+
+    Attributes
+    ----------
+    scene : Scene
+    result : dict
+        JSON-ready result (see ``docs/scenes.md``); plain lists, floats, None.
+    fit, inverse, forward
+        The API result objects (``FitResult``, ``InverseResult``, forward
+        equilibrium ``ArcSpline`` or None).
+    """
+
+    scene: Scene
+    result: dict
+    fit: object
+    inverse: object
+    forward: object
+
+
+def to_json_value(value):
+    """Plain JSON data: numpy to lists and floats, NaN and infinities to None."""
+    if isinstance(value, dict):
+        return {str(k): to_json_value(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [to_json_value(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return to_json_value(value.tolist())
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    if isinstance(value, (int, np.integer)):
+        return int(value)
+    if isinstance(value, (float, np.floating)):
+        value = float(value)
+        return value if math.isfinite(value) else None
+    if isinstance(value, Path):
+        return str(value)
+    if value is None or isinstance(value, str):
+        return value
+    if hasattr(value, "to_dict"):
+        return to_json_value(value.to_dict())
+    return str(value)
+
+
+def _rewrap(exc, prefix):
+    """The same error class with ``prefix`` in front of its message."""
+    text = f"{prefix}: {exc}"
+    if isinstance(exc, SolverError):
+        return SolverError(text, getattr(exc, "stats", None))
+    try:
+        return type(exc)(text)
+    except TypeError:  # pragma: no cover - subclass with another signature
+        return RodoptError(text)
+
+
+# ---------------------------------------------------------------------------
+# sketch
+
+
+def _read_csv(path):
+    """Columns x, y (and optionally tx, ty); a header line and '#' comments allowed."""
+    rows, header = [], None
+    with open(path, encoding="utf-8") as fh:
+        for lineno, line in enumerate(fh, 1):
+            text = line.split("#", 1)[0].strip()
+            if not text:
+                continue
+            cells = [c.strip() for c in text.replace(";", ",").split(",")]
+            try:
+                values = [float(c) for c in cells]
+            except ValueError:
+                if header is None and not rows:
+                    header = [c.lower() for c in cells]
+                    continue
+                raise InputError(f"line {lineno}: expected numbers, got {text!r}") from None
+            if len(values) not in (2, 4) or (rows and len(values) != len(rows[0])):
+                raise InputError(f"line {lineno}: expected 2 columns (x, y) or 4 (x, y, tx, ty), "
+                                 f"got {len(values)}")
+            bad = [v for v in values if not math.isfinite(v)]
+            if bad:
+                raise InputError(f"line {lineno}: expected finite numbers, got {bad[0]}")
+            rows.append(values)
+    if not rows:
+        raise InputError("expected rows x, y, got no data")
+    arr = np.array(rows)
+    if header is not None and header[:2] != ["x", "y"]:
+        raise InputError(f"expected header x, y[, tx, ty], got {', '.join(header)}")
+    return arr[:, :2], (arr[:, 2:] if arr.shape[1] == 4 else None)
+
+
+def _read_svg(path, path_id, samples):
+    """Points of the SVG path with id ``path_id`` (SVG user units, y down)."""
+    from .sketch import load_svg
+
+    return load_svg(path, path_id, samples=samples)
+
+
+def read_sketch(spec, source="scene"):
+    """Points (n, 2) and tangents (n, 2) or None of a ``[sketch]`` table, in metres, y up.
+
+    Raises
+    ------
+    SceneError
+        Naming the scene, the field and the file.
+    """
+    tangents = spec.tangents
+    if spec.points is not None:
+        points = spec.points
+    elif spec.file is not None:
+        try:
+            points, tangents = _read_csv(spec.file)
+        except (OSError, UnicodeDecodeError) as exc:
+            raise SceneError(f"{source}: [sketch].file: cannot read {spec.file.name} ({exc})") from None
+        except RodoptError as exc:
+            raise SceneError(f"{source}: [sketch].file: {spec.file.name} {exc}") from None
+    else:
+        try:
+            points = _read_svg(spec.svg, spec.path, spec.samples)
+        except RodoptError as exc:
+            raise SceneError(f"{source}: [sketch].path: {exc}") from None
+    points = np.array(points, dtype=float)
+    tangents = None if tangents is None else np.array(tangents, dtype=float)
+    if points.ndim != 2 or points.shape[1] != 2 or points.shape[0] < 2:
+        raise SceneError(f"{source}: [sketch]: expected at least 2 points, got {points.shape[0]}")
+    if spec.flip_y and spec.svg is None:
+        points[:, 1] *= -1.0
+        if tangents is not None:
+            tangents[:, 1] *= -1.0
+    points *= spec.scale
+    if spec.reverse:
+        points = points[::-1].copy()
+        if tangents is not None:
+            tangents = -tangents[::-1]
+    if tangents is not None:
+        tangents = tangents / np.hypot(tangents[:, 0], tangents[:, 1])[:, None]
+    return points, tangents
+
+
+# ---------------------------------------------------------------------------
+# stages
+
+
+class _Clock:
+    def __init__(self, name, progress):
+        self.name, self.progress, self.timings = name, progress, {}
+
+    def stage(self, stage, fn, describe=None):
+        t0 = time.perf_counter()
+        out = fn()
+        dt = time.perf_counter() - t0
+        self.timings[stage] = dt
+        if self.progress is not None:
+            self.progress(self.name, stage, dt, describe(out) if describe else "")
+        return out
+
+
+def _stats(obj):
+    stats = getattr(obj, "stats", None)
+    if stats is None:
+        return None
+    if hasattr(stats, "to_dict"):
+        return stats.to_dict()
+    if isinstance(stats, dict):
+        return dict(stats)
+    return {k: getattr(stats, k) for k in dir(stats) if not k.startswith("_")
+            and not callable(getattr(stats, k))}
+
+
+def _spline_dict(spline):
+    data = spline.to_dict()
+    data["nodes"] = spline.nodes().tolist()
+    data["angles"] = spline.angles().tolist()
+    return data
+
+
+def _fit_stage(scene, points, tangents):
+    from . import fit_arcs
+
+    f = scene.fit
+    try:
+        return fit_arcs(points, tangents, f.segments, tolerance=f.tolerance,
+                        max_curvature=f.max_curvature, min_length=f.min_length, method=f.method)
+    except RodoptError as exc:
+        raise _rewrap(exc, f"{scene.source}: [fit]") from None
+
+
+def _inverse_stage(scene, spline, material):
+    from . import inverse_statics
+
+    s = scene.statics
+    stability = "check" if s.stability == "none" else s.stability
+    try:
+        return inverse_statics(spline, material, rest_curvature_bounds=s.rest_curvature_bounds,
+                               curvature_bounds=s.curvature_bounds, stability=stability,
+                               stiffness=s.stiffness, method=s.method)
+    except RodoptError as exc:
+        raise _rewrap(exc, f"{scene.source}: [statics]") from None
+
+
+def _used_EI(inverse, material):
+    for name in ("EI", "stiffness"):
+        value = getattr(inverse, name, None)
+        if isinstance(value, (int, float, np.floating)) and value > 0:
+            return float(value)
+    mat = getattr(inverse, "material", None)
+    if mat is not None and getattr(mat, "EI", None):
+        return float(mat.EI)
+    return material.EI
+
+
+def _sweep(spline, material, EI, EI_c, count):
+    """Stability of ``spline`` (its rest curvatures re-solved) for a range of EI."""
+    from .stability import stability
+
+    ref = EI_c if EI_c > 0 else EI
+    lo = min(ref, EI) / 10.0
+    hi = max(ref, EI) * 10.0
+    grid = np.unique(np.concatenate([np.geomspace(lo, hi, count), [EI] + ([EI_c] if EI_c > 0 else [])]))
+    rows = []
+    for value in grid:
+        rep = stability(spline, material.with_EI(float(value)))
+        rows.append((float(value), rep.min_eigenvalue, rep.min_pivot, rep.stable))
+    cols = list(zip(*rows))
+    return {"EI": list(cols[0]), "min_eigenvalue": list(cols[1]), "min_pivot": list(cols[2]),
+            "stable": list(cols[3])}
+
+
+def _verify_stage(scene, spline, rest, material):
+    from . import forward_statics
+
+    try:
+        return forward_statics(spline.lengths, rest, material, theta0=spline.theta0,
+                               origin=spline.origin)
+    except RodoptError as exc:
+        raise _rewrap(exc, f"{scene.source}: [verify]") from None
+
+
+def solve_scene(scene, *, progress=None):
+    """Run the stages a scene asks for.
+
+    Parameters
+    ----------
+    scene : Scene or path-like
+        A validated scene, or a scene file to load.
+    progress : callable, optional
+        ``progress(scene_name, stage, seconds, text)`` after every stage.
+
+    Returns
+    -------
+    SceneRun
+
+    Raises
+    ------
+    SceneError, InputError, InfeasibleError, SolverError
+        Messages start with the scene file and the table concerned.
+    """
+    from . import __version__
+
+    if not isinstance(scene, Scene):
+        scene = load_scene(scene)
+    clock = _Clock(scene.name, progress)
+    t_start = time.perf_counter()
+    points, tangents = clock.stage(
+        "sketch", lambda: read_sketch(scene.sketch, scene.source),
+        lambda r: f"{len(r[0])} points" + (", tangents given" if r[1] is not None else ""))
+    fit = clock.stage(
+        "fit", lambda: _fit_stage(scene, points, tangents),
+        lambda r: f"{r.spline.n_segments} arcs, rms error {r.rms_error:.3g} m")
+    spline = fit.spline
+    try:
+        material = scene.material.material()
+    except RodoptError as exc:
+        raise _rewrap(exc, f"{scene.source}: [material]") from None
+    inverse = clock.stage(
+        "inverse", lambda: _inverse_stage(scene, spline, material),
+        lambda r: f"residual {r.residual:.3g}, " + ("stable" if r.stable else "UNSTABLE")
+        + f", EI_c {r.critical_stiffness:.4g} N m^2")
+    EI = _used_EI(inverse, material)
+    used = material.with_EI(EI)
+    equilibrium = inverse.equilibrium
+    rest = np.asarray(inverse.rest_curvatures, dtype=float)
+    want_stability = scene.statics.stability != "none"
+
+    sweep = None
+    if want_stability and "stability" in scene.output.plots:
+        sweep = clock.stage(
+            "sweep", lambda: _sweep(equilibrium, used, EI, float(inverse.critical_stiffness),
+                                    scene.output.sweep),
+            lambda r: f"{len(r['EI'])} stiffness values")
+
+    forward, verify = None, None
+    if scene.verify is not None and scene.verify.forward:
+        tol = scene.verify.tolerance or 1e-6 * equilibrium.length
+
+        def describe(fw):
+            err = float(np.max(np.hypot(*(fw.nodes() - equilibrium.nodes()).T)))
+            return (f"forward statics lands {err:.3g} m from the inverse equilibrium"
+                    + ("" if err <= tol else f" (more than the tolerance {tol:.3g} m)"))
+
+        forward = clock.stage("verify", lambda: _verify_stage(scene, equilibrium, rest, used),
+                              describe)
+        err = np.hypot(*(forward.nodes() - equilibrium.nodes()).T)
+        verify = {"max_error": float(err.max()), "rms_error": float(np.sqrt(np.mean(err**2))),
+                  "tolerance": tol, "verified": bool(err.max() <= tol),
+                  "equilibrium": _spline_dict(forward), "stats": _stats(forward)}
+
+    result = {
+        "scene": scene.name,
+        "source": str(scene.source),
+        "description": scene.description,
+        "rodopt_version": __version__,
+        "lengths": spline.lengths,
+        "curvatures": equilibrium.curvatures,
+        "rest_curvatures": rest,
+        "theta0": spline.theta0,
+        "origin": spline.origin,
+        "material": {"EI": EI, "rhoS": used.rhoS, "g": used.g, "EI_given": material.EI,
+                     "section": scene.material.section},
+        "stable": (bool(inverse.stable) if want_stability else None),
+        "critical_stiffness": (float(inverse.critical_stiffness) if want_stability else None),
+        "min_eigenvalue": (float(inverse.min_eigenvalue) if want_stability else None),
+        "residual": float(inverse.residual),
+        "shape_error": float(getattr(inverse, "shape_error", 0.0) or 0.0),
+        "sketch": {"points": points, "tangents": tangents,
+                   "tangents_given": tangents is not None},
+        "fit": {"segments": spline.n_segments, "rms_error": float(fit.rms_error),
+                "max_error": float(fit.max_error), "spline": _spline_dict(spline),
+                "stats": _stats(fit)},
+        "equilibrium": _spline_dict(equilibrium),
+        "rest_shape": _spline_dict(ArcSpline(spline.lengths, rest, spline.theta0, spline.origin)),
+        "statics": {"rest_curvature_bounds": scene.statics.rest_curvature_bounds,
+                    "curvature_bounds": scene.statics.curvature_bounds,
+                    "stability": scene.statics.stability,
+                    "stiffness": scene.statics.stiffness, "method": scene.statics.method},
+        "stability_sweep": sweep,
+        "verify": verify,
+        "solver": _stats(inverse),
+        "timings": clock.timings,
+    }
+    result["timings"]["total"] = time.perf_counter() - t_start
+    return SceneRun(scene=scene, result=to_json_value(result), fit=fit, inverse=inverse,
+                    forward=forward)
+
+
+# ---------------------------------------------------------------------------
+# writing
+
+
+def write_outputs(run, out_dir, *, plots=True, progress=None):
+    """Write ``out_dir/<name>/result.json`` and the pictures, atomically.
+
+    Everything goes to a temporary folder inside ``out_dir`` first, which is
+    renamed to ``<name>`` once complete (replacing an earlier result).
+
+    Returns
+    -------
+    Path
+        The scene's output folder.
+    """
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    final = out_dir / run.scene.name
+    tmp = Path(tempfile.mkdtemp(prefix=f".{run.scene.name}.", suffix=".tmp", dir=out_dir))
+    try:
+        result = dict(run.result)
+        files = []
+        if plots and run.scene.output.plots:
+            from . import plot
+
+            t0 = time.perf_counter()
+            files = plot.draw(result, tmp, run.scene.output.plots, run.scene.output.formats,
+                              dpi=run.scene.output.dpi)
+            dt = time.perf_counter() - t0
+            result["timings"] = dict(result["timings"], plots=dt)
+            if progress is not None:
+                progress(run.scene.name, "plots", dt, ", ".join(files))
+        result["outputs"] = ["result.json"] + files
+        text = json.dumps(result, indent=1, allow_nan=False)
+        (tmp / "result.json").write_text(text + "\n", encoding="utf-8")
+        os.chmod(tmp, 0o755)
+        old = None
+        if final.exists():
+            old = Path(tempfile.mkdtemp(prefix=f".{run.scene.name}.", suffix=".old", dir=out_dir))
+            os.replace(final, old / "previous")
+        os.replace(tmp, final)
+        if old is not None:
+            shutil.rmtree(old, ignore_errors=True)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return final
+
+
+def run_scene(scene, out_dir, *, plots=True, progress=None):
+    """Solve one scene and write its outputs; returns the result dict."""
+    run = solve_scene(scene, progress=progress)
+    folder = write_outputs(run, out_dir, plots=plots, progress=progress)
+    return dict(run.result, folder=str(folder))

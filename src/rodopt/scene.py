@@ -1,0 +1,516 @@
+"""Scene files: TOML in, validated frozen dataclasses out.
+
+A scene (``models/*.toml``) describes one job of the pipeline: a sketch, how
+to fit arcs to it, the rod's material, the inverse statics to solve, whether
+to verify the result by forward statics, and which pictures to draw. Every
+table is documented field by field in ``docs/scenes.md``.
+
+Every problem with a scene raises :class:`rodopt.errors.SceneError` with a
+one-line message of the form::
+
+    FILE: [table].field: expected ..., got ...
+
+Unknown tables and keys are errors too, with a "did you mean" hint. Paths
+in a scene are relative to the scene file. Loading checks that the files a
+scene names exist; their content is read by the pipeline's sketch stage.
+"""
+
+import difflib
+import math
+import numbers
+import re
+import sys
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+
+import numpy as np
+
+from .errors import SceneError
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover - exercised only on Python 3.10
+    import tomli as tomllib
+
+__all__ = [
+    "Scene",
+    "SketchSpec",
+    "FitSpec",
+    "MaterialSpec",
+    "StaticsSpec",
+    "VerifySpec",
+    "OutputSpec",
+    "load_scene",
+    "parse_scene",
+    "PLOTS",
+    "FORMATS",
+]
+
+#: Pictures the pipeline can draw (``[output].plots``).
+PLOTS = ("overview", "curvature", "stability")
+#: Picture formats (``[output].formats``).
+FORMATS = ("png", "svg", "pdf")
+#: Fitting methods accepted by ``[fit].method`` (design.md section 5).
+FIT_METHODS = ("auto", "closed-form", "nlp-curvature", "nlp-angles", "scipy")
+#: Statics methods accepted by ``[statics].method``.
+STATICS_METHODS = ("auto", "closed-form", "nlp-curvature", "nlp-angles", "scipy")
+STABILITY = ("check", "enforce", "none")
+STIFFNESS = ("given", "softest")
+
+_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
+
+
+def _short(value):
+    text = repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+def _hint(word, options):
+    close = difflib.get_close_matches(str(word), [str(o) for o in options], n=1, cutoff=0.6)
+    return f"; did you mean {close[0]!r}?" if close else ""
+
+
+class _Table:
+    """One TOML table of a scene, with typed getters that name file and field."""
+
+    def __init__(self, source, name, data, allowed):
+        self.source, self.name, self.data = source, name, dict(data)
+        for key in self.data:
+            if key not in allowed:
+                raise self.error(key, f"unknown key{_hint(key, allowed)} "
+                                      f"(expected one of {', '.join(allowed)})")
+
+    def where(self, key=None):
+        return f"[{self.name}]" + (f".{key}" if key is not None else "")
+
+    def error(self, key, text):
+        return SceneError(f"{self.source}: {self.where(key)}: {text}")
+
+    def expected(self, key, what, value):
+        return self.error(key, f"expected {what}, got {_short(value)}")
+
+    def has(self, key):
+        return key in self.data
+
+    def real(self, key, default=None, *, positive=False, nonnegative=False):
+        if key not in self.data:
+            return default
+        value = self.data[key]
+        if isinstance(value, bool) or not isinstance(value, numbers.Real):
+            raise self.expected(key, "a number", value)
+        value = float(value)
+        if not math.isfinite(value):
+            raise self.expected(key, "a finite number", value)
+        if positive and value <= 0:
+            raise self.expected(key, "a positive number", value)
+        if nonnegative and value < 0:
+            raise self.expected(key, "a non-negative number", value)
+        return value
+
+    def integer(self, key, default=None, *, minimum=1):
+        if key not in self.data:
+            return default
+        value = self.data[key]
+        if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
+            raise self.expected(key, f"an integer >= {minimum}", value)
+        return int(value)
+
+    def boolean(self, key, default):
+        if key not in self.data:
+            return default
+        value = self.data[key]
+        if not isinstance(value, bool):
+            raise self.expected(key, "true or false", value)
+        return value
+
+    def string(self, key, default=None, *, options=None):
+        if key not in self.data:
+            return default
+        value = self.data[key]
+        if not isinstance(value, str):
+            raise self.expected(key, "a string", value)
+        if options is not None and value not in options:
+            raise self.error(key, f"expected one of {', '.join(repr(o) for o in options)}, "
+                                  f"got {value!r}{_hint(value, options)}")
+        return value
+
+    def strings(self, key, default, *, options):
+        if key not in self.data:
+            return default
+        value = self.data[key]
+        if isinstance(value, str):
+            value = [value]
+        if not isinstance(value, list) or not all(isinstance(v, str) for v in value):
+            raise self.expected(key, "a list of strings", value)
+        for v in value:
+            if v not in options:
+                raise self.error(key, f"expected entries among {', '.join(repr(o) for o in options)}, "
+                                      f"got {v!r}{_hint(v, options)}")
+        return tuple(dict.fromkeys(value))
+
+    def bounds(self, key, unit):
+        """``[lower, upper]`` with ``lower < upper``; infinities allowed, NaN not."""
+        if key not in self.data:
+            return None
+        value = self.data[key]
+        if (not isinstance(value, list) or len(value) != 2
+                or any(isinstance(v, bool) or not isinstance(v, numbers.Real) for v in value)):
+            raise self.expected(key, f"[lower, upper] in {unit}", value)
+        lo, hi = float(value[0]), float(value[1])
+        if math.isnan(lo) or math.isnan(hi):
+            raise self.expected(key, "bounds that are not NaN", value)
+        if not lo < hi:
+            raise self.expected(key, "lower < upper", [lo, hi])
+        return (lo, hi)
+
+    def points(self, key, *, min_points):
+        """An ``(n, 2)`` array of finite reals."""
+        if key not in self.data:
+            return None
+        value = self.data[key]
+        if (not isinstance(value, list)
+                or not all(isinstance(p, list) and len(p) == 2 for p in value)
+                or any(isinstance(c, bool) or not isinstance(c, numbers.Real)
+                       for p in value for c in p)):
+            raise self.expected(key, "a list of [x, y] pairs of numbers", value)
+        arr = np.array(value, dtype=float).reshape(-1, 2)
+        bad = np.argwhere(~np.isfinite(arr))
+        if bad.size:
+            i, j = bad[0]
+            raise self.error(key, f"expected finite coordinates, got {arr[i, j]} "
+                                  f"in point {i} ({'xy'[j]})")
+        if arr.shape[0] < min_points:
+            raise self.error(key, f"expected at least {min_points} points, got {arr.shape[0]}")
+        return arr
+
+    def file(self, key, base):
+        """A path relative to the scene file's folder, which must exist."""
+        if key not in self.data:
+            return None
+        value = self.data[key]
+        if not isinstance(value, str) or not value:
+            raise self.expected(key, "a file name", value)
+        path = (base / value)
+        if not path.is_file():
+            raise self.error(key, f"no such file {value!r} (looked for {path})")
+        return path
+
+
+# ---------------------------------------------------------------------------
+# one frozen dataclass per table
+
+
+@dataclass(frozen=True)
+class SketchSpec:
+    """``[sketch]``: where the drawn curve comes from.
+
+    Exactly one of ``points`` (inline, shape (n, 2)), ``file`` (CSV) or
+    ``svg`` (with the id of one of its paths in ``path``) is set.
+    Coordinates are multiplied by ``scale`` (to metres) after the optional
+    y-flip. ``reverse`` clamps the rod at the last drawn point instead of
+    the first. ``tangents`` (shape (n, 2)) skip tangent estimation.
+    """
+
+    points: np.ndarray | None = None
+    file: Path | None = None
+    svg: Path | None = None
+    path: str | None = None
+    samples: int | None = None
+    tangents: np.ndarray | None = None
+    scale: float = 1.0
+    flip_y: bool = False
+    reverse: bool = False
+
+
+@dataclass(frozen=True)
+class FitSpec:
+    """``[fit]``: arguments of :func:`rodopt.fit_arcs` (lengths in metres)."""
+
+    segments: int | None = None
+    tolerance: float | None = None
+    max_curvature: float | None = None
+    min_length: float | None = None
+    method: str = "auto"
+
+
+@dataclass(frozen=True)
+class MaterialSpec:
+    """``[material]``: ``EI`` (N m^2) and ``rhoS`` (kg/m), or a solid round
+    section ``young`` (Pa), ``radius`` (m), ``density`` (kg/m^3); ``g`` (m/s^2).
+    ``EI`` may be omitted only with ``[statics].stiffness = "softest"``."""
+
+    EI: float | None
+    rhoS: float
+    g: float = 9.81
+    section: dict | None = None
+
+    def material(self):
+        from .material import Material
+
+        return Material(EI=self.EI, rhoS=self.rhoS, g=self.g)
+
+
+@dataclass(frozen=True)
+class StaticsSpec:
+    """``[statics]``: arguments of :func:`rodopt.inverse_statics`.
+
+    ``stability = "none"`` asks for no stability analysis at all (no Hessian).
+    """
+
+    rest_curvature_bounds: tuple | None = None
+    curvature_bounds: tuple | None = None
+    stability: str = "check"
+    stiffness: str = "given"
+    method: str = "auto"
+
+    @property
+    def bounded(self):
+        return self.rest_curvature_bounds is not None or self.curvature_bounds is not None
+
+
+@dataclass(frozen=True)
+class VerifySpec:
+    """``[verify]``: forward statics from the rest shape back to the sketch.
+
+    ``tolerance`` (m) is the largest node distance between the forward
+    equilibrium and the inverse-statics equilibrium counted as "verified";
+    ``None`` means ``1e-6`` times the rod length.
+    """
+
+    forward: bool = True
+    tolerance: float | None = None
+
+
+@dataclass(frozen=True)
+class OutputSpec:
+    """``[output]``: which pictures, in which formats, at which resolution."""
+
+    plots: tuple = PLOTS
+    formats: tuple = ("png",)
+    dpi: int = 120
+    sweep: int = 41
+
+
+@dataclass(frozen=True)
+class Scene:
+    """A validated scene.
+
+    Attributes
+    ----------
+    name : str
+        Output folder name (``[name]`` key, else the file stem).
+    source : str
+        The scene file as given (used in messages).
+    """
+
+    name: str
+    source: str
+    description: str
+    sketch: SketchSpec
+    fit: FitSpec
+    material: MaterialSpec
+    statics: StaticsSpec
+    verify: VerifySpec | None
+    output: OutputSpec = field(default_factory=OutputSpec)
+
+    @property
+    def folder(self):
+        """Path: folder the scene's relative paths are resolved against."""
+        return Path(self.source).resolve().parent
+
+
+# ---------------------------------------------------------------------------
+# parsing
+
+_TOP = ("name", "description", "sketch", "fit", "material", "statics", "verify", "output")
+_TABLES = ("sketch", "fit", "material", "statics", "verify", "output")
+
+
+def _sketch(t, base):
+    sources = [k for k in ("points", "file", "svg") if t.has(k)]
+    if len(sources) != 1:
+        got = "none" if not sources else " and ".join(sources)
+        raise t.error(None, f"expected exactly one of points, file, svg, got {got}")
+    points = t.points("points", min_points=2)
+    csv = t.file("file", base)
+    svg = t.file("svg", base)
+    path = t.string("path")
+    if path is not None and svg is None:
+        raise t.error("path", "only allowed with svg = \"FILE.svg\"")
+    samples = t.integer("samples", minimum=2)
+    if samples is not None and svg is None:
+        raise t.error("samples", "only allowed with svg = \"FILE.svg\"")
+    tangents = t.points("tangents", min_points=1)
+    if tangents is not None:
+        if points is None:
+            raise t.error("tangents", "only allowed with inline points (a CSV file gives "
+                                      "tangents as columns tx, ty)")
+        if tangents.shape != points.shape:
+            raise t.error("tangents", f"expected one tangent per point ({points.shape[0]}), "
+                                      f"got {tangents.shape[0]}")
+        norms = np.hypot(tangents[:, 0], tangents[:, 1])
+        if (norms == 0).any():
+            raise t.error("tangents", f"expected non-zero vectors, got [0, 0] at "
+                                      f"index {int(np.argmax(norms == 0))}")
+    return SketchSpec(points=points, file=csv, svg=svg, path=path, samples=samples,
+                      tangents=tangents, scale=t.real("scale", 1.0, positive=True),
+                      flip_y=t.boolean("flip_y", svg is not None),
+                      reverse=t.boolean("reverse", False))
+
+
+def _fit(t):
+    if t.has("segments") and t.has("tolerance"):
+        raise t.error(None, "expected segments or tolerance, got both")
+    return FitSpec(segments=t.integer("segments", minimum=1),
+                   tolerance=t.real("tolerance", positive=True),
+                   max_curvature=t.real("max_curvature", positive=True),
+                   min_length=t.real("min_length", positive=True),
+                   method=t.string("method", "auto", options=FIT_METHODS))
+
+
+def _material(t, softest):
+    section_keys = ("young", "radius", "density")
+    direct = [k for k in ("EI", "rhoS") if t.has(k)]
+    section = [k for k in section_keys if t.has(k)]
+    g = t.real("g", 9.81, nonnegative=True)
+    if direct and section:
+        raise t.error(None, f"expected EI and rhoS, or young, radius and density, "
+                            f"got {' and '.join(direct + section)}")
+    if section:
+        missing = [k for k in section_keys if not t.has(k)]
+        if missing:
+            raise t.error(missing[0], "missing (a section needs young, radius and density)")
+        young = t.real("young", positive=True)
+        radius = t.real("radius", positive=True)
+        density = t.real("density", nonnegative=True)
+        EI = young * math.pi * radius**4 / 4.0
+        return MaterialSpec(EI=EI, rhoS=density * math.pi * radius**2, g=g,
+                            section={"young": young, "radius": radius, "density": density})
+    if not t.has("rhoS"):
+        raise t.error("rhoS", "missing (give EI and rhoS, or young, radius and density)")
+    if not t.has("EI") and not softest:
+        raise t.error("EI", "missing (required unless [statics].stiffness = \"softest\")")
+    return MaterialSpec(EI=t.real("EI", positive=True), rhoS=t.real("rhoS", nonnegative=True), g=g)
+
+
+def _statics(t):
+    return StaticsSpec(
+        rest_curvature_bounds=t.bounds("rest_curvature_bounds", "1/m"),
+        curvature_bounds=t.bounds("curvature_bounds", "1/m"),
+        stability=t.string("stability", "check", options=STABILITY),
+        stiffness=t.string("stiffness", "given", options=STIFFNESS),
+        method=t.string("method", "auto", options=STATICS_METHODS))
+
+
+def _verify(t):
+    return VerifySpec(forward=t.boolean("forward", True),
+                      tolerance=t.real("tolerance", positive=True))
+
+
+def _output(t, statics):
+    default = PLOTS if statics.stability != "none" else ("overview", "curvature")
+    plots = t.strings("plots", default, options=PLOTS)
+    if "stability" in plots and statics.stability == "none":
+        raise t.error("plots", "'stability' needs [statics].stability = \"check\" or \"enforce\", "
+                               "got \"none\"")
+    dpi = t.integer("dpi", 120, minimum=20)
+    if dpi > 1200:
+        raise t.expected("dpi", "an integer <= 1200", dpi)
+    return OutputSpec(plots=plots, formats=t.strings("formats", ("png",), options=FORMATS),
+                      dpi=dpi, sweep=t.integer("sweep", 41, minimum=3))
+
+
+def _sub(source, data, name, allowed):
+    value = data.get(name, {})
+    if not isinstance(value, dict):
+        raise SceneError(f"{source}: [{name}]: expected a table, got {_short(value)}")
+    return _Table(source, name, value, allowed)
+
+
+_KEYS = {
+    "sketch": tuple(f.name for f in fields(SketchSpec)),
+    "fit": tuple(f.name for f in fields(FitSpec)),
+    "material": ("EI", "rhoS", "young", "radius", "density", "g"),
+    "statics": tuple(f.name for f in fields(StaticsSpec)),
+    "verify": tuple(f.name for f in fields(VerifySpec)),
+    "output": tuple(f.name for f in fields(OutputSpec)),
+}
+
+
+def parse_scene(data, source, folder=None):
+    """Validate a parsed TOML document into a :class:`Scene`.
+
+    Parameters
+    ----------
+    data : dict
+        The TOML document.
+    source : str
+        Name used in error messages (the scene file).
+    folder : path-like, optional
+        Folder relative paths are resolved against (default: the folder of
+        ``source``).
+    """
+    source = str(source)
+    base = Path(folder) if folder is not None else Path(source).resolve().parent
+    for key in data:
+        if key not in _TOP:
+            kind = "table" if isinstance(data[key], dict) else "key"
+            hint = _hint(key, _TABLES if kind == "table" else _TOP)
+            raise SceneError(f"{source}: [{key}]: unknown {kind}{hint} "
+                             f"(expected tables {', '.join(_TABLES)} and keys name, description)")
+    for required in ("sketch", "material"):
+        if required not in data:
+            raise SceneError(f"{source}: [{required}]: missing table")
+    top = _Table(source, "scene", {k: v for k, v in data.items() if k in ("name", "description")},
+                 ("name", "description"))
+    name = top.string("name", Path(source).stem)
+    if not _NAME.match(name):
+        raise SceneError(f"{source}: name: expected letters, digits, '_', '.', '-' "
+                         f"(a folder name), got {name!r}")
+    tables = {n: _sub(source, data, n, _KEYS[n]) for n in _TABLES}
+    statics = _statics(tables["statics"])
+    return Scene(
+        name=name,
+        source=source,
+        description=top.string("description", ""),
+        sketch=_sketch(tables["sketch"], base),
+        fit=_fit(tables["fit"]),
+        material=_material(tables["material"], statics.stiffness == "softest"),
+        statics=statics,
+        verify=_verify(tables["verify"]) if "verify" in data else None,
+        output=_output(tables["output"], statics),
+    )
+
+
+def load_scene(path):
+    """Read and validate a scene file.
+
+    Parameters
+    ----------
+    path : path-like
+        A ``.toml`` file; relative paths inside it are resolved against its folder.
+
+    Returns
+    -------
+    Scene
+
+    Raises
+    ------
+    SceneError
+        One line naming the file, the field and the problem.
+    """
+    source = str(path)
+    p = Path(path)
+    if not p.is_file():
+        raise SceneError(f"{source}: no such scene file")
+    try:
+        text = p.read_bytes().decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise SceneError(f"{source}: not UTF-8 text ({exc.reason} at byte {exc.start})") from None
+    except OSError as exc:
+        raise SceneError(f"{source}: cannot read ({exc.strerror})") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise SceneError(f"{source}: invalid TOML: {exc}") from None
+    return parse_scene(data, source, p.resolve().parent)
