@@ -225,24 +225,49 @@ def _fit_stage(scene, points, tangents):
         raise _rewrap(exc, f"{scene.source}: [fit]") from None
 
 
+def _closed_form_only(spline, material):
+    """k0 by the O(N) closed form, no stability analysis (``stability = "none"``)."""
+    from .energy import equilibrium_rest_curvatures, gradient
+
+    t0 = time.perf_counter()
+    k0 = equilibrium_rest_curvatures(spline, material.EI, material.q)
+    residual = float(np.max(np.abs(gradient(spline, k0, material))))
+    stats = {"method": "closed-form", "solver": "closed-form", "status": "closed form, "
+             "no stability analysis", "iterations": 0, "build_time": 0.0,
+             "wall_time": time.perf_counter() - t0}
+    return _Inverse(rest_curvatures=k0, equilibrium=spline, residual=residual, stable=None,
+                    min_eigenvalue=None, critical_stiffness=None, shape_error=0.0,
+                    material=material, stats=stats)
+
+
+@dataclass(frozen=True)
+class _Inverse:
+    rest_curvatures: np.ndarray
+    equilibrium: ArcSpline
+    residual: float
+    stable: object
+    min_eigenvalue: object
+    critical_stiffness: object
+    shape_error: float
+    material: object
+    stats: dict
+
+
 def _inverse_stage(scene, spline, material):
     from . import inverse_statics
 
     s = scene.statics
-    stability = "check" if s.stability == "none" else s.stability
     try:
-        return inverse_statics(spline, material, rest_curvature_bounds=s.rest_curvature_bounds,
-                               curvature_bounds=s.curvature_bounds, stability=stability,
-                               stiffness=s.stiffness, method=s.method)
+        if s.stability == "none" and not s.bounded and s.stiffness == "given" \
+                and s.method in ("auto", "closed-form"):
+            return _closed_form_only(spline, material)
+        return inverse_statics(spline, material, **s.options())
     except RodoptError as exc:
         raise _rewrap(exc, f"{scene.source}: [statics]") from None
 
 
 def _used_EI(inverse, material):
-    for name in ("EI", "stiffness"):
-        value = getattr(inverse, name, None)
-        if isinstance(value, (int, float, np.floating)) and value > 0:
-            return float(value)
+    """EI of the result (found by the solver with ``stiffness = "softest"``)."""
     mat = getattr(inverse, "material", None)
     if mat is not None and getattr(mat, "EI", None):
         return float(mat.EI)
@@ -253,10 +278,12 @@ def _sweep(spline, material, EI, EI_c, count):
     """Stability of ``spline`` (its rest curvatures re-solved) for a range of EI."""
     from .stability import stability
 
-    ref = EI_c if EI_c > 0 else EI
+    # an EI_c far below EI (gravity nearly neutral) is drawn as 0, not over 300 decades
+    has_c = EI_c > 1e-6 * EI
+    ref = EI_c if has_c else EI
     lo = min(ref, EI) / 10.0
     hi = max(ref, EI) * 10.0
-    grid = np.unique(np.concatenate([np.geomspace(lo, hi, count), [EI] + ([EI_c] if EI_c > 0 else [])]))
+    grid = np.unique(np.concatenate([np.geomspace(lo, hi, count), [EI] + ([EI_c] if has_c else [])]))
     rows = []
     for value in grid:
         rep = stability(spline, material.with_EI(float(value)))
@@ -271,9 +298,21 @@ def _verify_stage(scene, spline, rest, material):
 
     try:
         return forward_statics(spline.lengths, rest, material, theta0=spline.theta0,
-                               origin=spline.origin)
+                               origin=spline.origin, full_output=True)
     except RodoptError as exc:
         raise _rewrap(exc, f"{scene.source}: [verify]") from None
+
+
+def _describe_inverse(r):
+    text = f"{r.stats.get('method', '?')}, residual {r.residual:.3g}"
+    if r.stats.get("iterations"):
+        text += f", {r.stats['iterations']} iterations"
+    if r.stable is not None:
+        text += (", stable" if r.stable else ", UNSTABLE") + \
+            f", EI {r.material.EI:.4g}, EI_c {r.critical_stiffness:.4g} N m^2"
+    if r.shape_error:
+        text += f", shape error {r.shape_error:.3g} m"
+    return text
 
 
 def solve_scene(scene, *, progress=None):
@@ -314,13 +353,12 @@ def solve_scene(scene, *, progress=None):
         raise _rewrap(exc, f"{scene.source}: [material]") from None
     inverse = clock.stage(
         "inverse", lambda: _inverse_stage(scene, spline, material),
-        lambda r: f"residual {r.residual:.3g}, " + ("stable" if r.stable else "UNSTABLE")
-        + f", EI_c {r.critical_stiffness:.4g} N m^2")
+        _describe_inverse)
     EI = _used_EI(inverse, material)
     used = material.with_EI(EI)
     equilibrium = inverse.equilibrium
     rest = np.asarray(inverse.rest_curvatures, dtype=float)
-    want_stability = scene.statics.stability != "none"
+    want_stability = inverse.stable is not None
 
     sweep = None
     if want_stability and "stability" in scene.output.plots:
@@ -338,12 +376,13 @@ def solve_scene(scene, *, progress=None):
             return (f"forward statics lands {err:.3g} m from the inverse equilibrium"
                     + ("" if err <= tol else f" (more than the tolerance {tol:.3g} m)"))
 
-        forward = clock.stage("verify", lambda: _verify_stage(scene, equilibrium, rest, used),
-                              describe)
+        forward, fstats = clock.stage(
+            "verify", lambda: _verify_stage(scene, equilibrium, rest, used),
+            lambda r: describe(r[0]))
         err = np.hypot(*(forward.nodes() - equilibrium.nodes()).T)
         verify = {"max_error": float(err.max()), "rms_error": float(np.sqrt(np.mean(err**2))),
                   "tolerance": tol, "verified": bool(err.max() <= tol),
-                  "equilibrium": _spline_dict(forward), "stats": _stats(forward)}
+                  "equilibrium": _spline_dict(forward), "stats": fstats}
 
     result = {
         "scene": scene.name,
@@ -369,10 +408,7 @@ def solve_scene(scene, *, progress=None):
                 "stats": _stats(fit)},
         "equilibrium": _spline_dict(equilibrium),
         "rest_shape": _spline_dict(ArcSpline(spline.lengths, rest, spline.theta0, spline.origin)),
-        "statics": {"rest_curvature_bounds": scene.statics.rest_curvature_bounds,
-                    "curvature_bounds": scene.statics.curvature_bounds,
-                    "stability": scene.statics.stability,
-                    "stiffness": scene.statics.stiffness, "method": scene.statics.method},
+        "statics": dict(scene.statics.options(), stability=scene.statics.stability),
         "stability_sweep": sweep,
         "verify": verify,
         "solver": _stats(inverse),

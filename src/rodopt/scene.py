@@ -52,8 +52,8 @@ PLOTS = ("overview", "curvature", "stability")
 FORMATS = ("png", "svg", "pdf")
 #: Fitting methods accepted by ``[fit].method`` (design.md section 5).
 FIT_METHODS = ("auto", "closed-form", "nlp-curvature", "nlp-angles", "scipy")
-#: Statics methods accepted by ``[statics].method``.
-STATICS_METHODS = ("auto", "closed-form", "nlp-curvature", "nlp-angles", "scipy")
+#: Statics methods accepted by ``[statics].method`` (``rodopt.nlp.Method`` and "auto").
+STATICS_METHODS = ("auto", "closed-form", "nlp-angles", "nlp-curvature")
 STABILITY = ("check", "enforce", "none")
 STIFFNESS = ("given", "softest")
 
@@ -255,6 +255,11 @@ class StaticsSpec:
     """``[statics]``: arguments of :func:`rodopt.inverse_statics`.
 
     ``stability = "none"`` asks for no stability analysis at all (no Hessian).
+    ``stability_margin`` (``m``: stable means ``EI >= (1+m) EI_c``),
+    ``smoothness`` (weight of the k0 smoothness term of the NLP),
+    ``stiffness_bounds`` (``[EI_min, EI_max]`` for softest, N m^2) and
+    ``shape_tolerance`` (rms node error allowed with softest, m) are passed on
+    when given; ``None`` keeps the library default.
     """
 
     rest_curvature_bounds: tuple | None = None
@@ -262,6 +267,21 @@ class StaticsSpec:
     stability: str = "check"
     stiffness: str = "given"
     method: str = "auto"
+    stability_margin: float | None = None
+    smoothness: float | None = None
+    stiffness_bounds: tuple | None = None
+    shape_tolerance: float | None = None
+
+    def options(self):
+        """Keyword arguments for :func:`rodopt.inverse_statics` (stability "none" -> "check")."""
+        out = {"rest_curvature_bounds": self.rest_curvature_bounds,
+               "curvature_bounds": self.curvature_bounds,
+               "stability": "check" if self.stability == "none" else self.stability,
+               "stiffness": self.stiffness, "method": self.method}
+        for key in ("stability_margin", "smoothness", "stiffness_bounds", "shape_tolerance"):
+            if getattr(self, key) is not None:
+                out[key] = getattr(self, key)
+        return out
 
     @property
     def bounded(self):
@@ -394,12 +414,26 @@ def _material(t, softest):
 
 
 def _statics(t):
+    stiffness = t.string("stiffness", "given", options=STIFFNESS)
+    stability = t.string("stability", "check", options=STABILITY)
+    for key in ("stiffness_bounds", "shape_tolerance"):
+        if t.has(key) and stiffness != "softest":
+            raise t.error(key, "only allowed with stiffness = \"softest\"")
+    if stiffness == "softest" and stability == "none":
+        raise t.error("stability", "expected \"check\" or \"enforce\" with "
+                                   "stiffness = \"softest\", got \"none\"")
+    ei_bounds = t.bounds("stiffness_bounds", "N m^2")
+    if ei_bounds is not None and ei_bounds[0] < 0:
+        raise t.expected("stiffness_bounds", "EI_min >= 0", list(ei_bounds))
     return StaticsSpec(
         rest_curvature_bounds=t.bounds("rest_curvature_bounds", "1/m"),
         curvature_bounds=t.bounds("curvature_bounds", "1/m"),
-        stability=t.string("stability", "check", options=STABILITY),
-        stiffness=t.string("stiffness", "given", options=STIFFNESS),
-        method=t.string("method", "auto", options=STATICS_METHODS))
+        stability=stability, stiffness=stiffness,
+        method=t.string("method", "auto", options=STATICS_METHODS),
+        stability_margin=t.real("stability_margin", nonnegative=True),
+        smoothness=t.real("smoothness", nonnegative=True),
+        stiffness_bounds=ei_bounds,
+        shape_tolerance=t.real("shape_tolerance", nonnegative=True))
 
 
 def _verify(t):
