@@ -23,6 +23,7 @@ import json
 import math
 import os
 import shutil
+import sys
 import tempfile
 import time
 from dataclasses import dataclass
@@ -30,7 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import InputError, RodoptError, SceneError, SolverError
+from .errors import RodoptError, SceneError, SolverError
 from .geometry import ArcSpline
 from .scene import Scene, load_scene
 
@@ -98,44 +99,6 @@ def _rewrap(exc, prefix):
 # sketch
 
 
-def _read_csv(path):
-    """Columns x, y (and optionally tx, ty); a header line and '#' comments allowed."""
-    rows, header = [], None
-    with open(path, encoding="utf-8") as fh:
-        for lineno, line in enumerate(fh, 1):
-            text = line.split("#", 1)[0].strip()
-            if not text:
-                continue
-            cells = [c.strip() for c in text.replace(";", ",").split(",")]
-            try:
-                values = [float(c) for c in cells]
-            except ValueError:
-                if header is None and not rows:
-                    header = [c.lower() for c in cells]
-                    continue
-                raise InputError(f"line {lineno}: expected numbers, got {text!r}") from None
-            if len(values) not in (2, 4) or (rows and len(values) != len(rows[0])):
-                raise InputError(f"line {lineno}: expected 2 columns (x, y) or 4 (x, y, tx, ty), "
-                                 f"got {len(values)}")
-            bad = [v for v in values if not math.isfinite(v)]
-            if bad:
-                raise InputError(f"line {lineno}: expected finite numbers, got {bad[0]}")
-            rows.append(values)
-    if not rows:
-        raise InputError("expected rows x, y, got no data")
-    arr = np.array(rows)
-    if header is not None and header[:2] != ["x", "y"]:
-        raise InputError(f"expected header x, y[, tx, ty], got {', '.join(header)}")
-    return arr[:, :2], (arr[:, 2:] if arr.shape[1] == 4 else None)
-
-
-def _read_svg(path, path_id, samples):
-    """Points of the SVG path with id ``path_id`` (SVG user units, y down)."""
-    from .sketch import load_svg
-
-    return load_svg(path, path_id, samples=samples)
-
-
 def read_sketch(spec, source="scene"):
     """Points (n, 2) and tangents (n, 2) or None of a ``[sketch]`` table, in metres, y up.
 
@@ -144,30 +107,35 @@ def read_sketch(spec, source="scene"):
     SceneError
         Naming the scene, the field and the file.
     """
+    from . import sketch as loaders
+
     tangents = spec.tangents
-    if spec.points is not None:
-        points = spec.points
-    elif spec.file is not None:
-        try:
-            points, tangents = _read_csv(spec.file)
-        except (OSError, UnicodeDecodeError) as exc:
-            raise SceneError(f"{source}: [sketch].file: cannot read {spec.file.name} ({exc})") from None
-        except RodoptError as exc:
-            raise SceneError(f"{source}: [sketch].file: {spec.file.name} {exc}") from None
-    else:
-        try:
-            points = _read_svg(spec.svg, spec.path, spec.samples)
-        except RodoptError as exc:
-            raise SceneError(f"{source}: [sketch].path: {exc}") from None
+    try:
+        if spec.points is not None:
+            points = np.array(spec.points, dtype=float)
+            if spec.flip_y:
+                points[:, 1] *= -1.0
+                if tangents is not None:
+                    tangents = tangents * [1.0, -1.0]
+            points *= spec.scale
+        elif spec.file is not None:
+            field = "file"
+            points, tangents = loaders.load_csv(spec.file, flip_y=spec.flip_y, scale=spec.scale,
+                                                with_tangents=True)
+        else:
+            field = "path" if spec.path is not None else "svg"
+            points = loaders.load_svg(spec.svg, spec.path, samples=spec.samples,
+                                      flip_y=spec.flip_y, scale=spec.scale)
+    except RodoptError as exc:
+        text = str(exc)
+        for prefix in ("path_id: ", "source: ", "path: ", "svg: "):
+            if text.startswith(prefix):
+                text = text[len(prefix):]
+        raise SceneError(f"{source}: [sketch].{field}: {text}") from None
     points = np.array(points, dtype=float)
     tangents = None if tangents is None else np.array(tangents, dtype=float)
     if points.ndim != 2 or points.shape[1] != 2 or points.shape[0] < 2:
-        raise SceneError(f"{source}: [sketch]: expected at least 2 points, got {points.shape[0]}")
-    if spec.flip_y and spec.svg is None:
-        points[:, 1] *= -1.0
-        if tangents is not None:
-            tangents[:, 1] *= -1.0
-    points *= spec.scale
+        raise SceneError(f"{source}: [sketch]: expected at least 2 points, got {len(points)}")
     if spec.reverse:
         points = points[::-1].copy()
         if tangents is not None:
@@ -181,13 +149,52 @@ def read_sketch(spec, source="scene"):
 # stages
 
 
+class _QuietCasadi:
+    """Drop CasADi's "LDL factorization has zeros in D" warnings from stderr.
+
+    The stability module's inertia bisection factorises ``G - mu K`` at
+    trial values of ``mu``; a singular trial matrix makes CasADi's ``ldl``
+    warn once per factorisation (harmless there: only the count of negative
+    pivots is used). CasADi writes these through ``sys.stderr`` in pieces, so
+    the filter buffers lines; every other line passes through unchanged.
+    """
+
+    _NOISE = ("LDL factorization has zeros in D", "linsol_ldl.cpp")
+
+    def __init__(self):
+        self._stream, self._buffer = None, ""
+
+    def write(self, text):
+        self._buffer += text
+        *lines, self._buffer = self._buffer.split("\n")
+        for line in lines:
+            if not any(n in line for n in self._NOISE):
+                self._stream.write(line + "\n")
+        return len(text)
+
+    def flush(self):
+        self._stream.flush()
+
+    def __enter__(self):
+        self._stream = sys.stderr
+        sys.stderr = self
+        return self
+
+    def __exit__(self, *exc):
+        sys.stderr = self._stream
+        if self._buffer and not any(n in self._buffer for n in self._NOISE):
+            self._stream.write(self._buffer)
+        return False
+
+
 class _Clock:
     def __init__(self, name, progress):
         self.name, self.progress, self.timings = name, progress, {}
 
     def stage(self, stage, fn, describe=None):
         t0 = time.perf_counter()
-        out = fn()
+        with _QuietCasadi():
+            out = fn()
         dt = time.perf_counter() - t0
         self.timings[stage] = dt
         if self.progress is not None:
@@ -296,9 +303,10 @@ def _sweep(spline, material, EI, EI_c, count):
 def _verify_stage(scene, spline, rest, material):
     from . import forward_statics
 
+    initial = spline if scene.verify.start == "equilibrium" else None
     try:
         return forward_statics(spline.lengths, rest, material, theta0=spline.theta0,
-                               origin=spline.origin, full_output=True)
+                               origin=spline.origin, initial=initial, full_output=True)
     except RodoptError as exc:
         raise _rewrap(exc, f"{scene.source}: [verify]") from None
 
@@ -381,7 +389,7 @@ def solve_scene(scene, *, progress=None):
             lambda r: describe(r[0]))
         err = np.hypot(*(forward.nodes() - equilibrium.nodes()).T)
         verify = {"max_error": float(err.max()), "rms_error": float(np.sqrt(np.mean(err**2))),
-                  "tolerance": tol, "verified": bool(err.max() <= tol),
+                  "tolerance": tol, "verified": bool(err.max() <= tol), "start": scene.verify.start,
                   "equilibrium": _spline_dict(forward), "stats": fstats}
 
     result = {

@@ -81,7 +81,8 @@ def overview(result):
     if verify:
         fw = _curve(verify["equilibrium"])
         ax.plot(fw[:, 0], fw[:, 1], ":", lw=1.6, color=_COLORS["forward"],
-                label=f"forward statics from rest shape (max dev. {_fmt(verify['max_error'], 'm')})")
+                label=f"forward statics from the {verify.get('start', 'rest')} shape "
+                      f"(max dev. {_fmt(verify['max_error'], 'm')})")
     x0, y0 = result["origin"]
     ax.plot([x0], [y0], "ks", ms=7, zorder=5, label="clamp")
     span = max(np.ptp(np.concatenate([eq, rest, pts])[:, 0]),

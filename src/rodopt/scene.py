@@ -294,11 +294,14 @@ class VerifySpec:
 
     ``tolerance`` (m) is the largest node distance between the forward
     equilibrium and the inverse-statics equilibrium counted as "verified";
-    ``None`` means ``1e-6`` times the rod length.
+    ``None`` means ``1e-6`` times the rod length. ``start``: Newton starts
+    from the rest shape (``"rest"``: the rod released under gravity) or from
+    the inverse-statics equilibrium (``"equilibrium"``: a fixed-point check).
     """
 
     forward: bool = True
     tolerance: float | None = None
+    start: str = "rest"
 
 
 @dataclass(frozen=True)
@@ -438,7 +441,8 @@ def _statics(t):
 
 def _verify(t):
     return VerifySpec(forward=t.boolean("forward", True),
-                      tolerance=t.real("tolerance", positive=True))
+                      tolerance=t.real("tolerance", positive=True),
+                      start=t.string("start", "rest", options=("rest", "equilibrium")))
 
 
 def _output(t, statics):
