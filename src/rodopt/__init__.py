@@ -17,6 +17,8 @@ from . import energy, errors, paper
 from .errors import InfeasibleError, InputError, RodoptError, SceneError, SolverError
 from .geometry import ArcSpline
 from .material import Material
+from .stability import StabilityReport, critical_stiffness, stability
+from .statics import InverseResult, forward_statics, inverse_statics
 from .scene import Scene, load_scene
 from .pipeline import run_scene, solve_scene
 
@@ -35,6 +37,12 @@ __all__ = [
     "load_scene",
     "solve_scene",
     "run_scene",
+    "inverse_statics",
+    "forward_statics",
+    "critical_stiffness",
+    "InverseResult",
+    "StabilityReport",
+    "stability",
 ]
 
 __version__ = "0.1.0"

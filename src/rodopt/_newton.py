@@ -1,0 +1,181 @@
+r"""Forward statics: globalised Newton in node angles with tridiagonal systems.
+
+Minimises ``E_p(theta_1..theta_N)`` (``theta_0`` clamped). Each iteration:
+
+1. gradient ``g`` and tridiagonal Hessian ``H`` (:mod:`rodopt.energy`);
+2. if ``H`` is not positive definite, the Levenberg shift ``H + tau EI K``
+   (``K`` the elastic stiffness, positive definite) with ``tau`` raised until
+   the ``LDL^T`` pivots are positive, so the step is a descent direction;
+3. Armijo backtracking on ``E_p`` (with a rounding allowance once the
+   gradient is at the noise level);
+4. at a stationary point whose Hessian is indefinite (a saddle or maximum),
+   a step along the negative-curvature direction ``v = L^{-T} e_j`` of the
+   first negative pivot ``d_j`` (``v^T H v = d_j < 0``) and Newton continues.
+
+Convergence: the bending-moment imbalance ``max_j |dE_p/dk_j| / l_j`` below
+``tol * sigma`` with ``sigma = q L^2 + EI / L``, and ``H`` positive definite.
+"""
+
+import math
+
+import numpy as np
+
+from .energy import gradient_angles, hessian_angles, potential_angles
+from .errors import SolverError
+
+__all__ = ["ldl_factor", "ldl_solve", "newton_statics", "moment_residual"]
+
+
+def ldl_factor(diag, off):
+    """``LDL^T`` of a symmetric tridiagonal matrix.
+
+    Returns
+    -------
+    d : list of float, length N
+        Pivots (a zero pivot stops the factorisation: the rest are ``-inf``).
+    m : list of float, length N-1
+        Sub-diagonal of the unit lower factor ``L``.
+    """
+    diag, off = diag.tolist(), off.tolist()
+    n = len(diag)
+    d, m = [0.0] * n, [0.0] * (n - 1)
+    prev = diag[0]
+    d[0] = prev
+    for j in range(1, n):
+        if prev == 0.0:
+            d[j:] = [-math.inf] * (n - j)
+            break
+        mj = off[j - 1] / prev
+        m[j - 1] = mj
+        prev = diag[j] - mj * off[j - 1]
+        d[j] = prev
+    return d, m
+
+
+def ldl_solve(d, m, rhs):
+    """Solve ``L D L^T x = rhs`` from :func:`ldl_factor`'s output."""
+    b = rhs.tolist()
+    n = len(b)
+    for j in range(1, n):
+        b[j] -= m[j - 1] * b[j - 1]
+    x = [0.0] * n
+    x[-1] = b[-1] / d[-1]
+    for j in range(n - 2, -1, -1):
+        x[j] = b[j] / d[j] - m[j] * x[j + 1]
+    return np.array(x)
+
+
+def _negative_direction(d, m, j):
+    """``v`` with ``L^T v = e_j``; then ``v^T (L D L^T) v = d_j``."""
+    n = len(d)
+    v = np.zeros(n)
+    v[j] = 1.0
+    for i in range(j - 1, -1, -1):
+        v[i] = -m[i] * v[i + 1]
+    return v
+
+
+def moment_residual(lengths, angles, rest_curvatures, EI, q):
+    """``max_j |dE_p/dk_j| / l_j``: the largest bending-moment imbalance (N m)."""
+    grad = gradient_angles(lengths, angles, rest_curvatures, EI, q)
+    return float(np.max(np.abs(np.cumsum(grad[::-1])[::-1])))
+
+
+def newton_statics(lengths, rest_curvatures, EI, q, angles, *, tol=1e-12, max_iter=200):
+    """Stable equilibrium from the node angles ``angles`` (shape (N+1,)).
+
+    Returns
+    -------
+    angles : ndarray, shape (N+1,)
+    info : dict
+        ``iterations``, ``moment_residual`` (N m), ``relative_residual``,
+        ``shifts`` (iterations with a Levenberg shift), ``saddle_escapes``.
+
+    Raises
+    ------
+    SolverError
+        No convergence within ``max_iter`` iterations.
+    """
+    lengths = np.asarray(lengths, float)
+    k0 = np.asarray(rest_curvatures, float)
+    theta = np.array(angles, dtype=float)
+    total = float(lengths.sum())
+    sigma = q * total**2 + EI / total
+    inv = 1.0 / lengths
+    k_diag = inv.copy()
+    k_diag[:-1] += inv[1:]
+    k_off = -inv[1:]
+    tau_scale = EI + q * total**3
+    info = {"iterations": 0, "shifts": 0, "saddle_escapes": 0}
+
+    def energy(th):
+        return float(potential_angles(lengths, th, k0, EI, q))
+
+    e_cur = energy(theta)
+    tau = 0.0
+    for it in range(max_iter):
+        grad = gradient_angles(lengths, theta, k0, EI, q)
+        res = float(np.max(np.abs(np.cumsum(grad[::-1])[::-1])))
+        diag, off = hessian_angles(lengths, theta, EI, q)
+        d, m = ldl_factor(diag, off)
+        pd = min(d) > 0.0
+        info.update(iterations=it, moment_residual=res, relative_residual=res / sigma)
+        if res <= tol * sigma and pd:
+            return theta, info
+        if not pd and res <= 1e-6 * sigma:
+            # (near) stationary but not a minimum: leave along negative curvature
+            j = next(i for i, v in enumerate(d) if not v > 0.0)
+            v = _negative_direction(d, m, j)
+            v *= 0.1 / max(np.max(np.abs(v)), 1e-300)
+            best = None
+            for sign in (1.0, -1.0):
+                for _ in range(30):
+                    trial = theta.copy()
+                    trial[1:] += sign * v
+                    e_try = energy(trial)
+                    if e_try < e_cur:
+                        break
+                    v *= 0.5
+                if e_try < e_cur and (best is None or e_try < best[0]):
+                    best = (e_try, trial)
+            if best is None:
+                raise SolverError("forward_statics: stuck at a stationary point that is not a "
+                                  "minimum (no descent along negative curvature)", info)
+            e_cur, theta = best
+            info["saddle_escapes"] += 1
+            if info["saddle_escapes"] > 20:
+                break
+            continue
+        tau = 0.0 if pd else max(tau * 0.25, 1e-3 * tau_scale)
+        while not pd:
+            d, m = ldl_factor(diag + tau * k_diag, off + tau * k_off)
+            pd = min(d) > 0.0
+            if not pd:
+                tau *= 4.0
+        if tau > 0.0:
+            info["shifts"] += 1
+        step = ldl_solve(d, m, -grad)
+        big = float(np.max(np.abs(step)))
+        if tau == 0.0 and big <= 1e-14 * (1.0 + np.abs(theta).max()) and res <= 1e-9 * sigma:
+            return theta, info  # Newton has stagnated at the rounding floor
+        if big > 1.0:
+            step /= big
+        slope = float(grad @ step)
+        allowance = 64.0 * np.finfo(float).eps * (abs(e_cur) + sigma * (1.0 + np.abs(theta).max()))
+        alpha = 1.0
+        while True:
+            trial = theta.copy()
+            trial[1:] += alpha * step
+            e_try = energy(trial)
+            if e_try <= e_cur + 1e-4 * alpha * slope + allowance:
+                break
+            alpha *= 0.5
+            if alpha < 1e-12:
+                if res <= 1e-9 * sigma and tau == 0.0:
+                    return theta, info  # at the rounding floor
+                raise SolverError("forward_statics: line search failed "
+                                  f"(moment residual {res:.3g} N m)", info)
+        theta, e_cur = trial, e_try
+    raise SolverError(f"forward_statics: no convergence in {max_iter} iterations "
+                      f"(moment residual {info.get('moment_residual', float('nan')):.3g} N m, "
+                      f"tolerance {tol * sigma:.3g})", info)

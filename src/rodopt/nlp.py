@@ -1,0 +1,570 @@
+r"""Constrained inverse statics as CasADi/IPOPT nonlinear programs.
+
+Two transcriptions of one problem share the interface of :class:`Formulation`:
+
+* :class:`CurvatureNLP` (``"nlp-curvature"``): the paper's coordinates, scaled
+  curvatures and rest curvatures; node positions are cumulative sums of chords,
+  so the Jacobian and the Hessian of the Lagrangian are dense (the reference);
+* :class:`AngleNLP` (``"nlp-angles"``): node angles, lifted node positions and
+  rest turning angles, ordered per node, so every constraint touches a few
+  neighbouring blocks and the KKT matrix is banded: O(N) work per iteration.
+
+The problem (design.md section 5), for a sketch with node positions ``p^``::
+
+    given EI:  minimise  J = sum_i |p_i - p^_i|^2 / L^2  +  w R
+    softest:   minimise  EI / EI_ref  +  w R
+               subject to  rms_i |p_i - p^_i| <= tol      (only if tol > 0)
+    subject to  dE_p = 0                          (equilibrium)
+                lo0 <= k0 <= hi0,  lo <= k <= hi  (bounds)
+                pivots of (H - m' EI K) >= 0      (stability, when constrained)
+                EI_lo <= EI <= EI_hi              (softest)
+
+with the smoothness term ``R = sum_i (L (k0_{i+1} - k0_i))^2``, ``H`` the
+tridiagonal node-angle Hessian, ``K`` its elastic part per unit EI
+(:func:`rodopt.stability.elastic_stiffness`) and ``m' = m/(1+m)`` for a
+stability margin ``m``: the constraint says ``min_eigenvalue >= m' EI``, that
+is ``EI >= (1+m) EI_c`` for the equilibrium's critical stiffness ``EI_c``.
+With ``tol = 0`` the softest problem keeps the sketch as the equilibrium: the
+shape variables are fixed through ``lbx = ubx``.
+
+Scaling (so that IPOPT's tolerances mean something): positions are measured
+in units of ``L`` relative to the clamp; the equilibrium residual of node ``m``
+is divided by ``sigma h_m / L`` with the moment scale ``sigma = q L^2 + EI_ref/L``
+and the dual cell length ``h_m = (l_{m-1} + l_m)/2`` (``l_N = 0``); chord
+residuals are divided by ``l_i``; pivots are multiplied by ``L/(N EI_ref)``
+(dimensionless, about 1 to 2 for a straight weightless rod).
+
+Each solver is built once per ``(formulation, N, flags)`` and cached
+(:func:`get_formulation`); all data enter as the parameter vector ``p``, all
+bounds through ``lbx/ubx/lbg/ubg``.
+"""
+
+import enum
+import time
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+
+from .energy import gradient_angles, gradient_curvatures_expr, hessian_angles
+from .errors import InfeasibleError, SolverError
+from .geometry import chords
+from .moments import rotated_moments
+
+__all__ = [
+    "Method",
+    "Flags",
+    "ProblemData",
+    "NLPSolution",
+    "Formulation",
+    "CurvatureNLP",
+    "AngleNLP",
+    "get_formulation",
+    "IPOPT_DEFAULTS",
+]
+
+#: IPOPT options every formulation starts from (copied, never mutated).
+IPOPT_DEFAULTS = {
+    "ipopt.print_level": 0,
+    "ipopt.sb": "yes",
+    "print_time": False,
+    "ipopt.tol": 1e-11,
+    "ipopt.constr_viol_tol": 1e-11,
+    "ipopt.acceptable_tol": 1e-8,
+    "ipopt.acceptable_constr_viol_tol": 1e-9,
+    "ipopt.max_iter": 500,
+    "ipopt.mu_strategy": "adaptive",
+}
+
+_SUCCESS = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+_INFEASIBLE = ("Infeasible_Problem_Detected",)
+
+
+class Method(str, enum.Enum):
+    """Names of the inverse-statics formulations."""
+
+    CLOSED_FORM = "closed-form"
+    NLP_CURVATURE = "nlp-curvature"
+    NLP_ANGLES = "nlp-angles"
+
+
+@dataclass(frozen=True)
+class Flags:
+    """Structural options: each combination is its own NLP (and cache entry).
+
+    Attributes
+    ----------
+    stability : bool
+        Lift the pivots of the stability-margin matrix and bound them below.
+    softest : bool
+        EI is an unknown and the objective is EI (plus smoothness).
+    shape_constraint : bool
+        ``softest`` only: bound the rms node error by ``tol`` (else the shape is
+        fixed to the sketch through the variable bounds).
+    curvature_bounds : bool
+        ``nlp-angles`` only: add the linear curvature rows (in ``nlp-curvature``
+        curvatures are variables and are bounded directly).
+    """
+
+    stability: bool = False
+    softest: bool = False
+    shape_constraint: bool = False
+    curvature_bounds: bool = False
+
+
+@dataclass(frozen=True)
+class ProblemData:
+    """Numbers of one constrained inverse-statics problem.
+
+    Attributes
+    ----------
+    lengths : ndarray, shape (N,)
+    target : ndarray, shape (N+1, 2)
+        Sketch node positions; ``target[0]`` is the clamp.
+    theta0 : float
+    EI : float
+        The given stiffness, or the reference stiffness ``EI_ref`` (softest).
+    q : float
+        Weight per unit length.
+    rest_bounds, curvature_bounds : (ndarray, ndarray), each shape (N,)
+        Lower and upper bounds (``-inf``/``inf`` when open).
+    stiffness_bounds : (float, float)
+    smoothness : float
+        ``w >= 0``.
+    margin : float
+        Stability margin ``m >= 0`` (``EI >= (1+m) EI_c``).
+    shape_tolerance : float
+        rms node-error bound (softest), length units.
+    """
+
+    lengths: np.ndarray
+    target: np.ndarray
+    theta0: float
+    EI: float
+    q: float
+    rest_bounds: tuple
+    curvature_bounds: tuple
+    stiffness_bounds: tuple = (0.0, np.inf)
+    smoothness: float = 0.0
+    margin: float = 0.0
+    shape_tolerance: float = 0.0
+
+    @property
+    def length(self):
+        return float(self.lengths.sum())
+
+    @property
+    def sigma(self):
+        """Moment scale ``q L^2 + EI/L`` (N m)."""
+        total = self.length
+        return self.q * total**2 + self.EI / total
+
+
+@dataclass(frozen=True)
+class NLPSolution:
+    """What a formulation returns: the solution in physical units and stats."""
+
+    angles: np.ndarray          # (N+1,) node angles of the equilibrium
+    rest_curvatures: np.ndarray  # (N,)
+    EI: float
+    objective: float
+    stats: dict
+
+
+def _sx():
+    import casadi
+
+    return casadi
+
+
+def _stack_blocks(rows):
+    """Interleave equal-length column vectors per index: [a_0, b_0, a_1, b_1, ...]."""
+    ca = _sx()
+    return ca.vec(ca.horzcat(*rows).T)
+
+
+class Formulation:
+    """Interface shared by the NLP transcriptions.
+
+    Subclasses define :meth:`_variables`, :meth:`_start`, :meth:`_bounds` and
+    set ``self.layout`` / ``self.constraint_layout`` (names per block). The
+    solver is compiled once in ``__init__``; :meth:`solve` only fills numbers.
+    """
+
+    name = None
+    #: CasADi symbol class used to build the problem ("SX" or "MX").
+    symbolic = "MX"
+
+    def __init__(self, n, flags, ipopt_options=None):
+        ca = _sx()
+        self.n = int(n)
+        self.flags = flags
+        start = time.perf_counter()
+        self._S = getattr(ca, self.symbolic)
+        self._p = self._S.sym("p", 3 * self.n + 8)
+        x, f, g = self._build()
+        opts = dict(IPOPT_DEFAULTS)
+        opts.update(ipopt_options or {})
+        self._solver = ca.nlpsol(f"{self.name.replace('-', '_')}_{self.n}", "ipopt",
+                                 {"x": x, "p": self._p, "f": f, "g": g}, opts)
+        self.nx, self.ng = int(x.numel()), int(g.numel())
+        self.build_time = time.perf_counter() - start
+
+    # -- parameters -------------------------------------------------------
+    def _unpack(self):
+        """Symbolic data: see :meth:`_parameters` for the order."""
+        n, p = self.n, self._p
+        d = {
+            "l": p[0:n], "X": p[n:2 * n], "Y": p[2 * n:3 * n],
+            "theta0": p[3 * n], "EI_ref": p[3 * n + 1], "q": p[3 * n + 2],
+            "w": p[3 * n + 3], "mfrac": p[3 * n + 4], "sigma": p[3 * n + 5],
+            "tol2": p[3 * n + 6], "L": p[3 * n + 7],
+        }
+        return d
+
+    @staticmethod
+    def _parameters(data):
+        """``p = [l (N), X^ (N), Y^ (N), theta0, EI_ref, q, w, m', sigma, (tol/L)^2, L]``.
+
+        ``X^, Y^`` are the sketch nodes 1..N relative to the clamp, in units of L.
+        """
+        total = data.length
+        rel = (data.target[1:] - data.target[0]) / total
+        return np.concatenate((data.lengths, rel[:, 0], rel[:, 1], [
+            data.theta0, data.EI, data.q, data.smoothness,
+            data.margin / (1.0 + data.margin), data.sigma,
+            (data.shape_tolerance / total) ** 2, total]))
+
+    # -- shared expression pieces ------------------------------------------
+    def _physics(self, d, theta, k0, EI):
+        """Equilibrium residual, stability-matrix entries and positions."""
+        ca = _sx()
+        l = d["l"]
+        full = ca.vertcat(d["theta0"], theta)
+        grad = gradient_angles(l, full, k0, EI, d["q"])
+        diag, off = hessian_angles(l, full, EI, d["q"])
+        inv = 1.0 / l
+        scale = d["L"] / (self.n * d["EI_ref"])
+        kd = inv + ca.vertcat(inv[1:], 0)
+        a_diag = (diag - d["mfrac"] * EI * kd) * scale
+        a_off = (off + d["mfrac"] * EI * inv[1:]) * scale
+        return full, grad, a_diag, a_off
+
+    def _pivot_residual(self, dhat, a_diag, a_off):
+        ca = _sx()
+        prev = ca.vertcat(1.0, dhat[:-1])
+        off2 = ca.vertcat(0.0, a_off * a_off)
+        return dhat - a_diag + off2 / prev
+
+    def _objective(self, d, X, Y, k0, EI):
+        ca = _sx()
+        err = ca.sumsqr(X - d["X"]) + ca.sumsqr(Y - d["Y"])
+        smooth = ca.sumsqr(d["L"] * (k0[1:] - k0[:-1])) if self.n > 1 else 0
+        if self.flags.softest:
+            return EI / d["EI_ref"] + d["w"] * smooth, err / (self.n + 1)
+        return err + d["w"] * smooth, err / (self.n + 1)
+
+    # -- solving ----------------------------------------------------------
+    def dimensions(self):
+        """``(nx, ng, np)``: numbers of variables, constraints and parameters."""
+        return self.nx, self.ng, int(self._p.numel())
+
+    def solve(self, data, start):
+        """Solve for ``data`` from the starting point ``start``.
+
+        Parameters
+        ----------
+        data : ProblemData
+        start : dict
+            ``angles`` (N+1,), ``rest_curvatures`` (N,), ``EI`` (float).
+
+        Returns
+        -------
+        NLPSolution
+
+        Raises
+        ------
+        InfeasibleError
+            IPOPT detected (local) infeasibility.
+        SolverError
+            IPOPT stopped without converging.
+        """
+        x0 = self._start(data, start)
+        lbx, ubx = self._bounds(data, start)
+        lbg, ubg = self._constraint_bounds(data)
+        tic = time.perf_counter()
+        out = self._solver(x0=x0, p=self._parameters(data), lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+        wall = time.perf_counter() - tic
+        raw = self._solver.stats()
+        stats = {
+            "method": self.name, "solver": "ipopt", "status": raw["return_status"],
+            "iterations": int(raw["iter_count"]), "solve_time": wall,
+            "success": bool(raw["success"]), "nx": self.nx, "ng": self.ng,
+        }
+        if raw["return_status"] in _INFEASIBLE:
+            raise InfeasibleError(
+                f"{self.name}: IPOPT reports {raw['return_status']} after "
+                f"{stats['iterations']} iterations: the bounds (and stability margin) admit "
+                "no equilibrium; widen rest_curvature_bounds/curvature_bounds", )
+        if not raw["success"] or raw["return_status"] not in _SUCCESS:
+            raise SolverError(
+                f"{self.name}: IPOPT did not converge (status {raw['return_status']!r}, "
+                f"{stats['iterations']} iterations)", stats)
+        xopt = np.asarray(out["x"]).ravel()
+        gopt = np.asarray(out["g"]).ravel()
+        stats["constraint_violation"] = float(np.max(np.concatenate((
+            np.maximum(lbg - gopt, 0.0), np.maximum(gopt - ubg, 0.0), [0.0]))))
+        angles, k0, EI = self._extract(data, xopt)
+        return NLPSolution(angles=angles, rest_curvatures=k0, EI=EI,
+                           objective=float(out["f"]), stats=stats)
+
+    def _ei_bounds(self, data):
+        lo, hi = data.stiffness_bounds
+        return max(lo, 0.0) / data.EI, hi / data.EI
+
+    def _warm_pivots(self, data, angles, EI):
+        diag, off = hessian_angles(data.lengths, angles, EI, data.q)
+        inv = 1.0 / data.lengths
+        mfrac = data.margin / (1.0 + data.margin)
+        kd = inv.copy()
+        kd[:-1] += inv[1:]
+        scale = data.length / (self.n * data.EI)
+        a_diag = (diag - mfrac * EI * kd) * scale
+        a_off = (off + mfrac * EI * inv[1:]) * scale
+        piv = np.empty(self.n)
+        prev = 1.0
+        for j in range(self.n):
+            piv[j] = a_diag[j] - (a_off[j - 1] ** 2 / prev if j else 0.0)
+            prev = piv[j] if piv[j] > 1e-3 else 1e-3
+            piv[j] = max(piv[j], 1e-3)
+        return piv
+
+
+class AngleNLP(Formulation):
+    r"""``nlp-angles``: node angles and lifted positions, banded KKT.
+
+    Notes
+    -----
+    Dimensions: ``N`` arcs; ``s = 1`` with stability else 0; ``e = 1`` when
+    softest else 0; ``c = 1`` with curvature bounds else 0.
+
+    Decision vector (``N (4 + s) + e`` entries), block ``j = 1..N`` in order::
+
+        [phi0_{j-1}, theta_j, X_j, Y_j, (dhat_j)]   then   (E)
+
+    ``phi0_i = k0_i l_i`` (rest turning angle), ``theta_j`` the node angle
+    (``theta_0`` is the clamp, a parameter), ``(X_j, Y_j) = (p_j - p_0)/L``,
+    ``dhat_j`` the j-th scaled pivot, ``E = EI/EI_ref``.
+
+    Constraints (``N (3 + c + s) + t`` rows, ``t = 1`` for the softest shape
+    tolerance), block ``j = 1..N`` in order::
+
+        [chord_x_j, chord_y_j, equilibrium_j, (curvature_{j-1}), (pivot_j)]  then (shape)
+
+    ``chord_j``: ``(P_j - P_{j-1}) L/l_{j-1} - (Q0, P0)(theta_{j-1}, phi_{j-1}) = 0``;
+    ``equilibrium_j``: ``(dE_p/dtheta_j) L / (sigma h_j) = 0``;
+    ``curvature_{j-1}``: ``L (theta_j - theta_{j-1}) / l_{j-1}`` in ``[lo L, hi L]``;
+    ``pivot_j``: ``dhat_j - A_jj + A_{j-1,j}^2 / dhat_{j-1} = 0``, ``dhat_j >= 0``;
+    ``shape``: ``sum |P - P^|^2 / (N+1) <= (tol/L)^2``.
+    Equilibrium ``j`` involves blocks ``j-1 .. j+1`` only.
+    """
+
+    name = Method.NLP_ANGLES.value
+
+    def _build(self):
+        ca = _sx()
+        n, fl = self.n, self.flags
+        nb = 4 + int(fl.stability)
+        x = self._S.sym("x", nb * n + int(fl.softest))
+        blocks = ca.reshape(x[:nb * n], nb, n)
+        phi0, theta, X, Y = (blocks[r, :].T for r in range(4))
+        d = self._unpack()
+        l, L = d["l"], d["L"]
+        EI = x[-1] * d["EI_ref"] if fl.softest else d["EI_ref"]
+        k0 = phi0 / l
+        full, grad, a_diag, a_off = self._physics(d, theta, k0, EI)
+        (p0, q0), = rotated_moments(full[:-1], full[1:] - full[:-1], 0)
+        Xp = ca.vertcat(0, X[:-1])
+        Yp = ca.vertcat(0, Y[:-1])
+        h = 0.5 * (l + ca.vertcat(l[1:], 0))
+        rows = [(X - Xp) * L / l - q0, (Y - Yp) * L / l - p0, grad * L / (d["sigma"] * h)]
+        names = ["chord_x", "chord_y", "equilibrium"]
+        if fl.curvature_bounds:
+            rows.append(L * (full[1:] - full[:-1]) / l)
+            names.append("curvature")
+        if fl.stability:
+            rows.append(self._pivot_residual(blocks[4, :].T, a_diag, a_off))
+            names.append("pivot")
+        g = _stack_blocks(rows)
+        f, err = self._objective(d, X, Y, k0, EI)
+        if fl.softest and fl.shape_constraint:
+            g = ca.vertcat(g, err)
+        self.layout = ["phi0", "theta", "X", "Y"] + (["dhat"] if fl.stability else [])
+        self.constraint_layout = names
+        self._nb, self._ngb = nb, len(rows)
+        return x, f, g
+
+    def _start(self, data, start):
+        angles = start["angles"]
+        nodes = np.cumsum(chords(data.lengths, angles), axis=0) / data.length
+        cols = [start["rest_curvatures"] * data.lengths, angles[1:], nodes[:, 0], nodes[:, 1]]
+        if self.flags.stability:
+            cols.append(self._warm_pivots(data, angles, start["EI"]))
+        x0 = np.column_stack(cols).ravel()
+        if self.flags.softest:
+            x0 = np.append(x0, start["EI"] / data.EI)
+        return x0
+
+    def _bounds(self, data, start):
+        n, nb = self.n, self._nb
+        lo = np.full((n, nb), -np.inf)
+        hi = np.full((n, nb), np.inf)
+        lo[:, 0], hi[:, 0] = data.rest_bounds[0] * data.lengths, data.rest_bounds[1] * data.lengths
+        if self.flags.softest and not self.flags.shape_constraint:
+            lo[:, 1] = hi[:, 1] = start["angles"][1:]
+        if self.flags.stability:
+            lo[:, 4] = 0.0
+        lbx, ubx = lo.ravel(), hi.ravel()
+        if self.flags.softest:
+            elo, ehi = self._ei_bounds(data)
+            lbx, ubx = np.append(lbx, elo), np.append(ubx, ehi)
+        return lbx, ubx
+
+    def _constraint_bounds(self, data):
+        n, L = self.n, data.length
+        lo = np.zeros((n, self._ngb))
+        hi = np.zeros((n, self._ngb))
+        if self.flags.curvature_bounds:
+            lo[:, 3], hi[:, 3] = data.curvature_bounds[0] * L, data.curvature_bounds[1] * L
+        lbg, ubg = lo.ravel(), hi.ravel()
+        if self.flags.softest and self.flags.shape_constraint:
+            lbg, ubg = np.append(lbg, 0.0), np.append(ubg, (data.shape_tolerance / L) ** 2)
+        return lbg, ubg
+
+    def _extract(self, data, xopt):
+        n, nb = self.n, self._nb
+        blocks = xopt[:nb * n].reshape(n, nb)
+        angles = np.concatenate(([data.theta0], blocks[:, 1]))
+        EI = xopt[-1] * data.EI if self.flags.softest else data.EI
+        return angles, blocks[:, 0] / data.lengths, float(EI)
+
+
+class CurvatureNLP(Formulation):
+    r"""``nlp-curvature``: the paper's coordinates; dense reference formulation.
+
+    Notes
+    -----
+    Decision vector (``N (2 + s) + e`` entries), block ``i = 0..N-1``::
+
+        [K_i, K0_i, (dhat_{i+1})]   then   (E)
+
+    with ``K = k L`` and ``K0 = k0 L`` (dimensionless curvatures). Node angles
+    ``theta = theta0 + cumsum(k l)`` and positions ``p = p_0 + cumsum(chords)``
+    are expressions, so every constraint depends on every ``K_i``.
+
+    Constraints (``N (1 + s) + t`` rows), block ``i``::
+
+        [equilibrium_i, (pivot_{i+1})]   then (shape)
+
+    ``equilibrium_i``: ``(dE_p/dk_i) / (l_i sigma) = 0`` (the bending-moment
+    balance of arc i, computed by suffix sums, ``energy.gradient_curvatures_expr``);
+    pivots and shape as in :class:`AngleNLP`. Curvature bounds are variable bounds.
+    """
+
+    name = Method.NLP_CURVATURE.value
+    symbolic = "MX"
+
+    def _build(self):
+        ca = _sx()
+        n, fl = self.n, self.flags
+        nb = 2 + int(fl.stability)
+        x = self._S.sym("x", nb * n + int(fl.softest))
+        blocks = ca.reshape(x[:nb * n], nb, n)
+        K, K0 = blocks[0, :].T, blocks[1, :].T
+        d = self._unpack()
+        l, L = d["l"], d["L"]
+        EI = x[-1] * d["EI_ref"] if fl.softest else d["EI_ref"]
+        k, k0 = K / L, K0 / L
+        theta = d["theta0"] + ca.cumsum(k * l)
+        full, _, a_diag, a_off = self._physics(d, theta, k0, EI)
+        (p0, q0), = rotated_moments(full[:-1], k * l, 0)
+        X, Y = ca.cumsum(l * q0) / L, ca.cumsum(l * p0) / L
+        eq = gradient_curvatures_expr(k, k0, l, d["theta0"], EI, d["q"]) / (l * d["sigma"])
+        rows, names = [eq], ["equilibrium"]
+        if fl.stability:
+            rows.append(self._pivot_residual(blocks[2, :].T, a_diag, a_off))
+            names.append("pivot")
+        g = _stack_blocks(rows)
+        f, err = self._objective(d, X, Y, k0, EI)
+        if fl.softest and fl.shape_constraint:
+            g = ca.vertcat(g, err)
+        self.layout = ["K", "K0"] + (["dhat"] if fl.stability else [])
+        self.constraint_layout = names
+        self._nb, self._ngb = nb, len(rows)
+        return x, f, g
+
+    def _start(self, data, start):
+        L = data.length
+        angles = start["angles"]
+        cols = [np.diff(angles) / data.lengths * L, start["rest_curvatures"] * L]
+        if self.flags.stability:
+            cols.append(self._warm_pivots(data, angles, start["EI"]))
+        x0 = np.column_stack(cols).ravel()
+        if self.flags.softest:
+            x0 = np.append(x0, start["EI"] / data.EI)
+        return x0
+
+    def _bounds(self, data, start):
+        n, nb, L = self.n, self._nb, data.length
+        lo = np.full((n, nb), -np.inf)
+        hi = np.full((n, nb), np.inf)
+        lo[:, 0], hi[:, 0] = data.curvature_bounds[0] * L, data.curvature_bounds[1] * L
+        lo[:, 1], hi[:, 1] = data.rest_bounds[0] * L, data.rest_bounds[1] * L
+        if self.flags.softest and not self.flags.shape_constraint:
+            lo[:, 0] = hi[:, 0] = np.diff(start["angles"]) / data.lengths * L
+        if self.flags.stability:
+            lo[:, 2] = 0.0
+        lbx, ubx = lo.ravel(), hi.ravel()
+        if self.flags.softest:
+            elo, ehi = self._ei_bounds(data)
+            lbx, ubx = np.append(lbx, elo), np.append(ubx, ehi)
+        return lbx, ubx
+
+    def _constraint_bounds(self, data):
+        lbg = np.zeros(self.n * self._ngb)
+        ubg = np.zeros(self.n * self._ngb)
+        if self.flags.softest and self.flags.shape_constraint:
+            lbg = np.append(lbg, 0.0)
+            ubg = np.append(ubg, (data.shape_tolerance / data.length) ** 2)
+        return lbg, ubg
+
+    def _extract(self, data, xopt):
+        n, nb, L = self.n, self._nb, data.length
+        blocks = xopt[:nb * n].reshape(n, nb)
+        angles = np.concatenate(([data.theta0], data.theta0 + np.cumsum(blocks[:, 0] / L * data.lengths)))
+        EI = xopt[-1] * data.EI if self.flags.softest else data.EI
+        return angles, blocks[:, 1] / L, float(EI)
+
+
+_CLASSES = {Method.NLP_ANGLES: AngleNLP, Method.NLP_CURVATURE: CurvatureNLP}
+
+
+@lru_cache(maxsize=32)
+def _cached(method, n, flags):
+    return _CLASSES[method](n, flags)
+
+
+def get_formulation(method, n, flags):
+    """The compiled formulation for ``(method, N, flags)``, built on first use.
+
+    Returns
+    -------
+    (Formulation, bool)
+        The formulation and whether it was freshly built by this call.
+    """
+    method = Method(method)
+    if method not in _CLASSES:
+        raise ValueError(f"method: {method.value!r} is not an NLP formulation")
+    before = _cached.cache_info().misses
+    form = _cached(method, int(n), flags)
+    return form, _cached.cache_info().misses > before

@@ -1,0 +1,451 @@
+r"""Inverse and forward statics of a super-circle under gravity.
+
+* :func:`inverse_statics`: rest curvatures ``k0`` that make a sketch a (stable)
+  equilibrium. Without bounds this is the O(N) closed form
+  ``k0_j = k_j + (1/(EI l_j)) dE_g/dk_j`` and the equilibrium is the sketch;
+  with bounds, the stable equilibrium closest to the sketch, a CasADi/IPOPT
+  NLP (:mod:`rodopt.nlp`). ``stiffness="softest"`` looks for the least
+  stiffness instead.
+* :func:`forward_statics`: the stable equilibrium reached from a starting
+  shape, by globalised Newton with tridiagonal systems (:mod:`rodopt._newton`).
+
+Stability margin ``m`` (keyword ``stability_margin``): an equilibrium is
+"stable with margin m" when ``EI >= (1 + m) EI_c``, ``EI_c`` its critical
+stiffness; equivalently ``min_eigenvalue >= m/(1+m) EI``.
+"""
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import _validate as V
+from ._newton import moment_residual, newton_statics
+from .energy import equilibrium_rest_curvatures, gradient, hessian_angles
+from .errors import InfeasibleError, InputError, SolverError
+from .geometry import ArcSpline, node_angles
+from .material import Material
+from .nlp import Flags, Method, ProblemData, get_formulation
+from .stability import critical_stiffness, ldl_pivots, stability
+
+__all__ = ["InverseResult", "inverse_statics", "forward_statics"]
+
+
+@dataclass(frozen=True)
+class InverseResult:
+    """Outcome of :func:`inverse_statics`.
+
+    Attributes
+    ----------
+    rest_curvatures : ndarray, shape (N,)
+        Rest curvatures ``k0`` (1/length).
+    equilibrium : ArcSpline
+        The equilibrium shape (the sketch itself when no bound is active).
+    residual : float
+        ``max_j |dE_p/dk_j|`` at ``(equilibrium, rest_curvatures)`` (N m^2).
+    stable : bool
+        Hessian of ``E_p`` positive definite at the equilibrium.
+    min_eigenvalue : float
+        Smallest eigenvalue of the curvature Hessian in the elastic metric
+        (N m^2, see :mod:`rodopt.stability`); ``EI - critical_stiffness``.
+    critical_stiffness : float
+        Least EI for which the equilibrium shape is stable (N m^2).
+    shape_error : float
+        Largest node distance between equilibrium and sketch (length).
+    material : Material
+        The material used (its ``EI`` is the result when ``stiffness="softest"``).
+    stats : dict
+        ``method``, ``solver``, ``status``, ``iterations``, ``wall_time``,
+        ``build_time`` (s), ``shape_rms``, ``moment_residual`` (N m, ``max |dE/dk_j|/l_j``),
+        and for NLPs ``nlp_moment_residual`` (before the closed-form polish of
+        ``k0``), ``bound_violation`` and IPOPT's numbers.
+    """
+
+    rest_curvatures: np.ndarray
+    equilibrium: ArcSpline
+    residual: float
+    stable: bool
+    min_eigenvalue: float
+    critical_stiffness: float
+    shape_error: float
+    material: Material
+    stats: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        k0 = np.array(self.rest_curvatures, dtype=float)
+        k0.flags.writeable = False
+        object.__setattr__(self, "rest_curvatures", k0)
+
+    def to_dict(self):
+        """JSON-ready plain-Python representation."""
+        return {
+            "rest_curvatures": self.rest_curvatures.tolist(),
+            "equilibrium": self.equilibrium.to_dict(),
+            "residual": self.residual, "stable": self.stable,
+            "min_eigenvalue": self.min_eigenvalue,
+            "critical_stiffness": self.critical_stiffness,
+            "shape_error": self.shape_error, "material": self.material.to_dict(),
+            "stats": {k: v for k, v in self.stats.items()
+                      if isinstance(v, (str, int, float, bool, type(None)))},
+        }
+
+
+# ---------------------------------------------------------------------------
+# validation
+
+def _bound_side(name, value, n, default):
+    if value is None:
+        return np.full(n, default)
+    try:
+        arr = np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        raise InputError(f"{name}: expected a number or an array of {n} numbers, "
+                         f"got {value!r}") from None
+    if arr.ndim == 0:
+        arr = np.full(n, float(arr))
+    if arr.shape != (n,):
+        raise InputError(f"{name}: expected a scalar or shape ({n},), got shape {arr.shape}")
+    if np.isnan(arr).any():
+        raise InputError(f"{name}: expected numbers or +-inf, got nan at index {int(np.argmax(np.isnan(arr)))}")
+    return arr
+
+
+def _bounds(name, value, n):
+    """``(lo, hi)`` arrays from None or a pair of scalars/arrays/None."""
+    if value is None:
+        return np.full(n, -np.inf), np.full(n, np.inf), False
+    if isinstance(value, (str, bytes)) or not hasattr(value, "__len__") or len(value) != 2:
+        raise InputError(f"{name}: expected a (lower, upper) pair, got {value!r}")
+    lo = _bound_side(f"{name}[0]", value[0], n, -np.inf)
+    hi = _bound_side(f"{name}[1]", value[1], n, np.inf)
+    if (lo == np.inf).any() or (hi == -np.inf).any():
+        raise InputError(f"{name}: a lower bound of +inf or an upper bound of -inf admits nothing")
+    bad = np.flatnonzero(lo > hi)
+    if bad.size:
+        j = int(bad[0])
+        raise InfeasibleError(f"{name}: lower bound {lo[j]} exceeds upper bound {hi[j]} "
+                              f"at index {j} (inverted bounds)")
+    return lo, hi, bool(np.isfinite(lo).any() or np.isfinite(hi).any())
+
+
+def _stiffness_bounds(value):
+    if value is None:
+        return 0.0, np.inf
+    if isinstance(value, (str, bytes)) or not hasattr(value, "__len__") or len(value) != 2:
+        raise InputError(f"stiffness_bounds: expected a (lower, upper) pair, got {value!r}")
+    lo = 0.0 if value[0] is None else V.real_scalar("stiffness_bounds[0]", value[0], nonnegative=True)
+    hi = np.inf if value[1] is None or value[1] == np.inf else V.real_scalar(
+        "stiffness_bounds[1]", value[1], positive=True)
+    if lo > hi:
+        raise InfeasibleError(f"stiffness_bounds: lower bound {lo} exceeds upper bound {hi}")
+    return lo, hi
+
+
+def _check_material(material, need_EI):
+    if not isinstance(material, Material):
+        raise InputError(f"material: expected a rodopt.Material, got {type(material).__name__}")
+    if need_EI and material.EI is None:
+        raise InputError("material.EI: expected a positive bending stiffness with "
+                         "stiffness='given', got None (or use stiffness='softest')")
+
+
+def _violation(values, lo, hi):
+    return float(np.max(np.concatenate((lo - values, values - hi, [0.0]))))
+
+
+# ---------------------------------------------------------------------------
+# results
+
+def _result(spline, equilibrium, k0, material, stats, tic):
+    q = material.q
+    report = stability(equilibrium, material)
+    total = equilibrium.length
+    moment = moment_residual(equilibrium.lengths, equilibrium.angles(), k0, material.EI, q)
+    dist = np.linalg.norm(equilibrium.nodes() - spline.nodes(), axis=1)
+    stats = dict(stats)
+    stats.update(shape_rms=float(np.sqrt(np.mean(dist**2))), moment_residual=moment,
+                 relative_moment_residual=moment / (q * total**2 + material.EI / total),
+                 min_pivot=report.min_pivot, wall_time=time.perf_counter() - tic)
+    return InverseResult(
+        rest_curvatures=k0, equilibrium=equilibrium,
+        residual=float(np.max(np.abs(gradient(equilibrium, k0, material)))),
+        stable=report.stable, min_eigenvalue=report.min_eigenvalue,
+        critical_stiffness=report.critical_stiffness, shape_error=float(dist.max()),
+        material=material, stats=stats)
+
+
+def _closed_stats(status="closed form"):
+    return {"method": Method.CLOSED_FORM.value, "solver": "closed-form", "status": status,
+            "iterations": 0, "build_time": 0.0}
+
+
+def _softest_exact(spline, q, rest, curv, ei_bounds, margin):
+    """Least EI keeping the sketch itself a stable equilibrium within the bounds.
+
+    ``k0(EI) = k + c / EI`` is linear in ``t = 1/EI``; each rest bound is an
+    interval of ``t``; stability with margin is ``t <= 1/((1+m) EI_c)``.
+    """
+    k = spline.curvatures
+    bad = np.flatnonzero((k < curv[0]) | (k > curv[1]))
+    if bad.size:
+        j = int(bad[0])
+        raise InfeasibleError(
+            f"curvature_bounds: the sketch's curvature {k[j]:.6g} at index {j} lies outside "
+            f"[{curv[0][j]:.6g}, {curv[1][j]:.6g}]; with stiffness='softest' and "
+            "shape_tolerance=0 the sketch must stay the equilibrium (give shape_tolerance > 0)")
+    c = equilibrium_rest_curvatures(spline, 1.0, q) - k
+    ec = critical_stiffness(spline, 1.0, q) if q > 0 else 0.0
+    t_lo = 0.0 if ei_bounds[1] == np.inf else 1.0 / ei_bounds[1]
+    t_hi = np.inf if ei_bounds[0] == 0.0 else 1.0 / ei_bounds[0]
+    if ec > 0:
+        t_hi = min(t_hi, 1.0 / ((1.0 + margin) * ec))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        a, b = (rest[0] - k) / c, (rest[1] - k) / c
+    pos, neg, zero = c > 0, c < 0, c == 0
+    if np.any(zero & ((k < rest[0]) | (k > rest[1]))):
+        j = int(np.flatnonzero(zero & ((k < rest[0]) | (k > rest[1])))[0])
+        raise InfeasibleError(f"rest_curvature_bounds: index {j} needs k0 = {k[j]:.6g} "
+                              "for every EI, outside the bounds")
+    lows = np.concatenate((a[pos], b[neg], [t_lo]))
+    highs = np.concatenate((b[pos], a[neg], [t_hi]))
+    lo, hi = float(np.max(lows)), float(np.min(highs))
+    if hi == np.inf:
+        raise InputError("stiffness='softest': the sketch is a stable equilibrium for every "
+                         "EI > 0 within the bounds (critical stiffness 0); give "
+                         "stiffness_bounds=(EI_min, EI_max) with EI_min > 0")
+    if hi < lo * (1.0 - 1e-12) or hi <= 0.0:
+        raise InfeasibleError(
+            "stiffness='softest': no EI within stiffness_bounds keeps the sketch a stable "
+            f"equilibrium with rest curvatures in bounds (1/EI must lie in [{lo:.6g}, {hi:.6g}]); "
+            "widen the bounds or give shape_tolerance > 0")
+    return 1.0 / hi, ec
+
+
+# ---------------------------------------------------------------------------
+# inverse statics
+
+def inverse_statics(spline, material, *, rest_curvature_bounds=None, curvature_bounds=None,
+                    stability="check", stiffness="given", method="auto",
+                    stiffness_bounds=None, smoothness=0.0, stability_margin=0.01,
+                    shape_tolerance=0.0):
+    """Rest curvatures whose stable equilibrium is (closest to) the sketch.
+
+    Parameters
+    ----------
+    spline : ArcSpline
+        The sketch (N >= 1 arcs).
+    material : Material
+        ``EI`` is used with ``stiffness="given"``; ignored (may be None) when softest.
+    rest_curvature_bounds, curvature_bounds : (lo, hi), optional
+        Bounds on ``k0`` and on the equilibrium's curvatures ``k`` (1/length):
+        scalars or shape (N,) arrays, None or +-inf for open sides.
+    stability : {"check", "enforce"}
+        Report stability, or constrain the NLP to ``EI >= (1+m) EI_c``.
+    stiffness : {"given", "softest"}
+        ``"softest"``: the least EI in ``stiffness_bounds`` whose equilibrium is
+        stable with margin ``m`` (always enforced). With ``shape_tolerance = 0``
+        the sketch must stay the equilibrium (O(N) closed form: ``(1+m) EI_c``
+        without bounds); with ``shape_tolerance > 0`` an NLP minimises EI subject
+        to ``rms node error <= shape_tolerance``.
+    method : {"auto", "closed-form", "nlp-angles", "nlp-curvature"}
+        ``"auto"``: the closed form when it satisfies every bound (and the
+        stability requirement), else ``"nlp-angles"``.
+    stiffness_bounds : (float, float), optional
+        ``(EI_min, EI_max)`` for ``stiffness="softest"``; default ``(0, inf)``.
+    smoothness : float
+        Weight ``w >= 0`` of ``sum (L (k0_{i+1} - k0_i))^2`` in the NLP objective.
+    stability_margin : float
+        ``m >= 0``: see the module docstring.
+    shape_tolerance : float
+        rms node error allowed with ``stiffness="softest"`` (length units).
+
+    Returns
+    -------
+    InverseResult
+
+    Raises
+    ------
+    InputError
+        Bad arguments (the message names the field and the value).
+    InfeasibleError
+        Inverted or contradictory bounds; IPOPT found the NLP infeasible.
+    SolverError
+        IPOPT did not converge.
+    """
+    tic = time.perf_counter()
+    if not isinstance(spline, ArcSpline):
+        raise InputError(f"spline: expected an ArcSpline, got {type(spline).__name__}")
+    stab = V.choice("stability", stability, ("check", "enforce"))
+    stiff = V.choice("stiffness", stiffness, ("given", "softest"))
+    meth = V.choice("method", method, ("auto",) + tuple(m.value for m in Method))
+    _check_material(material, need_EI=stiff == "given")
+    n = spline.n_segments
+    rest = _bounds("rest_curvature_bounds", rest_curvature_bounds, n)
+    curv = _bounds("curvature_bounds", curvature_bounds, n)
+    w = V.real_scalar("smoothness", smoothness, nonnegative=True)
+    margin = V.real_scalar("stability_margin", stability_margin, nonnegative=True)
+    tol = V.real_scalar("shape_tolerance", shape_tolerance, nonnegative=True)
+    if stiff == "given" and stiffness_bounds is not None:
+        raise InputError("stiffness_bounds: only meaningful with stiffness='softest'")
+    ei_bounds = _stiffness_bounds(stiffness_bounds)
+    q = material.q
+    k = spline.curvatures
+    bounded = rest[2] or curv[2]
+
+    if stiff == "given":
+        EI = material.EI
+        k0 = equilibrium_rest_curvatures(spline, EI, q)
+        violations = []
+        if _violation(k0, rest[0], rest[1]) > 0:
+            violations.append("the closed-form rest curvatures violate rest_curvature_bounds")
+        if _violation(k, curv[0], curv[1]) > 0:
+            violations.append("the sketch's curvatures violate curvature_bounds")
+        if stab == "enforce":
+            ec = critical_stiffness(spline, material.rhoS, material.g)
+            if not EI >= (1.0 + margin) * ec or ec == np.inf:
+                violations.append(f"the sketch is not stable with margin {margin} "
+                                  f"(EI = {EI:.6g} < (1+m) EI_c = {(1 + margin) * ec:.6g})")
+        if meth == Method.CLOSED_FORM.value and violations:
+            raise InfeasibleError(f"method='closed-form': {'; '.join(violations)}; "
+                                  "use method='auto' or an NLP formulation")
+        if meth in ("auto", Method.CLOSED_FORM.value) and not violations:
+            return _result(spline, spline, k0, material, _closed_stats(), tic)
+        flags = Flags(stability=stab == "enforce", curvature_bounds=curv[2])
+        start = {"angles": _clipped_angles(spline, curv), "EI": EI,
+                 "rest_curvatures": np.clip(k0, rest[0], rest[1])}
+        data_EI = EI
+    else:
+        if tol == 0.0:
+            EI, _ = _softest_exact(spline, q, rest, curv, ei_bounds, margin)
+            if meth in ("auto", Method.CLOSED_FORM.value):
+                k0 = equilibrium_rest_curvatures(spline, EI, q)
+                return _result(spline, spline, k0, material.with_EI(EI),
+                               _closed_stats("softest, sketch kept"), tic)
+            # NLP with the shape fixed: start from the plain critical stiffness
+            ec = critical_stiffness(spline, material.rhoS, material.g)
+            guess = min(max((1.0 + margin) * ec, ei_bounds[0], 1e-300), ei_bounds[1])
+        else:
+            if meth == Method.CLOSED_FORM.value:
+                raise InputError("method='closed-form': shape_tolerance > 0 needs an NLP "
+                                 f"formulation, got shape_tolerance={tol}")
+            try:
+                guess, _ = _softest_exact(spline, q, rest, curv, ei_bounds, margin)
+            except (InfeasibleError, InputError):
+                ec = critical_stiffness(spline, material.rhoS, material.g)
+                guess = (1.0 + margin) * ec if ec > 0 else max(ei_bounds[0], 1.0)
+                guess = min(max(guess, ei_bounds[0]), ei_bounds[1])
+        if not guess > 0:
+            raise InputError("stiffness='softest': no positive reference stiffness; give "
+                             "stiffness_bounds=(EI_min, EI_max) with EI_min > 0")
+        data_EI = EI = guess
+        flags = Flags(stability=True, softest=True, shape_constraint=tol > 0,
+                      curvature_bounds=curv[2] and tol > 0)
+        start = {"angles": spline.angles() if tol == 0 else _clipped_angles(spline, curv),
+                 "EI": EI, "rest_curvatures": np.clip(
+                     equilibrium_rest_curvatures(spline, EI, q), rest[0], rest[1])}
+    if flags.stability and not flags.softest:
+        start = _stable_start(spline, start, q, margin)
+    form_name = Method.NLP_ANGLES.value if meth == "auto" else meth
+    data = ProblemData(lengths=spline.lengths, target=spline.nodes(), theta0=spline.theta0,
+                       EI=data_EI, q=q, rest_bounds=rest[:2], curvature_bounds=curv[:2],
+                       stiffness_bounds=ei_bounds, smoothness=w, margin=margin,
+                       shape_tolerance=tol)
+    if form_name == Method.NLP_CURVATURE.value:
+        flags = Flags(stability=flags.stability, softest=flags.softest,
+                      shape_constraint=flags.shape_constraint)
+    form, built = get_formulation(form_name, n, flags)
+    sol = form.solve(data, start)
+    mat = material.with_EI(sol.EI)
+    equilibrium = ArcSpline.from_angles(spline.lengths, sol.angles, spline.origin)
+    nlp_res = moment_residual(spline.lengths, sol.angles, sol.rest_curvatures, sol.EI, q)
+    # polish: the rest curvatures that make the NLP's shape an exact equilibrium
+    k0 = equilibrium_rest_curvatures(equilibrium, sol.EI, q)
+    stats = dict(sol.stats)
+    stats.update(build_time=form.build_time if built else 0.0, bounded=bounded,
+                 nlp_moment_residual=nlp_res, polish_change=float(np.max(np.abs(k0 - sol.rest_curvatures))),
+                 bound_violation=max(_violation(k0, rest[0], rest[1]),
+                                     _violation(equilibrium.curvatures, curv[0], curv[1])),
+                 objective=sol.objective)
+    return _result(spline, equilibrium, k0, mat, stats, tic)
+
+
+def _stable_start(spline, start, q, margin):
+    """Replace an unstable starting shape by the equilibrium Newton reaches from it.
+
+    An interior-point method started where the stability pivots are negative
+    crawls (the pivot rows are far from consistent); the forward-statics
+    equilibrium of the clipped rest curvatures is stable and a cheap O(N) start.
+    """
+    EI = start["EI"]
+    diag, off = hessian_angles(spline.lengths, start["angles"], EI / (1.0 + margin), q)
+    if np.all(ldl_pivots(diag, off) > 0):
+        return start
+    try:
+        angles, _ = newton_statics(spline.lengths, start["rest_curvatures"], EI, q, start["angles"])
+    except SolverError:
+        return start
+    return dict(start, angles=angles)
+
+
+def _clipped_angles(spline, curv):
+    k = np.clip(spline.curvatures, curv[0], curv[1])
+    return node_angles(spline.lengths, k, spline.theta0)
+
+
+# ---------------------------------------------------------------------------
+# forward statics
+
+def forward_statics(lengths, rest_curvatures, material, theta0=0.0, origin=(0.0, 0.0),
+                    initial=None, *, tol=1e-12, max_iter=200, full_output=False):
+    """The stable equilibrium reached from ``initial`` under gravity.
+
+    Parameters
+    ----------
+    lengths : array_like, shape (N,)
+        Arc lengths, positive.
+    rest_curvatures : array_like, shape (N,)
+        Rest curvatures ``k0`` (1/length).
+    material : Material
+        ``EI`` must be set.
+    theta0 : float
+        Clamp angle (radians).
+    origin : array_like, shape (2,)
+        Clamp position.
+    initial : ArcSpline or array_like of shape (N,), optional
+        Starting shape (an ArcSpline with the same lengths, or its curvatures);
+        default the rest shape.
+    tol : float
+        Stop when ``max_j |dE_p/dk_j|/l_j <= tol (q L^2 + EI/L)``.
+    max_iter : int
+    full_output : bool
+        Also return the Newton statistics.
+
+    Returns
+    -------
+    ArcSpline, or (ArcSpline, dict) with ``full_output``.
+
+    Raises
+    ------
+    InputError, SolverError
+    """
+    lengths = V.real_array("lengths", lengths, min_size=1, positive=True)
+    n = lengths.size
+    k0 = V.real_array("rest_curvatures", rest_curvatures, shape=(n,))
+    _check_material(material, need_EI=True)
+    theta0 = V.real_scalar("theta0", theta0)
+    origin = V.point2("origin", origin)
+    tol = V.real_scalar("tol", tol, positive=True)
+    if initial is None:
+        start = k0
+    elif isinstance(initial, ArcSpline):
+        if initial.n_segments != n or not np.allclose(initial.lengths, lengths, rtol=1e-12, atol=0):
+            raise InputError(f"initial: expected an ArcSpline with the same {n} lengths, got {initial!r}")
+        start = initial.curvatures
+    else:
+        start = V.real_array("initial", initial, shape=(n,))
+    tic = time.perf_counter()
+    angles, info = newton_statics(lengths, k0, material.EI, material.q,
+                                  node_angles(lengths, start, theta0), tol=tol, max_iter=max_iter)
+    info["wall_time"] = time.perf_counter() - tic
+    out = ArcSpline.from_angles(lengths, angles, origin)
+    return (out, info) if full_output else out
