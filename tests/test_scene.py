@@ -17,6 +17,8 @@ points = [[0, 0], [1, 0.5], [2, 0.6]]
 [material]
 EI = 1.0
 rhoS = 0.1
+[fit]
+segments = 2
 """
 
 
@@ -40,7 +42,7 @@ def test_minimal_scene_defaults(tmp_path):
     assert scene.name == "my-rod"
     assert scene.sketch.points.shape == (3, 2)
     assert scene.sketch.scale == 1.0 and not scene.sketch.flip_y and not scene.sketch.reverse
-    assert scene.fit.segments is None and scene.fit.method == "auto"
+    assert scene.fit.segments == 2 and scene.fit.method == "auto"
     assert scene.material.EI == 1.0 and scene.material.rhoS == 0.1 and scene.material.g == 9.81
     assert scene.statics.stability == "check" and scene.statics.stiffness == "given"
     assert not scene.statics.bounded
@@ -72,7 +74,7 @@ def test_verify_table_presence_requests_forward_solve(tmp_path):
 def test_relative_paths_resolve_against_scene_file(tmp_path):
     (tmp_path / "sub").mkdir()
     (tmp_path / "sub" / "pts.csv").write_text("x,y\n0,0\n1,1\n")
-    text = "[sketch]\nfile = \"sub/pts.csv\"\n[material]\nEI = 1\nrhoS = 1\n"
+    text = "[sketch]\nfile = \"sub/pts.csv\"\n[material]\nEI = 1\nrhoS = 1\n"  # N from the file
     scene = load_scene(write(tmp_path, text))
     assert scene.sketch.file == tmp_path / "sub" / "pts.csv"
 
@@ -93,7 +95,7 @@ def test_shipped_scenes_load(path):
 
 BAD = [
     ("malformed", "[sketch\npoints = 1", "invalid TOML"),
-    ("unknown key", MINIMAL + "[fit]\nsegmnets = 4\n",
+    ("unknown key", MINIMAL + "segmnets = 4\n",
      "[fit].segmnets: unknown key; did you mean 'segments'?"),
     ("unknown table", MINIMAL + "[statix]\nstability = \"check\"\n",
      "[statix]: unknown table; did you mean 'statics'?"),
@@ -115,13 +117,18 @@ BAD = [
     ("two sources", MINIMAL.replace("[sketch]\n", "[sketch]\nsvg = \"a.svg\"\n"),
      "[sketch]: expected exactly one of points, file, svg, got points and svg"),
     ("no material", "[sketch]\npoints = [[0, 0], [1, 1]]\n", "[material]: missing table"),
+    ("no segments", MINIMAL.replace("segments = 2\n", ""),
+     "[fit]: expected segments or tolerance, got neither"),
+    ("segments with tangents", MINIMAL.replace("[sketch]\n", "[sketch]\ntangents = [[1, 0], [1, 0], [1, 0]]\n")
+     .replace("segments = 2", "segments = 5"),
+     "[fit].segments: expected 2 with [sketch].tangents (the points are the gates), got 5"),
     ("missing EI", MINIMAL.replace("EI = 1.0\n", ""),
      "[material].EI: missing (required unless [statics].stiffness = \"softest\")"),
     ("mixed material", MINIMAL.replace("EI = 1.0", "EI = 1.0\nyoung = 1e9"),
      "[material]: expected EI and rhoS, or young, radius and density, got EI and rhoS and young"),
-    ("segments and tolerance", MINIMAL + "[fit]\nsegments = 3\ntolerance = 0.1\n",
+    ("segments and tolerance", MINIMAL + "tolerance = 0.1\n",
      "[fit]: expected segments or tolerance, got both"),
-    ("zero segments", MINIMAL + "[fit]\nsegments = 0\n",
+    ("zero segments", MINIMAL.replace("segments = 2", "segments = 0"),
      "[fit].segments: expected an integer >= 1, got 0"),
     ("string scale", MINIMAL.replace("[sketch]\n", "[sketch]\nscale = \"mm\"\n"),
      "[sketch].scale: expected a number, got 'mm'"),
@@ -154,7 +161,15 @@ def test_missing_scene_file(tmp_path):
 
 
 def test_parse_scene_from_dict(tmp_path):
-    data = {"sketch": {"points": [[0, 0], [1, 1]]}, "material": {"EI": 1, "rhoS": 1}}
+    data = {"sketch": {"points": [[0, 0], [1, 1]]}, "material": {"EI": 1, "rhoS": 1},
+            "fit": {"segments": 1}}
     scene = parse_scene(data, "inline", folder=tmp_path)
     assert scene.name == "inline"
     np.testing.assert_array_equal(scene.sketch.points, [[0, 0], [1, 1]])
+
+
+def test_method_lists_match_the_library():
+    from rodopt import fitting, nlp, scene
+
+    assert scene.FIT_METHODS == fitting.METHODS
+    assert set(scene.STATICS_METHODS) == {"auto"} | {m.value for m in nlp.Method}

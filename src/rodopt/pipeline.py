@@ -99,6 +99,22 @@ def _rewrap(exc, prefix):
 # sketch
 
 
+def read_context(spec, source="scene"):
+    """Polylines of the ``[sketch].context`` paths (m, y up), for the overview picture."""
+    from . import sketch as loaders
+
+    out = []
+    for path_id in spec.context:
+        try:
+            out.append(loaders.load_svg(spec.svg, path_id, flip_y=spec.flip_y, scale=spec.scale))
+        except RodoptError as exc:
+            text = str(exc)
+            if text.startswith("path_id: "):
+                text = text[len("path_id: "):]
+            raise SceneError(f"{source}: [sketch].context: {text}") from None
+    return out
+
+
 def read_sketch(spec, source="scene"):
     """Points (n, 2) and tangents (n, 2) or None of a ``[sketch]`` table, in metres, y up.
 
@@ -222,12 +238,13 @@ def _spline_dict(spline):
 
 
 def _fit_stage(scene, points, tangents):
-    from . import fit_arcs
+    from .fitting import fit_arcs
 
     f = scene.fit
     try:
         return fit_arcs(points, tangents, f.segments, tolerance=f.tolerance,
-                        max_curvature=f.max_curvature, min_length=f.min_length, method=f.method)
+                        max_curvature=f.max_curvature, min_length=f.min_length, method=f.method,
+                        options=f.options())
     except RodoptError as exc:
         raise _rewrap(exc, f"{scene.source}: [fit]") from None
 
@@ -261,7 +278,7 @@ class _Inverse:
 
 
 def _inverse_stage(scene, spline, material):
-    from . import inverse_statics
+    from .statics import inverse_statics
 
     s = scene.statics
     try:
@@ -301,7 +318,7 @@ def _sweep(spline, material, EI, EI_c, count):
 
 
 def _verify_stage(scene, spline, rest, material):
-    from . import forward_statics
+    from .statics import forward_statics
 
     initial = spline if scene.verify.start == "equilibrium" else None
     try:
@@ -348,9 +365,11 @@ def solve_scene(scene, *, progress=None):
         scene = load_scene(scene)
     clock = _Clock(scene.name, progress)
     t_start = time.perf_counter()
-    points, tangents = clock.stage(
-        "sketch", lambda: read_sketch(scene.sketch, scene.source),
-        lambda r: f"{len(r[0])} points" + (", tangents given" if r[1] is not None else ""))
+    points, tangents, context = clock.stage(
+        "sketch", lambda: read_sketch(scene.sketch, scene.source)
+        + (read_context(scene.sketch, scene.source),),
+        lambda r: f"{len(r[0])} points" + (", tangents given" if r[1] is not None else "")
+        + (f", {len(r[2])} context paths" if r[2] else ""))
     fit = clock.stage(
         "fit", lambda: _fit_stage(scene, points, tangents),
         lambda r: f"{r.spline.n_segments} arcs, rms error {r.rms_error:.3g} m")
@@ -410,7 +429,7 @@ def solve_scene(scene, *, progress=None):
         "residual": float(inverse.residual),
         "shape_error": float(getattr(inverse, "shape_error", 0.0) or 0.0),
         "sketch": {"points": points, "tangents": tangents,
-                   "tangents_given": tangents is not None},
+                   "tangents_given": tangents is not None, "context": context},
         "fit": {"segments": spline.n_segments, "rms_error": float(fit.rms_error),
                 "max_error": float(fit.max_error), "spline": _spline_dict(spline),
                 "stats": _stats(fit)},

@@ -64,6 +64,10 @@ def overview(result):
     ax = fig.add_subplot()
     pts = np.asarray(result["sketch"]["points"], dtype=float)
     fit = result["fit"]["spline"]
+    for i, line in enumerate(result["sketch"].get("context") or []):
+        line = np.asarray(line, dtype=float)
+        ax.plot(line[:, 0], line[:, 1], "-", lw=1.5, color="0.75", zorder=1,
+                label="drawing around the rod" if i == 0 else None)
     ax.plot(pts[:, 0], pts[:, 1], "o", ms=3.5, color=_COLORS["sketch"], zorder=3,
             label=f"sketch ({len(pts)} points)")
     eq = _curve(result["equilibrium"])

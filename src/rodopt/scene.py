@@ -50,8 +50,8 @@ __all__ = [
 PLOTS = ("overview", "curvature", "stability")
 #: Picture formats (``[output].formats``).
 FORMATS = ("png", "svg", "pdf")
-#: Fitting methods accepted by ``[fit].method`` (design.md section 5).
-FIT_METHODS = ("auto", "closed-form", "nlp-curvature", "nlp-angles", "scipy")
+#: Fitting methods accepted by ``[fit].method`` (``rodopt.fitting.METHODS``).
+FIT_METHODS = ("auto", "closed-form", "paper", "nlp", "refine")
 #: Statics methods accepted by ``[statics].method`` (``rodopt.nlp.Method`` and "auto").
 STATICS_METHODS = ("auto", "closed-form", "nlp-angles", "nlp-curvature")
 STABILITY = ("check", "enforce", "none")
@@ -209,6 +209,8 @@ class SketchSpec:
     Coordinates are multiplied by ``scale`` (to metres) after the optional
     y-flip. ``reverse`` clamps the rod at the last drawn point instead of
     the first. ``tangents`` (shape (n, 2)) skip tangent estimation.
+    ``context`` (SVG only): ids of other paths of the drawing, drawn in the
+    overview picture behind the rod (the character a tail belongs to).
     """
 
     points: np.ndarray | None = None
@@ -220,17 +222,38 @@ class SketchSpec:
     scale: float = 1.0
     flip_y: bool = False
     reverse: bool = False
+    context: tuple = ()
 
 
 @dataclass(frozen=True)
 class FitSpec:
-    """``[fit]``: arguments of :func:`rodopt.fit_arcs` (lengths in metres)."""
+    """``[fit]``: arguments of :func:`rodopt.fit_arcs` (lengths in metres).
+
+    ``smoothing`` (m, half-width of the tangent-estimation window) and
+    ``corner_angle`` (degrees; direction change reported as a corner) go to
+    :class:`rodopt.fitting.FitOptions`.
+    """
 
     segments: int | None = None
     tolerance: float | None = None
     max_curvature: float | None = None
     min_length: float | None = None
     method: str = "auto"
+    smoothing: float | None = None
+    corner_angle: float | None = None
+
+    def options(self):
+        """A :class:`rodopt.fitting.FitOptions`, or None for the defaults."""
+        if self.smoothing is None and self.corner_angle is None:
+            return None
+        from .fitting import FitOptions
+
+        kwargs = {}
+        if self.smoothing is not None:
+            kwargs["smoothing"] = self.smoothing
+        if self.corner_angle is not None:
+            kwargs["corner_angle"] = math.radians(self.corner_angle)
+        return FitOptions(**kwargs)
 
 
 @dataclass(frozen=True)
@@ -375,20 +398,42 @@ def _sketch(t, base):
         if (norms == 0).any():
             raise t.error("tangents", f"expected non-zero vectors, got [0, 0] at "
                                       f"index {int(np.argmax(norms == 0))}")
+    context = ()
+    if t.has("context"):
+        if svg is None:
+            raise t.error("context", "only allowed with svg = \"FILE.svg\"")
+        value = t.data["context"]
+        if not isinstance(value, list) or not all(isinstance(v, str) for v in value):
+            raise t.expected("context", "a list of SVG path ids", value)
+        context = tuple(value)
     return SketchSpec(points=points, file=csv, svg=svg, path=path, samples=samples,
+                      context=context,
                       tangents=tangents, scale=t.real("scale", 1.0, positive=True),
                       flip_y=t.boolean("flip_y", svg is not None),
                       reverse=t.boolean("reverse", False))
 
 
-def _fit(t):
+def _fit(t, sketch):
     if t.has("segments") and t.has("tolerance"):
         raise t.error(None, "expected segments or tolerance, got both")
-    return FitSpec(segments=t.integer("segments", minimum=1),
+    spec = FitSpec(segments=t.integer("segments", minimum=1),
                    tolerance=t.real("tolerance", positive=True),
                    max_curvature=t.real("max_curvature", positive=True),
                    min_length=t.real("min_length", positive=True),
-                   method=t.string("method", "auto", options=FIT_METHODS))
+                   method=t.string("method", "auto", options=FIT_METHODS),
+                   smoothing=t.real("smoothing", positive=True),
+                   corner_angle=t.real("corner_angle", positive=True))
+    if sketch.tangents is not None:
+        gates = sketch.tangents.shape[0]
+        if spec.tolerance is not None:
+            raise t.error("tolerance", "not allowed with [sketch].tangents (the points are the "
+                                       "gates, so N is fixed); give segments or nothing")
+        if spec.segments is not None and spec.segments != gates - 1:
+            raise t.error("segments", f"expected {gates - 1} with [sketch].tangents (the points "
+                                      f"are the gates), got {spec.segments}")
+    elif sketch.file is None and spec.segments is None and spec.tolerance is None:
+        raise t.error(None, "expected segments or tolerance, got neither")
+    return spec
 
 
 def _material(t, softest):
@@ -507,12 +552,13 @@ def parse_scene(data, source, folder=None):
                          f"(a folder name), got {name!r}")
     tables = {n: _sub(source, data, n, _KEYS[n]) for n in _TABLES}
     statics = _statics(tables["statics"])
+    sketch = _sketch(tables["sketch"], base)
     return Scene(
         name=name,
         source=source,
         description=top.string("description", ""),
-        sketch=_sketch(tables["sketch"], base),
-        fit=_fit(tables["fit"]),
+        sketch=sketch,
+        fit=_fit(tables["fit"], sketch),
         material=_material(tables["material"], statics.stiffness == "softest"),
         statics=statics,
         verify=_verify(tables["verify"]) if "verify" in data else None,
