@@ -328,6 +328,15 @@ def _verify_stage(scene, spline, rest, material):
         raise _rewrap(exc, f"{scene.source}: [verify]") from None
 
 
+def _describe_fit(r):
+    text = (f"{r.stats.get('method', '?')}, {r.spline.n_segments} arcs, rms error "
+            f"{r.rms_error:.3g} m, max error {r.max_error:.3g} m")
+    corners = r.stats.get("corners") or []
+    if corners:
+        text += f"; {len(corners)} corner(s) in the sketch rounded off (G1 cannot follow them)"
+    return text
+
+
 def _describe_inverse(r):
     text = f"{r.stats.get('method', '?')}, residual {r.residual:.3g}"
     if r.stats.get("iterations"):
@@ -372,7 +381,7 @@ def solve_scene(scene, *, progress=None):
         + (f", {len(r[2])} context paths" if r[2] else ""))
     fit = clock.stage(
         "fit", lambda: _fit_stage(scene, points, tangents),
-        lambda r: f"{r.spline.n_segments} arcs, rms error {r.rms_error:.3g} m")
+        _describe_fit)
     spline = fit.spline
     try:
         material = scene.material.material()

@@ -161,15 +161,16 @@ def stability_margin(result):
     margin = lam / EI
     ax.plot(EI, margin, "-", color="0.4", lw=1.2, label="λ_min / EI")
     ax.plot(EI[stable], margin[stable], "o", ms=4, color="tab:green", label="stable (LDLᵀ pivots > 0)")
-    ax.plot(EI[~stable], margin[~stable], "o", ms=4, color="tab:red", label="unstable")
+    if (~stable).any():
+        ax.plot(EI[~stable], margin[~stable], "o", ms=4, color="tab:red", label="unstable")
     ax.axhline(0.0, color="k", lw=0.8)
     EI_c = result["critical_stiffness"]
     used = result["material"]["EI"]
     if EI_c > 1e-6 * used:
         ax.axvline(EI_c, color="tab:red", ls="--", lw=1.2, label=f"EI_c = {_fmt(EI_c, 'N m²')}")
     else:
-        ax.text(0.02, 0.04, f"EI_c = {_fmt(EI_c, 'N m²')}: gravity alone (nearly) "
-                "stabilises the shape", transform=ax.transAxes, fontsize=8)
+        ax.text(0.02, 0.95, f"EI_c = {_fmt(EI_c, 'N m²')}: stable for every EI > 0",
+                transform=ax.transAxes, fontsize=8, va="top")
     ax.plot([used], [result["min_eigenvalue"] / used], "*", ms=13, color="tab:blue", zorder=5,
             label=f"scene EI = {_fmt(used, 'N m²')}")
     ax.set_xscale("log")
