@@ -11,15 +11,26 @@ Two transcriptions of one problem share the interface of :class:`Formulation`:
 
 The problem (design.md section 5), for a sketch with node positions ``p^``::
 
-    given EI:  minimise  J = sum_i |p_i - p^_i|^2 / L^2  +  w R
+    given EI:  minimise  J  +  w R,
+               J = sum_i |p_i - p^_i|^2 / L^2  +  w_t sum_i (h_i/L)^2 (theta_i - theta^_i)^2
     softest:   minimise  EI / EI_ref  +  w R
-               subject to  rms_i |p_i - p^_i| <= tol      (only if tol > 0)
+               subject to  J / (N+1) <= (tol/L)^2                (only if tol > 0)
     subject to  dE_p = 0                          (equilibrium)
                 lo0 <= k0 <= hi0,  lo <= k <= hi  (bounds)
                 pivots of (H - m' EI K) >= 0      (stability, when constrained)
                 EI_lo <= EI <= EI_hi              (softest)
 
-with the smoothness term ``R = sum_i (L (k0_{i+1} - k0_i))^2``, ``H`` the
+with the smoothness term ``R = sum_i (L (k0_{i+1} - k0_i))^2``, the dual cell
+length ``h_i = (l_{i-1} + l_i)/2`` (``l_N = 0``) and the tangent weight ``w_t``
+(default 1). The tangent term is a regulariser: node positions alone do not
+see the "checkerboard" mode ``theta_i += (-1)^i eps`` (an arc's chord points at
+``theta_i + phi_i/2``, which that mode leaves unchanged; only chord lengths move,
+by ``O(phi eps)``), so without it the rest curvatures of the optimum are
+determined only to ~1e-4 at N = 24 and not at all for straight sketches.
+Scaled by ``h_i``, an angle error counts like the position error ``h_i dtheta``:
+a smooth deviation of size ``delta`` contributes ``O(delta^2/N^2)`` next to the
+positions' ``O(delta^2)``, and a sketch that is itself feasible still has
+``J = 0`` at the closed form. ``H`` the
 tridiagonal node-angle Hessian, ``K`` its elastic part per unit EI
 (:func:`rodopt.stability.elastic_stiffness`) and ``m' = m/(1+m)`` for a
 stability margin ``m``: the constraint says ``min_eigenvalue >= m' EI``, that
@@ -47,6 +58,7 @@ from functools import lru_cache
 import numpy as np
 
 from .energy import gradient_angles, gradient_curvatures_expr, hessian_angles
+from ._newton import moment_residual
 from .errors import InfeasibleError, SolverError
 from .geometry import chords
 from .moments import rotated_moments
@@ -69,11 +81,12 @@ IPOPT_DEFAULTS = {
     "ipopt.sb": "yes",
     "print_time": False,
     "ipopt.tol": 1e-11,
-    "ipopt.constr_viol_tol": 1e-11,
+    "ipopt.constr_viol_tol": 1e-6,
     "ipopt.acceptable_tol": 1e-8,
-    "ipopt.acceptable_constr_viol_tol": 1e-9,
+    "ipopt.acceptable_constr_viol_tol": 1e-5,
     "ipopt.max_iter": 500,
     "ipopt.mu_strategy": "adaptive",
+    "ipopt.bound_relax_factor": 1e-12,
 }
 
 _SUCCESS = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
@@ -121,6 +134,8 @@ class ProblemData:
     lengths : ndarray, shape (N,)
     target : ndarray, shape (N+1, 2)
         Sketch node positions; ``target[0]`` is the clamp.
+    target_angles : ndarray, shape (N+1,)
+        Sketch node angles.
     theta0 : float
     EI : float
         The given stiffness, or the reference stiffness ``EI_ref`` (softest).
@@ -131,6 +146,8 @@ class ProblemData:
     stiffness_bounds : (float, float)
     smoothness : float
         ``w >= 0``.
+    tangent_weight : float
+        ``w_t >= 0`` of the node-angle term of ``J``.
     margin : float
         Stability margin ``m >= 0`` (``EI >= (1+m) EI_c``).
     shape_tolerance : float
@@ -139,6 +156,7 @@ class ProblemData:
 
     lengths: np.ndarray
     target: np.ndarray
+    target_angles: np.ndarray
     theta0: float
     EI: float
     q: float
@@ -146,6 +164,7 @@ class ProblemData:
     curvature_bounds: tuple
     stiffness_bounds: tuple = (0.0, np.inf)
     smoothness: float = 0.0
+    tangent_weight: float = 1.0
     margin: float = 0.0
     shape_tolerance: float = 0.0
 
@@ -201,7 +220,7 @@ class Formulation:
         self.flags = flags
         start = time.perf_counter()
         self._S = getattr(ca, self.symbolic)
-        self._p = self._S.sym("p", 3 * self.n + 8)
+        self._p = self._S.sym("p", 4 * self.n + 9)
         x, f, g = self._build()
         opts = dict(IPOPT_DEFAULTS)
         opts.update(ipopt_options or {})
@@ -215,25 +234,26 @@ class Formulation:
         """Symbolic data: see :meth:`_parameters` for the order."""
         n, p = self.n, self._p
         d = {
-            "l": p[0:n], "X": p[n:2 * n], "Y": p[2 * n:3 * n],
-            "theta0": p[3 * n], "EI_ref": p[3 * n + 1], "q": p[3 * n + 2],
-            "w": p[3 * n + 3], "mfrac": p[3 * n + 4], "sigma": p[3 * n + 5],
-            "tol2": p[3 * n + 6], "L": p[3 * n + 7],
+            "l": p[0:n], "X": p[n:2 * n], "Y": p[2 * n:3 * n], "T": p[3 * n:4 * n],
+            "theta0": p[4 * n], "EI_ref": p[4 * n + 1], "q": p[4 * n + 2],
+            "w": p[4 * n + 3], "mfrac": p[4 * n + 4], "sigma": p[4 * n + 5],
+            "tol2": p[4 * n + 6], "L": p[4 * n + 7], "wt": p[4 * n + 8],
         }
         return d
 
     @staticmethod
     def _parameters(data):
-        """``p = [l (N), X^ (N), Y^ (N), theta0, EI_ref, q, w, m', sigma, (tol/L)^2, L]``.
+        """``p = [l, X^, Y^, theta^ (N each), theta0, EI_ref, q, w, m', sigma, (tol/L)^2, L, w_t]``.
 
-        ``X^, Y^`` are the sketch nodes 1..N relative to the clamp, in units of L.
+        ``X^, Y^`` are the sketch nodes 1..N relative to the clamp, in units of
+        L, ``theta^`` the sketch's node angles 1..N.
         """
         total = data.length
         rel = (data.target[1:] - data.target[0]) / total
-        return np.concatenate((data.lengths, rel[:, 0], rel[:, 1], [
+        return np.concatenate((data.lengths, rel[:, 0], rel[:, 1], data.target_angles[1:], [
             data.theta0, data.EI, data.q, data.smoothness,
             data.margin / (1.0 + data.margin), data.sigma,
-            (data.shape_tolerance / total) ** 2, total]))
+            (data.shape_tolerance / total) ** 2, total, data.tangent_weight]))
 
     # -- shared expression pieces ------------------------------------------
     def _physics(self, d, theta, k0, EI):
@@ -256,9 +276,11 @@ class Formulation:
         off2 = ca.vertcat(0.0, a_off * a_off)
         return dhat - a_diag + off2 / prev
 
-    def _objective(self, d, X, Y, k0, EI):
+    def _objective(self, d, X, Y, theta, k0, EI):
         ca = _sx()
-        err = ca.sumsqr(X - d["X"]) + ca.sumsqr(Y - d["Y"])
+        l = d["l"]
+        h = 0.5 * (l + ca.vertcat(l[1:], 0)) / d["L"]
+        err = ca.sumsqr(X - d["X"]) + ca.sumsqr(Y - d["Y"]) + d["wt"] * ca.sumsqr(h * (theta - d["T"]))
         smooth = ca.sumsqr(d["L"] * (k0[1:] - k0[:-1])) if self.n > 1 else 0
         if self.flags.softest:
             return EI / d["EI_ref"] + d["w"] * smooth, err / (self.n + 1)
@@ -312,9 +334,18 @@ class Formulation:
                 f"{stats['iterations']} iterations)", stats)
         xopt = np.asarray(out["x"]).ravel()
         gopt = np.asarray(out["g"]).ravel()
-        stats["constraint_violation"] = float(np.max(np.concatenate((
-            np.maximum(lbg - gopt, 0.0), np.maximum(gopt - ubg, 0.0), [0.0]))))
+        viol = np.maximum(np.maximum(lbg - gopt, 0.0), np.maximum(gopt - ubg, 0.0))
+        stats["constraint_violation"] = float(np.max(viol, initial=0.0))
+        rows = viol[:self.n * self._ngb].reshape(self.n, self._ngb).max(axis=0)
+        stats["violation_by_row"] = dict(zip(self.constraint_layout, rows.tolist()))
         angles, k0, EI = self._extract(data, xopt)
+        # IPOPT's row scaling hides the physical residual: check it in N m
+        res = moment_residual(data.lengths, angles, k0, EI, data.q)
+        stats["moment_residual"] = res
+        if not res <= 1e-8 * (data.q * data.length**2 + EI / data.length):
+            raise SolverError(
+                f"{self.name}: IPOPT reports {raw['return_status']} but the equilibrium "
+                f"residual max |dE_p/dk|/l is {res:.3g} N m (> 1e-8 (q L^2 + EI/L))", stats)
         return NLPSolution(angles=angles, rest_curvatures=k0, EI=EI,
                            objective=float(out["f"]), stats=stats)
 
@@ -350,9 +381,11 @@ class AngleNLP(Formulation):
 
     Decision vector (``N (4 + s) + e`` entries), block ``j = 1..N`` in order::
 
-        [phi0_{j-1}, theta_j, X_j, Y_j, (dhat_j)]   then   (E)
+        [K0_{j-1}, theta_j, X_j, Y_j, (dhat_j)]   then   (E)
 
-    ``phi0_i = k0_i l_i`` (rest turning angle), ``theta_j`` the node angle
+    ``K0_i = k0_i L`` (dimensionless rest curvature, as in :class:`CurvatureNLP`:
+    IPOPT relaxes bounds by ``1e-8 max(1, |bound|)``, so the variable must be O(1)
+    for the bounds to mean the same in both), ``theta_j`` the node angle
     (``theta_0`` is the clamp, a parameter), ``(X_j, Y_j) = (p_j - p_0)/L``,
     ``dhat_j`` the j-th scaled pivot, ``E = EI/EI_ref``.
 
@@ -377,11 +410,11 @@ class AngleNLP(Formulation):
         nb = 4 + int(fl.stability)
         x = self._S.sym("x", nb * n + int(fl.softest))
         blocks = ca.reshape(x[:nb * n], nb, n)
-        phi0, theta, X, Y = (blocks[r, :].T for r in range(4))
+        K0, theta, X, Y = (blocks[r, :].T for r in range(4))
         d = self._unpack()
         l, L = d["l"], d["L"]
         EI = x[-1] * d["EI_ref"] if fl.softest else d["EI_ref"]
-        k0 = phi0 / l
+        k0 = K0 / L
         full, grad, a_diag, a_off = self._physics(d, theta, k0, EI)
         (p0, q0), = rotated_moments(full[:-1], full[1:] - full[:-1], 0)
         Xp = ca.vertcat(0, X[:-1])
@@ -396,10 +429,10 @@ class AngleNLP(Formulation):
             rows.append(self._pivot_residual(blocks[4, :].T, a_diag, a_off))
             names.append("pivot")
         g = _stack_blocks(rows)
-        f, err = self._objective(d, X, Y, k0, EI)
+        f, err = self._objective(d, X, Y, theta, k0, EI)
         if fl.softest and fl.shape_constraint:
             g = ca.vertcat(g, err)
-        self.layout = ["phi0", "theta", "X", "Y"] + (["dhat"] if fl.stability else [])
+        self.layout = ["K0", "theta", "X", "Y"] + (["dhat"] if fl.stability else [])
         self.constraint_layout = names
         self._nb, self._ngb = nb, len(rows)
         return x, f, g
@@ -407,7 +440,7 @@ class AngleNLP(Formulation):
     def _start(self, data, start):
         angles = start["angles"]
         nodes = np.cumsum(chords(data.lengths, angles), axis=0) / data.length
-        cols = [start["rest_curvatures"] * data.lengths, angles[1:], nodes[:, 0], nodes[:, 1]]
+        cols = [start["rest_curvatures"] * data.length, angles[1:], nodes[:, 0], nodes[:, 1]]
         if self.flags.stability:
             cols.append(self._warm_pivots(data, angles, start["EI"]))
         x0 = np.column_stack(cols).ravel()
@@ -419,7 +452,7 @@ class AngleNLP(Formulation):
         n, nb = self.n, self._nb
         lo = np.full((n, nb), -np.inf)
         hi = np.full((n, nb), np.inf)
-        lo[:, 0], hi[:, 0] = data.rest_bounds[0] * data.lengths, data.rest_bounds[1] * data.lengths
+        lo[:, 0], hi[:, 0] = data.rest_bounds[0] * data.length, data.rest_bounds[1] * data.length
         if self.flags.softest and not self.flags.shape_constraint:
             lo[:, 1] = hi[:, 1] = start["angles"][1:]
         if self.flags.stability:
@@ -446,7 +479,7 @@ class AngleNLP(Formulation):
         blocks = xopt[:nb * n].reshape(n, nb)
         angles = np.concatenate(([data.theta0], blocks[:, 1]))
         EI = xopt[-1] * data.EI if self.flags.softest else data.EI
-        return angles, blocks[:, 0] / data.lengths, float(EI)
+        return angles, blocks[:, 0] / data.length, float(EI)
 
 
 class CurvatureNLP(Formulation):
@@ -495,7 +528,7 @@ class CurvatureNLP(Formulation):
             rows.append(self._pivot_residual(blocks[2, :].T, a_diag, a_off))
             names.append("pivot")
         g = _stack_blocks(rows)
-        f, err = self._objective(d, X, Y, k0, EI)
+        f, err = self._objective(d, X, Y, theta, k0, EI)
         if fl.softest and fl.shape_constraint:
             g = ca.vertcat(g, err)
         self.layout = ["K", "K0"] + (["dhat"] if fl.stability else [])

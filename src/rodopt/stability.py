@@ -184,7 +184,9 @@ def min_generalized_eigenvalue(g_diag, g_off, k_diag, k_off, rtol=4e-16):
     while not pencil.positive_definite(lo):
         hi, step = lo, 2.0 * step
         lo = hi - step
-    while hi - lo > rtol * max(abs(lo), abs(hi)) + np.finfo(float).tiny:
+    # absolute floor: mu_min within ~1e-15 of the scale of G/K counts as found
+    atol = 1e-15 * max(float(np.max(np.abs(g_diag) / k_diag)), np.finfo(float).tiny)
+    while hi - lo > rtol * max(abs(lo), abs(hi)) + atol:
         mid = 0.5 * (lo + hi)
         if mid in (lo, hi):
             break
@@ -192,7 +194,7 @@ def min_generalized_eigenvalue(g_diag, g_off, k_diag, k_off, rtol=4e-16):
             lo = mid
         else:
             hi = mid
-    return 0.5 * (lo + hi)
+    return float(0.5 * (lo + hi))
 
 
 def _spline_and_q(spline, rhoS, g):
@@ -232,7 +234,7 @@ def critical_stiffness(spline, rhoS, g=9.81):
     q = _spline_and_q(spline, rhoS, g)
     if q == 0.0:
         return 0.0
-    return max(0.0, -_mu_min(spline, q))
+    return float(max(0.0, -_mu_min(spline, q)))
 
 
 def stability(spline, material):
@@ -248,14 +250,14 @@ def stability(spline, material):
     -------
     StabilityReport
     """
+    if not hasattr(material, "EI") or not hasattr(material, "rhoS"):
+        raise InputError(f"material: expected a rodopt.Material, got {type(material).__name__}")
     q = _spline_and_q(spline, material.rhoS, material.g)
     if material.EI is None:
         raise InputError("material.EI: expected a positive bending stiffness, got None")
     diag, off = hessian_angles(spline.lengths, spline.angles(), material.EI, q)
     pivots = ldl_pivots(diag, off)
-    mu = _mu_min(spline, q) if q > 0 else float(np.min(pivots) * 0.0)
-    min_eig = material.EI + mu if q > 0 else material.EI
-    stable = bool(np.all(pivots > 0))
-    return StabilityReport(stable=stable, min_eigenvalue=float(min_eig),
-                           critical_stiffness=max(0.0, -mu) if q > 0 else 0.0,
+    mu = _mu_min(spline, q) if q > 0 else 0.0  # no gravity: H = EI K
+    return StabilityReport(stable=bool(np.all(pivots > 0)), min_eigenvalue=float(material.EI + mu),
+                           critical_stiffness=float(max(0.0, -mu)),
                            min_pivot=float(np.min(pivots)))

@@ -226,8 +226,8 @@ def _softest_exact(spline, q, rest, curv, ei_bounds, margin):
 
 def inverse_statics(spline, material, *, rest_curvature_bounds=None, curvature_bounds=None,
                     stability="check", stiffness="given", method="auto",
-                    stiffness_bounds=None, smoothness=0.0, stability_margin=0.01,
-                    shape_tolerance=0.0):
+                    stiffness_bounds=None, smoothness=0.0, tangent_weight=1.0,
+                    stability_margin=0.01, shape_tolerance=0.0):
     """Rest curvatures whose stable equilibrium is (closest to) the sketch.
 
     Parameters
@@ -254,6 +254,11 @@ def inverse_statics(spline, material, *, rest_curvature_bounds=None, curvature_b
         ``(EI_min, EI_max)`` for ``stiffness="softest"``; default ``(0, inf)``.
     smoothness : float
         Weight ``w >= 0`` of ``sum (L (k0_{i+1} - k0_i))^2`` in the NLP objective.
+    tangent_weight : float
+        Weight ``w_t >= 0`` of the node-angle term ``sum ((h_i/L)(theta_i - theta^_i))^2``
+        of the NLP's shape error, ``h_i`` the length per node. The default 1
+        regularises the mode that node positions cannot see (see :mod:`rodopt.nlp`);
+        0 gives the plain sum of squared node distances.
     stability_margin : float
         ``m >= 0``: see the module docstring.
     shape_tolerance : float
@@ -283,6 +288,7 @@ def inverse_statics(spline, material, *, rest_curvature_bounds=None, curvature_b
     rest = _bounds("rest_curvature_bounds", rest_curvature_bounds, n)
     curv = _bounds("curvature_bounds", curvature_bounds, n)
     w = V.real_scalar("smoothness", smoothness, nonnegative=True)
+    wt = V.real_scalar("tangent_weight", tangent_weight, nonnegative=True)
     margin = V.real_scalar("stability_margin", stability_margin, nonnegative=True)
     tol = V.real_scalar("shape_tolerance", shape_tolerance, nonnegative=True)
     if stiff == "given" and stiffness_bounds is not None:
@@ -346,10 +352,11 @@ def inverse_statics(spline, material, *, rest_curvature_bounds=None, curvature_b
     if flags.stability and not flags.softest:
         start = _stable_start(spline, start, q, margin)
     form_name = Method.NLP_ANGLES.value if meth == "auto" else meth
-    data = ProblemData(lengths=spline.lengths, target=spline.nodes(), theta0=spline.theta0,
+    data = ProblemData(lengths=spline.lengths, target=spline.nodes(),
+                       target_angles=spline.angles(), theta0=spline.theta0,
                        EI=data_EI, q=q, rest_bounds=rest[:2], curvature_bounds=curv[:2],
-                       stiffness_bounds=ei_bounds, smoothness=w, margin=margin,
-                       shape_tolerance=tol)
+                       stiffness_bounds=ei_bounds, smoothness=w, tangent_weight=wt,
+                       margin=margin, shape_tolerance=tol)
     if form_name == Method.NLP_CURVATURE.value:
         flags = Flags(stability=flags.stability, softest=flags.softest,
                       shape_constraint=flags.shape_constraint)
