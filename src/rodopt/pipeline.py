@@ -341,6 +341,9 @@ def _describe_inverse(r):
     text = f"{r.stats.get('method', '?')}, residual {r.residual:.3g}"
     if r.stats.get("iterations"):
         text += f", {r.stats['iterations']} iterations"
+    if str(r.stats.get("method", "")).startswith("nlp"):
+        built = r.stats.get("build_time") or 0.0
+        text += f", solver built in {built:.2f} s" if built else ", solver reused"
     if r.stable is not None:
         text += (", stable" if r.stable else ", UNSTABLE") + \
             f", EI {r.material.EI:.4g}, EI_c {r.critical_stiffness:.4g} N m^2"
