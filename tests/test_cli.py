@@ -299,3 +299,35 @@ def test_shipped_scene_solves(tmp_path, capsys, path):
     assert result["residual"] < 1e-8
     for picture in result["outputs"][1:]:
         assert (out / path.stem / picture).stat().st_size > 1000
+
+
+def test_solver_failure_exits_3(tmp_path, capsys, monkeypatch):
+    import rodopt.statics
+    from rodopt.errors import SolverError
+
+    def fail(*args, **kwargs):
+        raise SolverError("IPOPT stopped with Maximum_Iterations_Exceeded after 3000 iterations",
+                          {"status": "Maximum_Iterations_Exceeded"})
+
+    monkeypatch.setattr(rodopt.statics, "inverse_statics", fail)
+    path, out = scene(tmp_path), tmp_path / "out"
+    code, _, err = run(["solve", path, "--out", out], capsys)
+    assert code == 3
+    assert err.strip().splitlines()[-1] == (f"rodopt: error: {path}: [statics]: IPOPT stopped "
+                                            "with Maximum_Iterations_Exceeded after 3000 iterations")
+    assert_nothing_written(out)
+
+
+def test_failure_while_writing_leaves_nothing(tmp_path, capsys, monkeypatch):
+    import rodopt.plot
+    from rodopt.errors import RodoptError
+
+    def broken(result, folder, *args, **kwargs):
+        (Path(folder) / "overview.png").write_bytes(b"half")
+        raise RodoptError("plot: disk full")
+
+    monkeypatch.setattr(rodopt.plot, "draw", broken)
+    out = tmp_path / "out"
+    code, _, err = run(["solve", scene(tmp_path), "--out", out, "--quiet"], capsys)
+    assert code == 2 and "plot: disk full" in err
+    assert list(out.iterdir()) == []
