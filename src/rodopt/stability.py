@@ -160,12 +160,15 @@ class _Pencil:
         return int(self._solver.neig(matrix)) == 0
 
 
-def min_generalized_eigenvalue(g_diag, g_off, k_diag, k_off, rtol=4e-16):
+def min_generalized_eigenvalue(g_diag, g_off, k_diag, k_off, rtol=1e-14):
     """Smallest ``mu`` with ``G - mu K`` singular (``K`` positive definite).
 
     Bisection on "``G - mu K`` is positive definite", bracketed above by
     Rayleigh quotients (which bound ``mu_min`` from above) and below by
-    stepping down until the test passes.
+    stepping down until the test passes. It stops at a relative width
+    ``rtol``: 1e-14 is well inside the accuracy of the matrices themselves and
+    keeps the trial matrices away from exact singularity (where CasADi's
+    ``ldl`` would warn about zero pivots).
 
     Returns
     -------
