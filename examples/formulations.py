@@ -50,7 +50,9 @@ for n in sizes:
 fig = plt.figure(figsize=(6.0, 4.0), layout="constrained")
 ax = fig.add_subplot()
 for method, times in table.items():
-    ax.loglog(sizes, times, "o-", label=method)
+    ax.loglog(sizes, times, "o-", label=method + (" (no bound)" if method == "closed-form" else ""))
+ax.set_xticks(sizes, [str(n) for n in sizes])
+ax.minorticks_off()
 ax.set(xlabel="number of arcs N", ylabel="wall time per solve (s)",
        title=f"inverse statics of the tail, |k0| <= {BOUNDS[1]:g} 1/m (NLPs)")
 ax.grid(True, which="both", alpha=0.3)
