@@ -32,8 +32,10 @@ Corrections to the printed text (supplement section 2), each re-derived:
 import numpy as np
 
 from .energy import _check
+from .errors import InputError, SolverError
 
-__all__ = ["gravity_gradient_terms", "gradient", "hessian", "rest_curvatures"]
+__all__ = ["gravity_gradient_terms", "gradient", "hessian", "rest_curvatures",
+           "fit_normal_equations"]
 
 
 def _arc_data(spline):
@@ -101,3 +103,87 @@ def hessian(spline, material):
     out = after[late] * np.outer(l, l) + mixed[late] * l[early]
     out[np.diag_indices(n)] = same + l**2 * after + material.EI * l
     return out
+
+
+# ---------------------------------------------------------------------------
+# supplement section 1: floating tangents interpolation
+
+
+def fit_normal_equations(gates, tangents):
+    r"""The supplement's normal equations of the floating-tangents fit, solved densely.
+
+    Minimises ``f(p'_0, alpha) = sum_{i=0}^{N} |p'_0 + sum_{k<i} alpha_k d_k - p_i|^2``
+    with ``d_k = tbar_{k+1} - tbar_k``, where ``tbar = (t_y, -t_x)`` is the unit
+    tangent turned clockwise by a right angle. With this choice the arc from
+    gate ``k`` to gate ``k+1`` has its centre at ``p_k - alpha_k tbar_k`` and
+    ``alpha_k = 1/kappa_k`` is its signed radius, so its length is
+    ``alpha_k Delta_k`` for the turning ``Delta_k`` between the two tangents.
+
+    The matrix is the printed one with the corrections listed in the module
+    docstring: row ``l`` has ``A_{l,0:2} = 2 (N - l) d_l``,
+    ``A_{l,k} = 2 (N - max(l, k)) d_l . d_k`` and right-hand side
+    ``2 d_l . sum_{i=l+1}^{N} p_i``; the first two rows are printed correctly.
+    It is dense, (N+2) x (N+2), and solved in O(N^3): the reference, not the
+    fast path (:func:`rodopt.fit_arcs` with ``method="closed-form"``).
+
+    Parameters
+    ----------
+    gates : array_like, shape (N+1, 2)
+        The points ``p_i``.
+    tangents : array_like, shape (N+1, 2)
+        Unit tangents ``t_i`` at the gates (normalised here).
+
+    Returns
+    -------
+    origin : ndarray, shape (2,)
+        The fitted start point ``p'_0``.
+    alpha : ndarray, shape (N,)
+        Signed radii ``alpha_k``.
+
+    Raises
+    ------
+    InputError
+        Shapes disagree, or two consecutive tangents are parallel (``d_k = 0``:
+        the parametrisation is singular for a straight arc).
+    SolverError
+        The matrix is numerically singular.
+    """
+    p = np.asarray(gates, dtype=float)
+    t = np.asarray(tangents, dtype=float)
+    if p.ndim != 2 or p.shape[1] != 2 or p.shape[0] < 2:
+        raise InputError(f"gates: expected shape (N+1, 2) with N >= 1, got {p.shape}")
+    if t.shape != p.shape:
+        raise InputError(f"tangents: expected shape {p.shape} to match gates, got {t.shape}")
+    norm = np.hypot(t[:, 0], t[:, 1])
+    if not (norm > 0).all():
+        raise InputError(f"tangents: expected non-zero vectors, got {t[np.argmin(norm)].tolist()} "
+                         f"at index {int(np.argmin(norm))}")
+    t = t / norm[:, None]
+    tbar = np.column_stack((t[:, 1], -t[:, 0]))
+    d = np.diff(tbar, axis=0)
+    n = d.shape[0]
+    dn = np.hypot(d[:, 0], d[:, 1])
+    if (dn <= 1e-15).any():
+        k = int(np.argmin(dn))
+        raise InputError(f"tangents: the supplement's parametrisation is singular for a straight "
+                         f"arc, got parallel tangents at gates {k} and {k + 1}; use the "
+                         f"closed form (rodopt.fit_arcs, method='closed-form')")
+    rows = np.arange(n)
+    weight = n - rows                                   # N - k
+    a = np.zeros((n + 2, n + 2))
+    a[0, 0] = a[1, 1] = 2.0 * (n + 1)
+    a[0, 2:] = 2.0 * weight * d[:, 0]
+    a[1, 2:] = 2.0 * weight * d[:, 1]
+    a[2:, 0] = 2.0 * weight * d[:, 0]
+    a[2:, 1] = 2.0 * weight * d[:, 1]
+    a[2:, 2:] = 2.0 * (n - np.maximum.outer(rows, rows)) * (d @ d.T)
+    tail = np.cumsum(p[::-1], axis=0)[::-1]             # tail[j] = sum_{i >= j} p_i
+    b = np.empty(n + 2)
+    b[0:2] = 2.0 * tail[0]
+    b[2:] = 2.0 * np.einsum("ij,ij->i", d, tail[1:])
+    try:
+        z = np.linalg.solve(a, b)
+    except np.linalg.LinAlgError as exc:
+        raise SolverError(f"paper: the normal equations are singular ({exc})",
+                          {"solver": "numpy.linalg.solve", "N": n}) from None
+    return z[:2], z[2:]
