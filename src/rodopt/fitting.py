@@ -38,7 +38,7 @@ Formulations (all return a :class:`FitResult` and agree where they overlap):
 
 The spline starts at the fitted ``x_0`` (not at the first gate) with tangent
 ``theta_0``. Gates of a raw sketch, their tangents, the unwrapping of the
-turning and corners are described in :mod:`rodopt.sketch`.
+turning and corners are described in :mod:`rodopt.polyline`.
 """
 
 import math
@@ -54,7 +54,7 @@ from .errors import InfeasibleError, InputError
 from .fitting_nlp import solve_bounded_linear, solve_refinement
 from .geometry import ArcSpline
 from .moments import rotated_moments
-from .sketch import DEFAULT_CORNER_ANGLE, Sketch
+from .polyline import DEFAULT_CORNER_ANGLE, Sketch
 
 __all__ = [
     "METHODS",

@@ -1,0 +1,444 @@
+r"""Polyline analysis for the arc fit: arc length, noise, gates, tangents, corners.
+
+A sketch is a polyline ``(M, 2)`` in the plane, y up, as drawn (dense or
+coarse, possibly noisy or integer-quantised). :class:`Sketch` parametrises it
+by arc length and provides what :func:`rodopt.fit_arcs` needs from it:
+
+* **noise**: estimated from cubic fits to runs of five vertices
+  (:func:`estimate_noise`); noisy input (:func:`is_noisy`) is smoothed before
+  it is parametrised, since its raw arc length is inflated by the zig-zag;
+* **gates** evenly spaced in arc length, with positions and tangents from a
+  local weighted quadratic fit (tricube weights over a window of half-width
+  ``window`` in arc length, :func:`default_window`; the polyline is integrated
+  continuously, so coarse polylines are handled as well as dense ones);
+* **turning** unwrapped along the curve (against the directions of chords half
+  a window long), so sketches that turn by more than pi (spirals, loops)
+  keep their winding;
+* **corners**: vertices where the direction turns by more than ``corner_angle``
+  within one window (cusps, sharp zig-zags). A G1 spline cannot follow them:
+  they are reported, no tangent window straddles one (the tangents on either
+  side are estimated from that side only), and by default each gets two gates
+  on its vertex with the incoming and the outgoing tangent, so the fit turns
+  the corner on one short arc (as short as the length bounds allow: with
+  ``max_curvature`` the corner is rounded at that curvature).
+"""
+
+import math
+
+import numpy as np
+
+from . import _validate as V
+from .errors import InputError
+
+__all__ = [
+    "DEFAULT_CORNER_ANGLE",
+    "Sketch",
+    "clean_polyline",
+    "default_window",
+    "estimate_noise",
+    "is_noisy",
+]
+
+#: Default threshold (radians) of the direction change within one window
+#: above which a vertex is reported as a corner: 100 degrees.
+DEFAULT_CORNER_ANGLE = math.radians(100.0)
+# fewest samples of the polyline per tangent window
+_WINDOW_SAMPLES = 33
+
+
+def clean_polyline(points, name="points"):
+    """Validate a polyline and return it with its arc-length parametrisation.
+
+    Parameters
+    ----------
+    points : array_like, shape (M, 2)
+        At least two points, finite, no two consecutive points equal.
+    name : str
+        Field name used in error messages.
+
+    Returns
+    -------
+    points : ndarray, shape (M, 2)
+    s : ndarray, shape (M,)
+        Cumulative chord length, ``s[0] = 0``.
+
+    Raises
+    ------
+    InputError
+        Fewer than two points, non-finite values, a zero-length sketch, or
+        repeated consecutive points (the message names the indices).
+    """
+    pts = V.real_array(name, points, ndim=2, shape=(None, 2), min_size=2)
+    seg = np.hypot(*np.diff(pts, axis=0).T)
+    if not seg.any():
+        raise InputError(f"{name}: expected a sketch of positive length, got a zero-length "
+                         f"sketch (all {pts.shape[0]} points equal {tuple(pts[0].tolist())})")
+    if (seg == 0).any():
+        i = int(np.argmax(seg == 0))
+        raise InputError(f"{name}: expected distinct consecutive points, got the repeated point "
+                         f"{tuple(pts[i].tolist())} at indices {i} and {i + 1}; remove duplicates")
+    s = np.zeros(pts.shape[0])
+    np.cumsum(seg, out=s[1:])
+    return pts, s
+
+
+def estimate_noise(points, s):
+    """Robust estimate of the noise (length units) on the vertices of a polyline.
+
+    A cubic in arc length is fitted by least squares to every run of five
+    consecutive vertices; the estimate is the median over runs of the residual
+    RMS (one degree of freedom per coordinate), times 1.8, calibrated on
+    Gaussian noise on a densely sampled circle (the median of so few degrees of
+    freedom, and the noise in the arc-length parameter itself, both bias it
+    low). Smooth dense curves give nearly 0, integer-quantised ones about 0.4,
+    coarse polylines some of their curvature variation.
+
+    Parameters
+    ----------
+    points : ndarray, shape (M, 2)
+    s : ndarray, shape (M,)
+        Arc length at the vertices.
+
+    Returns
+    -------
+    float
+        0 when there are fewer than five vertices.
+    """
+    m = points.shape[0]
+    if m < 5:
+        return 0.0
+    idx = np.arange(m - 4)[:, None] + np.arange(5)[None, :]
+    t = s[idx] - s[idx[:, 2:3]]
+    t = t / np.abs(t).max(axis=1, keepdims=True)
+    basis = np.stack((np.ones_like(t), t, t * t, t * t * t), axis=-1)
+    x = points[idx]
+    coef = np.linalg.solve(np.einsum("gki,gkj->gij", basis, basis),
+                           np.einsum("gki,gkd->gid", basis, x))
+    r = x - np.einsum("gki,gid->gkd", basis, coef)
+    return 1.8 * float(np.median(np.sqrt(np.sum(r * r, axis=(1, 2)) / 2.0)))
+
+
+def is_noisy(points, s, noise, spacing):
+    """Whether the vertices carry measurement noise (rather than being a clean or coarse sampling).
+
+    True when ``noise > 0.3 spacing``, or when ``noise > 0.02 spacing`` and the
+    noise is white: :func:`estimate_noise` of every other vertex is less than
+    1.5 times that of all vertices. White noise does not depend on the
+    sampling, whereas the part of the estimate that comes from the curve's
+    shape grows like ``spacing^4``; coarse drawn polylines (for example the
+    Quick, Draw! strokes) grow by 2 to 5 times.
+    """
+    if noise > 0.3 * spacing:
+        return True
+    if noise <= 0.02 * spacing or points.shape[0] < 10:
+        return False
+    sub = []
+    for start in (0, 1):
+        p = points[start::2]
+        sub.append(estimate_noise(p, np.concatenate(([0.0], np.cumsum(np.hypot(*np.diff(p, axis=0).T))))))
+    return 0.5 * (sub[0] + sub[1]) < 1.5 * noise
+
+
+def default_window(spacing, noise, noisy):
+    """Default tangent window half-width for a polyline.
+
+    Clean or coarse polylines get ``1.5 spacing``: the tangent follows the
+    directions of the neighbouring segments. Noisy ones (:func:`is_noisy`) get
+    ``max(1.5 spacing, 20 (noise^2 spacing)^(1/3))``, which makes the
+    least-squares slope's standard deviation about 0.015 rad (a slope fitted
+    over ``2 w / spacing`` points with noise ``sigma`` has deviation
+    ``~ sigma sqrt(spacing) / (0.8 w^1.5)``, doubled for the tricube weights
+    and the quadratic term).
+
+    Parameters
+    ----------
+    spacing : float
+        Median distance between consecutive vertices.
+    noise : float
+        Noise estimate (:func:`estimate_noise`).
+    noisy : bool
+        Result of :func:`is_noisy`.
+    """
+    if not noisy:
+        return 1.5 * spacing
+    return max(1.5 * spacing, 20.0 * (noise * noise * spacing) ** (1.0 / 3.0))
+
+
+def _wrap(angle):
+    return np.angle(np.exp(1j * angle))
+
+
+def _interp(points, s_vertices, s):
+    """Points of a polyline at arc lengths ``s`` (any shape), clipped to its ends."""
+    s = np.clip(np.asarray(s, dtype=float), 0.0, s_vertices[-1])
+    i = np.clip(np.searchsorted(s_vertices, s, side="right") - 1, 0, s_vertices.size - 2)
+    t = ((s - s_vertices[i]) / (s_vertices[i + 1] - s_vertices[i]))[..., None]
+    return points[i] * (1.0 - t) + points[i + 1] * t
+
+
+def _local_quadratic(points, s_vertices, s, lo, hi, window, samples):
+    """Weighted least-squares quadratic fits of a polyline around arc lengths ``s``.
+
+    The polyline is sampled at ``samples`` points evenly over ``[lo, hi]``
+    (per evaluation point), weighted by the tricube of ``|t - s| / window``
+    (plus 1e-3, so a cut window keeps its far samples).
+
+    Returns
+    -------
+    value : ndarray, shape (G, 2)
+        Fitted position at ``s``.
+    slope : ndarray, shape (G, 2)
+        Fitted derivative at ``s``, per unit of the local scale.
+    scale : ndarray, shape (G,)
+        ``max(s - lo, hi - s)``, the unit of the slope.
+    """
+    grid = np.linspace(0.0, 1.0, samples)
+    t = lo[:, None] + (hi - lo)[:, None] * grid[None, :]
+    x = _interp(points, s_vertices, t)
+    scale = np.maximum(np.maximum(s - lo, hi - s), 1e-300)
+    tau = (t - s[:, None]) / scale[:, None]
+    weight = (1.0 - np.clip(np.abs(t - s[:, None]) / window, 0.0, 1.0) ** 3) ** 3 + 1e-3
+    basis = np.stack((np.ones_like(tau), tau, tau * tau), axis=-1)
+    normal = np.einsum("gk,gki,gkj->gij", weight, basis, basis)
+    normal += 1e-12 * np.trace(normal, axis1=1, axis2=2)[:, None, None] * np.eye(3)
+    coef = np.linalg.solve(normal, np.einsum("gk,gki,gkd->gid", weight, basis, x))
+    return coef[:, 0, :], coef[:, 1, :], scale
+
+
+def _window_samples(window, spacing):
+    """Polyline samples per window: several per vertex, so no vertex is skipped."""
+    return int(np.clip(2 * math.ceil(4.0 * window / spacing) + 1,
+                       _WINDOW_SAMPLES, 4 * _WINDOW_SAMPLES + 1))
+
+
+class Sketch:
+    """A drawn polyline parametrised by arc length, ready for gate sampling.
+
+    Parameters
+    ----------
+    points : array_like, shape (M, 2)
+        The polyline, y up (see :func:`clean_polyline` for the checks).
+    window : float or None
+        Half-width (length units) of the tangent-estimation window. Default:
+        :func:`default_window` of the median segment length and the estimated
+        noise (:func:`estimate_noise`), so dense noisy or pixel-quantised
+        input is smoothed over many vertices and clean input hardly at all.
+    corner_angle : float or None
+        Corner threshold in radians, in (0, pi]; None disables corner detection.
+
+    Notes
+    -----
+    When the vertices are noisy (:func:`is_noisy`), the arc length of the raw
+    polyline is inflated by the noise's zig-zag. The vertices are then first
+    replaced by local quadratic fits over :func:`default_window`, and the
+    gates, tangents and corners are taken on that smoothed polyline with at
+    least the same window; errors are still measured against the raw one
+    (:attr:`raw_points`).
+
+    Attributes
+    ----------
+    points : ndarray, shape (K, 2)
+        The working polyline (the input, or its smoothed version).
+    s : ndarray, shape (K,)
+        Arc length at each working vertex.
+    length : float
+    raw_points : ndarray, shape (M, 2)
+        The input polyline.
+    raw_s : ndarray, shape (M,)
+    noise : float
+        Estimated noise on the input vertices (:func:`estimate_noise`).
+    denoised : bool
+        Whether the working polyline was smoothed.
+    window : float
+    corners : list of dict
+        One per corner: ``index`` (input vertex), ``point`` (x, y), ``s`` (arc
+        length), ``angle`` (signed direction change within the window, radians).
+    """
+
+    def __init__(self, points, *, window=None, corner_angle=DEFAULT_CORNER_ANGLE):
+        self.raw_points, self.raw_s = clean_polyline(points)
+        if window is not None:
+            window = V.real_scalar("smoothing", window, positive=True)
+        if corner_angle is not None:
+            corner_angle = V.real_scalar("corner_angle", corner_angle, positive=True)
+            if corner_angle > math.pi:
+                raise InputError(f"corner_angle: expected a value in (0, pi], got {corner_angle}")
+        pts, s = self.raw_points, self.raw_s
+        index = np.arange(pts.shape[0])
+        w0 = 0.0
+        spacing = float(np.median(np.diff(s)))
+        self.noise = noise = estimate_noise(pts, s)
+        self.denoised = is_noisy(pts, s, noise, spacing)
+        if self.denoised:
+            w0 = window if window is not None else default_window(spacing, noise, True)
+            smooth, _, _ = _local_quadratic(pts, s, s, np.maximum(s - w0, 0.0),
+                                            np.minimum(s + w0, s[-1]), w0,
+                                            _window_samples(w0, spacing))
+            keep = np.concatenate(([True], np.hypot(*np.diff(smooth, axis=0).T) > 1e-12 * s[-1]))
+            pts, index = smooth[keep], index[keep]
+            s = np.concatenate(([0.0], np.cumsum(np.hypot(*np.diff(pts, axis=0).T))))
+            spacing = float(np.median(np.diff(s)))
+        self.points, self.s, self.length = pts, s, float(s[-1])
+        self._raw_at = self.raw_s[index]
+        # after smoothing the residual noise is correlated over the smoothing
+        # window, invisible to estimate_noise: never use a smaller window
+        self.window = window if window is not None else max(1.5 * spacing, w0)
+        self._samples = _window_samples(self.window, spacing)
+        # reference heading for unwrapping: chords of half a window, robust to noise
+        grid = np.linspace(0.0, self.length, max(2, math.ceil(2.0 * self.length / self.window) + 1))
+        d = np.diff(self.at(grid), axis=0)
+        chord = np.arctan2(d[:, 1], d[:, 0])
+        self._grid = grid
+        self._heading = chord[0] + np.concatenate(([0.0], np.cumsum(_wrap(np.diff(chord)))))
+        self.corners = self._find_corners(corner_angle, index) if corner_angle is not None else []
+        self._corner_s = np.array([c["s"] for c in self.corners])
+
+    # -- polyline evaluation ------------------------------------------------
+    def at(self, s):
+        """Points of the working polyline at arc lengths ``s`` (any shape), clipped to [0, L]."""
+        return _interp(self.points, self.s, s)
+
+    def to_raw(self, s):
+        """Arc length along the raw polyline of the point at ``s`` on the working one."""
+        return np.interp(s, self.s, self._raw_at)
+
+    def raw_at(self, s):
+        """Points of the raw polyline at working arc lengths ``s``."""
+        return _interp(self.raw_points, self.raw_s, self.to_raw(s))
+
+    def heading(self, s, right=None):
+        """Unwrapped direction of the curve at arc lengths ``s``, for unwrapping tangents.
+
+        The direction of the chord (half a window long) containing ``s``,
+        unwrapped along the curve; at a chord end the incoming chord is used,
+        or the outgoing one where ``right`` (boolean, same shape) is set.
+        """
+        s = np.asarray(s, dtype=float)
+        i = np.searchsorted(self._grid, s, side="left") - 1
+        if right is not None:
+            i = np.where(right, np.searchsorted(self._grid, s, side="right") - 1, i)
+        return self._heading[np.clip(i, 0, self._heading.size - 1)]
+
+    def _find_corners(self, threshold, index):
+        m = self.points.shape[0]
+        if m < 3:
+            return []
+        idx = np.arange(1, m - 1)
+        here = self.points[idx]
+        before = here - self.at(self.s[idx] - self.window)
+        after = self.at(self.s[idx] + self.window) - here
+        turn = np.arctan2(before[:, 0] * after[:, 1] - before[:, 1] * after[:, 0],
+                          np.einsum("ij,ij->i", before, after))
+        cand = [int(i) for i in np.argsort(-np.abs(turn)) if abs(turn[i]) >= threshold]
+        kept = []
+        for i in cand:  # strongest first; suppress weaker ones within one window
+            if all(abs(self.s[idx[i]] - self.s[idx[j]]) > self.window for j in kept):
+                kept.append(i)
+        kept.sort()
+        return [{"index": int(index[idx[i]]), "point": tuple(self.points[idx[i]].tolist()),
+                 "s": float(self.s[idx[i]]), "angle": float(turn[i])} for i in kept]
+
+    # -- gates ----------------------------------------------------------------
+    def min_segments(self, split_corners=True):
+        """Fewest arcs :meth:`gates` accepts: one per corner and per piece between corners."""
+        return 2 * len(self.corners) + 1 if split_corners else 1
+
+    def gate_arclengths(self, segments, split_corners=True):
+        """Gate arc lengths, and which gates start the piece after a corner.
+
+        Without corners (or ``split_corners=False``): ``segments + 1`` values
+        evenly spaced over ``[0, L]``. With corners split: each corner gets
+        two gates at its vertex (an arc of zero chord that turns by the
+        corner's angle), and the other arcs are shared among the corner-free
+        pieces in proportion to their lengths (at least one each, largest
+        remainders first), evenly spaced within each piece.
+
+        Returns
+        -------
+        s : ndarray, shape (N+1,)
+        right : ndarray of bool, shape (N+1,)
+            True for the second gate of each corner.
+        corner_arcs : ndarray of int
+            Index of the arc at each corner.
+        """
+        if not (split_corners and self.corners):
+            return np.linspace(0.0, self.length, segments + 1), np.zeros(segments + 1, bool), \
+                np.zeros(0, int)
+        need = self.min_segments()
+        if segments < need:
+            raise InputError(f"segments: the sketch has {len(self.corners)} corner(s); splitting "
+                             f"them needs at least {need} segments, got {segments} (or set "
+                             f"FitOptions(corners='round'))")
+        ends = np.concatenate(([0.0], self._corner_s, [self.length]))
+        piece = np.diff(ends)
+        free = segments - len(self.corners) - piece.size
+        share = free * piece / piece.sum()
+        count = 1 + np.floor(share).astype(int)
+        extra = free - int(np.floor(share).sum())
+        count[np.argsort(-(share - np.floor(share)), kind="stable")[:extra]] += 1
+        s, right, corner_arcs = [], [], []
+        for k, n in enumerate(count):
+            s.append(np.linspace(ends[k], ends[k + 1], n + 1))
+            flags = np.zeros(n + 1, bool)
+            flags[0] = k > 0
+            right.append(flags)
+            if k + 1 < count.size:
+                corner_arcs.append(sum(c.size for c in s) - 1)
+        return np.concatenate(s), np.concatenate(right), np.array(corner_arcs, int)
+
+    def local_fit(self, s, right=None):
+        """Smoothed positions and unwrapped tangent angles at arc lengths ``s``.
+
+        Each value comes from a weighted least-squares quadratic fit of the
+        polyline (as a continuous curve) over ``[s - window, s + window]``,
+        cut at the ends and at corners, with tricube weights.
+
+        Parameters
+        ----------
+        s : ndarray, shape (G,)
+        right : ndarray of bool, shape (G,), optional
+            At a corner, fit the side after it (default: the side before it).
+
+        Returns
+        -------
+        points : ndarray, shape (G, 2)
+        angles : ndarray, shape (G,)
+            Tangent angles, unwrapped consistently with the polyline's turning.
+        """
+        s = np.asarray(s, dtype=float)
+        w = self.window
+        lo = np.maximum(s - w, 0.0)
+        hi = np.minimum(s + w, self.length)
+        if self._corner_s.size:
+            k = np.searchsorted(self._corner_s, s, side="left")
+            if right is not None:
+                k = np.where(right, np.searchsorted(self._corner_s, s, side="right"), k)
+            prev = np.where(k > 0, self._corner_s[np.maximum(k - 1, 0)], -np.inf)
+            nxt = np.where(k < self._corner_s.size,
+                           self._corner_s[np.minimum(k, self._corner_s.size - 1)], np.inf)
+            lo, hi = np.maximum(lo, prev), np.minimum(hi, nxt)
+        points, slope, scale = _local_quadratic(self.points, self.s, s, lo, hi, w, self._samples)
+        norm = np.hypot(slope[:, 0], slope[:, 1])
+        raw = np.arctan2(slope[:, 1], slope[:, 0])
+        ref = self.heading(s, right)
+        # a window whose fit has no direction (a reversal inside it): use the chord's
+        raw = np.where(norm > 1e-6 * scale, raw, ref)
+        angles = raw + 2.0 * np.pi * np.round((ref - raw) / (2.0 * np.pi))
+        return points, angles
+
+    def gates(self, segments, split_corners=True):
+        """Gate arc lengths, positions and unwrapped tangent angles for N = ``segments``.
+
+        Gates at a corner sit exactly on its vertex (see :meth:`gate_arclengths`).
+
+        Returns
+        -------
+        s : ndarray, shape (N+1,)
+        points : ndarray, shape (N+1, 2)
+        angles : ndarray, shape (N+1,)
+        """
+        s, right, corner_arcs = self.gate_arclengths(segments, split_corners)
+        points, angles = self.local_fit(s, right)
+        for arc, corner in zip(corner_arcs, self.corners):
+            points[arc] = points[arc + 1] = corner["point"]
+        return s, points, angles
