@@ -23,7 +23,6 @@ import json
 import math
 import os
 import shutil
-import sys
 import tempfile
 import time
 from dataclasses import dataclass
@@ -165,52 +164,13 @@ def read_sketch(spec, source="scene"):
 # stages
 
 
-class _QuietCasadi:
-    """Drop CasADi's "LDL factorization has zeros in D" warnings from stderr.
-
-    The stability module's inertia bisection factorises ``G - mu K`` at
-    trial values of ``mu``; a singular trial matrix makes CasADi's ``ldl``
-    warn once per factorisation (harmless there: only the count of negative
-    pivots is used). CasADi writes these through ``sys.stderr`` in pieces, so
-    the filter buffers lines; every other line passes through unchanged.
-    """
-
-    _NOISE = ("LDL factorization has zeros in D", "linsol_ldl.cpp")
-
-    def __init__(self):
-        self._stream, self._buffer = None, ""
-
-    def write(self, text):
-        self._buffer += text
-        *lines, self._buffer = self._buffer.split("\n")
-        for line in lines:
-            if not any(n in line for n in self._NOISE):
-                self._stream.write(line + "\n")
-        return len(text)
-
-    def flush(self):
-        self._stream.flush()
-
-    def __enter__(self):
-        self._stream = sys.stderr
-        sys.stderr = self
-        return self
-
-    def __exit__(self, *exc):
-        sys.stderr = self._stream
-        if self._buffer and not any(n in self._buffer for n in self._NOISE):
-            self._stream.write(self._buffer)
-        return False
-
-
 class _Clock:
     def __init__(self, name, progress):
         self.name, self.progress, self.timings = name, progress, {}
 
     def stage(self, stage, fn, describe=None):
         t0 = time.perf_counter()
-        with _QuietCasadi():
-            out = fn()
+        out = fn()
         dt = time.perf_counter() - t0
         self.timings[stage] = dt
         if self.progress is not None:
