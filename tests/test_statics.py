@@ -373,3 +373,17 @@ def test_result_to_dict_is_plain():
     res = rodopt.inverse_statics(wave(6), MAT)
     text = json.dumps(res.to_dict())
     assert "rest_curvatures" in text and res.rest_curvatures.flags.writeable is False
+
+
+@pytest.mark.parametrize("n", [1, 2])
+def test_one_and_two_arcs(n):
+    """CasADi slices of length-1 vectors are 1x0: the builders must cope."""
+    spline = rodopt.ArcSpline(np.full(n, 1.0 / n), np.ones(n), theta0=0.3)
+    k0 = rodopt.inverse_statics(spline, MAT).rest_curvatures
+    kw = dict(rest_curvature_bounds=(None, k0.max() - 0.1), stability="enforce")
+    res = [rodopt.inverse_statics(spline, MAT, method=m, **kw) for m in FORMULATIONS]
+    np.testing.assert_allclose(res[0].rest_curvatures, res[1].rest_curvatures, atol=1e-7)
+    assert res[0].rest_curvatures.max() <= k0.max() - 0.1 + 1e-9 and res[0].stable
+    soft = [rodopt.inverse_statics(spline, MAT, stiffness="softest", method=m, shape_tolerance=0.01,
+                                   rest_curvature_bounds=(-3, 3)) for m in FORMULATIONS]
+    assert soft[0].material.EI == pytest.approx(soft[1].material.EI, rel=1e-7)

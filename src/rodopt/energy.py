@@ -107,7 +107,7 @@ def _suffix_after(x):
     import casadi
 
     rev = casadi.cumsum(x[::-1])[::-1]
-    return casadi.vertcat(rev[1:], 0)
+    return casadi.vertcat(_column(rev[1:]), 0)
 
 
 def _pad_end(x):
@@ -115,7 +115,14 @@ def _pad_end(x):
         return np.concatenate((x, [0.0]))
     import casadi
 
-    return casadi.vertcat(x, 0)
+    return casadi.vertcat(_column(x), 0)
+
+
+def _column(x):
+    """CasADi slices of a length-1 vector are 1x0, which vertcat rejects: make it 0x1."""
+    import casadi
+
+    return casadi.reshape(x, x.numel(), 1)
 
 
 # ---------------------------------------------------------------------------
@@ -319,7 +326,7 @@ def gradient_curvatures_expr(k, k0, lengths, theta0, EI, q):
     import casadi
 
     phi = k * lengths
-    theta = theta0 + casadi.vertcat(0, casadi.cumsum(phi)[:-1])
+    theta = theta0 + casadi.vertcat(0, _column(casadi.cumsum(phi)[:-1]))
     t = segment_gravity(theta, phi, lengths, lever_arms(lengths), order=1)
     return lengths * (EI * (k - k0) + q * (t["g_p"] + _suffix_after(t["g_t"])))
 

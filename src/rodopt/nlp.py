@@ -196,6 +196,11 @@ def _sx():
     return casadi
 
 
+def _column(x):
+    """A CasADi slice as a column (slices of length-1 vectors come out 1x0)."""
+    return _sx().reshape(x, x.numel(), 1)
+
+
 def _stack_blocks(rows):
     """Interleave equal-length column vectors per index: [a_0, b_0, a_1, b_1, ...]."""
     ca = _sx()
@@ -265,21 +270,21 @@ class Formulation:
         diag, off = hessian_angles(l, full, EI, d["q"])
         inv = 1.0 / l
         scale = d["L"] / (self.n * d["EI_ref"])
-        kd = inv + ca.vertcat(inv[1:], 0)
+        kd = inv + ca.vertcat(_column(inv[1:]), 0)
         a_diag = (diag - d["mfrac"] * EI * kd) * scale
-        a_off = (off + d["mfrac"] * EI * inv[1:]) * scale
+        a_off = (_column(off) + d["mfrac"] * EI * _column(inv[1:])) * scale
         return full, grad, a_diag, a_off
 
     def _pivot_residual(self, dhat, a_diag, a_off):
         ca = _sx()
-        prev = ca.vertcat(1.0, dhat[:-1])
+        prev = ca.vertcat(1.0, _column(dhat[:-1]))
         off2 = ca.vertcat(0.0, a_off * a_off)
         return dhat - a_diag + off2 / prev
 
     def _objective(self, d, X, Y, theta, k0, EI):
         ca = _sx()
         l = d["l"]
-        h = 0.5 * (l + ca.vertcat(l[1:], 0)) / d["L"]
+        h = 0.5 * (l + ca.vertcat(_column(l[1:]), 0)) / d["L"]
         err = ca.sumsqr(X - d["X"]) + ca.sumsqr(Y - d["Y"]) + d["wt"] * ca.sumsqr(h * (theta - d["T"]))
         smooth = ca.sumsqr(d["L"] * (k0[1:] - k0[:-1])) if self.n > 1 else 0
         if self.flags.softest:
@@ -417,9 +422,9 @@ class AngleNLP(Formulation):
         k0 = K0 / L
         full, grad, a_diag, a_off = self._physics(d, theta, k0, EI)
         (p0, q0), = rotated_moments(full[:-1], full[1:] - full[:-1], 0)
-        Xp = ca.vertcat(0, X[:-1])
-        Yp = ca.vertcat(0, Y[:-1])
-        h = 0.5 * (l + ca.vertcat(l[1:], 0))
+        Xp = ca.vertcat(0, _column(X[:-1]))
+        Yp = ca.vertcat(0, _column(Y[:-1]))
+        h = 0.5 * (l + ca.vertcat(_column(l[1:]), 0))
         rows = [(X - Xp) * L / l - q0, (Y - Yp) * L / l - p0, grad * L / (d["sigma"] * h)]
         names = ["chord_x", "chord_y", "equilibrium"]
         if fl.curvature_bounds:

@@ -22,6 +22,7 @@ counted by a sparse ``LDL^T`` (CasADi's ``ldl`` linear solver, built once per
 N): O(N) per test, about 50 tests to reach float64 resolution.
 """
 
+import sys
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -131,6 +132,42 @@ def _tridiagonal_nonzeros(diag, off):
     return nz
 
 
+class _QuietLdl:
+    """Drop CasADi's "LDL factorization has zeros in D" lines from ``sys.stderr``.
+
+    The bisection factorises ``G - mu K`` arbitrarily close to ``mu_min``; an
+    exactly singular trial matrix makes CasADi's ``ldl`` warn, harmlessly (only
+    the inertia is used). CasADi writes through ``sys.stderr`` in pieces, so
+    lines are buffered; everything else passes through unchanged.
+    """
+
+    _NOISE = ("LDL factorization has zeros in D", "linsol_ldl.cpp")
+
+    def __init__(self):
+        self._stream, self._buffer = None, ""
+
+    def write(self, text):
+        self._buffer += text
+        *lines, self._buffer = self._buffer.split("\n")
+        for line in lines:
+            if not any(n in line for n in self._NOISE):
+                self._stream.write(line + "\n")
+        return len(text)
+
+    def flush(self):
+        self._stream.flush()
+
+    def __enter__(self):
+        self._stream, sys.stderr = sys.stderr, self
+        return self
+
+    def __exit__(self, *exc):
+        sys.stderr = self._stream
+        if self._buffer and not any(n in self._buffer for n in self._NOISE):
+            self._stream.write(self._buffer)
+        return False
+
+
 class _Pencil:
     """``G - mu K`` for tridiagonal G, K, with a positive-definiteness test.
 
@@ -178,7 +215,11 @@ def min_generalized_eigenvalue(g_diag, g_off, k_diag, k_off, rtol=1e-14):
     k_diag, k_off = np.asarray(k_diag, float), np.asarray(k_off, float)
     if not (np.all(np.isfinite(g_diag)) and np.all(np.isfinite(g_off))):
         raise InputError("stability: the gravity Hessian has non-finite entries")
-    pencil = _Pencil(g_diag, g_off, k_diag, k_off)
+    with _QuietLdl():
+        return _bisect(_Pencil(g_diag, g_off, k_diag, k_off), g_diag, g_off, k_diag, k_off, rtol)
+
+
+def _bisect(pencil, g_diag, g_off, k_diag, k_off, rtol):
     ones_g = g_diag.sum() + 2.0 * g_off.sum()
     ones_k = k_diag.sum() + 2.0 * k_off.sum()
     hi = min(float(np.min(g_diag / k_diag)), ones_g / ones_k)
