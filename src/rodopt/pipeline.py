@@ -293,7 +293,8 @@ def _describe_fit(r):
             f"{r.rms_error:.3g} m, max error {r.max_error:.3g} m")
     corners = r.stats.get("corners") or []
     if corners:
-        text += f"; {len(corners)} corner(s) in the sketch, which no G1 curve follows (see fit warnings)"
+        text += (f"; {len(corners)} corner(s) in the sketch, which no G1 curve follows "
+                 "(see the fit warnings)")
     return text
 
 
