@@ -6,7 +6,7 @@ Two transcriptions of one problem share the interface of :class:`Formulation`:
   curvatures and rest curvatures; node positions are cumulative sums of chords,
   so the Jacobian and the Hessian of the Lagrangian are dense (the reference);
 * :class:`AngleNLP` (``"nlp-angles"``): node angles, lifted node positions and
-  rest turning angles, ordered per node, so every constraint touches a few
+  scaled rest curvatures, ordered per node, so every constraint touches a few
   neighbouring blocks and the KKT matrix is banded: O(N) work per iteration.
 
 The problem (design.md section 5), for a sketch with node positions ``p^``::
@@ -21,22 +21,24 @@ The problem (design.md section 5), for a sketch with node positions ``p^``::
                 EI_lo <= EI <= EI_hi              (softest)
 
 with the smoothness term ``R = sum_i (L (k0_{i+1} - k0_i))^2``, the dual cell
-length ``h_i = (l_{i-1} + l_i)/2`` (``l_N = 0``) and the tangent weight ``w_t``
-(default 1). The tangent term is a regulariser: node positions alone do not
-see the "checkerboard" mode ``theta_i += (-1)^i eps`` (an arc's chord points at
-``theta_i + phi_i/2``, which that mode leaves unchanged; only chord lengths move,
-by ``O(phi eps)``), so without it the rest curvatures of the optimum are
-determined only to ~1e-4 at N = 24 and not at all for straight sketches.
-Scaled by ``h_i``, an angle error counts like the position error ``h_i dtheta``:
-a smooth deviation of size ``delta`` contributes ``O(delta^2/N^2)`` next to the
-positions' ``O(delta^2)``, and a sketch that is itself feasible still has
-``J = 0`` at the closed form. ``H`` the
-tridiagonal node-angle Hessian, ``K`` its elastic part per unit EI
-(:func:`rodopt.stability.elastic_stiffness`) and ``m' = m/(1+m)`` for a
-stability margin ``m``: the constraint says ``min_eigenvalue >= m' EI``, that
-is ``EI >= (1+m) EI_c`` for the equilibrium's critical stiffness ``EI_c``.
+length ``h_i = (l_{i-1} + l_i)/2`` (``l_N = 0``), the tangent weight ``w_t``
+(default 1), ``H`` the tridiagonal node-angle Hessian, ``K`` its elastic part
+per unit EI (:func:`rodopt.stability.elastic_stiffness`) and ``m' = m/(1+m)``
+for a stability margin ``m``: the constraint says ``min_eigenvalue >= m' EI``,
+that is ``EI >= (1+m) EI_c`` for the equilibrium's critical stiffness ``EI_c``.
 With ``tol = 0`` the softest problem keeps the sketch as the equilibrium: the
 shape variables are fixed through ``lbx = ubx``.
+
+The tangent term is a regulariser. Node positions alone hardly see the
+"checkerboard" mode ``theta_i += (-1)^i eps``: an arc's chord points at
+``theta_i + phi_i/2``, which that mode leaves unchanged, and only the chord
+lengths move, by ``O(phi eps)`` (only ``O(eps^2)`` on straight arcs), so IPOPT's
+stopping test leaves that mode, and with it the rest curvatures, loosely
+determined (docs/statics.md has the measured numbers).
+Scaled by ``h_i``, an angle error counts like the position error ``h_i dtheta``:
+a smooth deviation of size ``delta`` adds ``O(delta^2/N^2)`` next to the
+positions' ``O(delta^2)``, and a sketch that is itself feasible still has
+``J = 0`` at the closed form.
 
 Scaling (so that IPOPT's tolerances mean something): positions are measured
 in units of ``L`` relative to the clamp; the equilibrium residual of node ``m``
@@ -76,6 +78,13 @@ __all__ = [
 ]
 
 #: IPOPT options every formulation starts from (copied, never mutated).
+#: ``tol`` applies to IPOPT's internally scaled problem. ``constr_viol_tol`` is
+#: on the unscaled rows and is loose on purpose: the node-angle equilibrium rows
+#: have a rounding floor ~ N^2 eps EI/(sigma L) (differences of node angles
+#: divided by l), 5e-10 at N = 2000, far above their physical meaning; the
+#: physical residual max |dE_p/dk|/l is checked after every solve instead
+#: (``<= 1e-8 (q L^2 + EI/L)``, else SolverError). ``bound_relax_factor`` is
+#: tiny so that bounds mean the same in both formulations.
 IPOPT_DEFAULTS = {
     "ipopt.print_level": 0,
     "ipopt.sb": "yes",
