@@ -17,6 +17,8 @@ from . import energy, errors, paper
 from .errors import InfeasibleError, InputError, RodoptError, SceneError, SolverError
 from .geometry import ArcSpline
 from .material import Material
+from .fitting import FitOptions, FitResult, fit_arcs
+from .sketch import load_csv, load_svg, load_svg_path
 from .stability import StabilityReport, critical_stiffness, stability
 from .statics import InverseResult, forward_statics, inverse_statics
 from .scene import Scene, load_scene
@@ -43,6 +45,12 @@ __all__ = [
     "InverseResult",
     "StabilityReport",
     "stability",
+    "fit_arcs",
+    "FitResult",
+    "FitOptions",
+    "load_csv",
+    "load_svg",
+    "load_svg_path",
 ]
 
 __version__ = "0.1.0"

@@ -482,7 +482,7 @@ def fit_arcs(points, tangents=None, segments=None, *, tolerance=None, max_curvat
     kw = dict(min_length=min_length, max_curvature=max_curvature, method=method, options=options)
 
     if tangents is not None:
-        sketch = Sketch(points, corner_angle=None)
+        sketch = Sketch(points, corner_angle=None, denoise=False)
         angles = _angles_from_tangents(tangents, sketch.points.shape[0])
         n = sketch.points.shape[0] - 1
         if segments is not None and segments != n:

@@ -44,6 +44,8 @@ __all__ = [
 DEFAULT_CORNER_ANGLE = math.radians(100.0)
 # fewest samples of the polyline per tangent window
 _WINDOW_SAMPLES = 33
+# median direction change per vertex below which a polyline counts as dense
+_DENSE_TURN = 0.05
 
 
 def clean_polyline(points, name="points"):
@@ -225,6 +227,9 @@ class Sketch:
         input is smoothed over many vertices and clean input hardly at all.
     corner_angle : float or None
         Corner threshold in radians, in (0, pi]; None disables corner detection.
+    denoise : bool
+        Allow smoothing noisy input first (see Notes); False keeps the
+        vertices as given (for gates given with their tangents).
 
     Notes
     -----
@@ -250,12 +255,14 @@ class Sketch:
     denoised : bool
         Whether the working polyline was smoothed.
     window : float
+    dense : bool
+        Whether tangents are fitted through the vertices (see :meth:`local_fit`).
     corners : list of dict
         One per corner: ``index`` (input vertex), ``point`` (x, y), ``s`` (arc
         length), ``angle`` (signed direction change within the window, radians).
     """
 
-    def __init__(self, points, *, window=None, corner_angle=DEFAULT_CORNER_ANGLE):
+    def __init__(self, points, *, window=None, corner_angle=DEFAULT_CORNER_ANGLE, denoise=True):
         self.raw_points, self.raw_s = clean_polyline(points)
         if window is not None:
             window = V.real_scalar("smoothing", window, positive=True)
@@ -268,7 +275,7 @@ class Sketch:
         w0 = 0.0
         spacing = float(np.median(np.diff(s)))
         self.noise = noise = estimate_noise(pts, s)
-        self.denoised = is_noisy(pts, s, noise, spacing)
+        self.denoised = denoise and is_noisy(pts, s, noise, spacing)
         if self.denoised:
             w0 = window if window is not None else default_window(spacing, noise, True)
             smooth, _, _ = _local_quadratic(pts, s, s, np.maximum(s - w0, 0.0),
@@ -284,6 +291,12 @@ class Sketch:
         # window, invisible to estimate_noise: never use a smaller window
         self.window = window if window is not None else max(1.5 * spacing, w0)
         self._samples = _window_samples(self.window, spacing)
+        # dense polylines (smoothed ones included) are fitted through their
+        # vertices: their chords' own direction errors then do not enter
+        d = np.diff(pts, axis=0)
+        heading = np.arctan2(d[:, 1], d[:, 0])
+        self.dense = bool(self.denoised or (pts.shape[0] >= 8 and float(
+            np.median(np.abs(_wrap(np.diff(heading))))) < _DENSE_TURN))
         # reference heading for unwrapping: chords of half a window, robust to noise
         grid = np.linspace(0.0, self.length, max(2, math.ceil(2.0 * self.length / self.window) + 1))
         d = np.diff(self.at(grid), axis=0)
@@ -389,9 +402,12 @@ class Sketch:
     def local_fit(self, s, right=None):
         """Smoothed positions and unwrapped tangent angles at arc lengths ``s``.
 
-        Each value comes from a weighted least-squares quadratic fit of the
-        polyline (as a continuous curve) over ``[s - window, s + window]``,
-        cut at the ends and at corners, with tricube weights.
+        Each value comes from a weighted least-squares quadratic fit over
+        ``[s - window, s + window]``, cut at the ends and at corners, with
+        tricube weights: of the polyline as a continuous curve when it is
+        coarse, of its vertices when it is dense (median direction change per
+        vertex below 0.05 rad, or smoothed), where the chords' own direction
+        errors would otherwise bias the one-sided fits at ends and corners.
 
         Parameters
         ----------
@@ -417,7 +433,11 @@ class Sketch:
             nxt = np.where(k < self._corner_s.size,
                            self._corner_s[np.minimum(k, self._corner_s.size - 1)], np.inf)
             lo, hi = np.maximum(lo, prev), np.minimum(hi, nxt)
-        points, slope, scale = _local_quadratic(self.points, self.s, s, lo, hi, w, self._samples)
+        if self.dense:
+            points, slope, scale = self._vertex_quadratic(s, lo, hi)
+        else:
+            points, slope, scale = _local_quadratic(self.points, self.s, s, lo, hi, w,
+                                                    self._samples)
         norm = np.hypot(slope[:, 0], slope[:, 1])
         raw = np.arctan2(slope[:, 1], slope[:, 0])
         ref = self.heading(s, right)
@@ -425,6 +445,47 @@ class Sketch:
         raw = np.where(norm > 1e-6 * scale, raw, ref)
         angles = raw + 2.0 * np.pi * np.round((ref - raw) / (2.0 * np.pi))
         return points, angles
+
+    def _vertex_quadratic(self, s, lo, hi):
+        """Weighted least-squares quadratics through the vertices around each ``s``.
+
+        Vectorised over the gates. Uses the vertices in the gate's corner-free
+        piece within ``max(window, r5)`` of ``s``, ``r5`` the distance to the
+        fifth nearest one, with tricube weights over 1.5 times that radius.
+        Same returns as :func:`_local_quadratic`.
+        """
+        w = self.window
+        m = self.s.size
+        piece_lo = np.where(lo > s - w, lo, 0.0)
+        piece_hi = np.where(hi < s + w, hi, self.length)
+        if self._corner_s.size:
+            k = np.searchsorted(self._corner_s, lo, side="right") - 1
+            piece_lo = np.maximum(piece_lo, np.where(k >= 0, self._corner_s[np.maximum(k, 0)], 0.0))
+            k = np.searchsorted(self._corner_s, hi, side="left")
+            piece_hi = np.minimum(piece_hi, np.where(k < self._corner_s.size,
+                                                     self._corner_s[np.minimum(k, self._corner_s.size - 1)],
+                                                     self.length))
+        tol = 1e-12 * self.length
+        first = np.searchsorted(self.s, piece_lo - tol, side="left")
+        last = np.searchsorted(self.s, piece_hi + tol, side="right")      # exclusive
+        centre = np.searchsorted(self.s, s)
+        reach = max(3, int(np.ceil(w / max(float(np.min(np.diff(self.s))), 1e-300))) + 1)
+        reach = min(reach, m)
+        idx = centre[:, None] + np.arange(-reach - 2, reach + 3)[None, :]
+        valid = (idx >= first[:, None]) & (idx < last[:, None])
+        idx = np.clip(idx, 0, m - 1)
+        t = self.s[idx] - s[:, None]
+        dist = np.where(valid, np.abs(t), np.inf)
+        fifth = np.partition(dist, min(4, dist.shape[1] - 1), axis=1)[:, min(4, dist.shape[1] - 1)]
+        radius = np.maximum(w, np.where(np.isfinite(fifth), fifth, dist.min(axis=1)))
+        radius = np.where(np.isfinite(radius), radius, w)
+        tau = t / radius[:, None]
+        weight = np.where(valid, (1.0 - np.clip(np.abs(tau) / 1.5, 0.0, 1.0) ** 3) ** 3, 0.0)
+        basis = np.stack((np.ones_like(tau), tau, tau * tau), axis=-1)
+        normal = np.einsum("gk,gki,gkj->gij", weight, basis, basis)
+        normal += 1e-12 * np.trace(normal, axis1=1, axis2=2)[:, None, None] * np.eye(3)
+        coef = np.linalg.solve(normal, np.einsum("gk,gki,gkd->gid", weight, basis, self.points[idx]))
+        return coef[:, 0, :], coef[:, 1, :], radius
 
     def gates(self, segments, split_corners=True):
         """Gate arc lengths, positions and unwrapped tangent angles for N = ``segments``.
