@@ -234,11 +234,13 @@ class Sketch:
     Notes
     -----
     When the vertices are noisy (:func:`is_noisy`), the arc length of the raw
-    polyline is inflated by the noise's zig-zag. The vertices are then first
-    replaced by local quadratic fits over :func:`default_window`, and the
-    gates, tangents and corners are taken on that smoothed polyline with at
-    least the same window; errors are still measured against the raw one
-    (:attr:`raw_points`).
+    polyline is inflated by the noise's zig-zag (several times over when the
+    noise exceeds the spacing). The vertices are then first replaced by local
+    quadratic fits over :func:`default_window`, twice: parametrised by the raw
+    arc length, then by the arc length of the first smoothing (nearly the
+    true one). Gates, tangents and corners are taken on that smoothed
+    polyline with at least the same window; errors are still measured
+    against the raw one (:attr:`raw_points`).
 
     Attributes
     ----------
@@ -277,14 +279,21 @@ class Sketch:
         self.noise = noise = estimate_noise(pts, s)
         self.denoised = denoise and is_noisy(pts, s, noise, spacing)
         if self.denoised:
-            w0 = window if window is not None else default_window(spacing, noise, True)
-            smooth, _, _ = _local_quadratic(pts, s, s, np.maximum(s - w0, 0.0),
-                                            np.minimum(s + w0, s[-1]), w0,
-                                            _window_samples(w0, spacing))
-            keep = np.concatenate(([True], np.hypot(*np.diff(smooth, axis=0).T) > 1e-12 * s[-1]))
-            pts, index = smooth[keep], index[keep]
-            s = np.concatenate(([0.0], np.cumsum(np.hypot(*np.diff(pts, axis=0).T))))
-            spacing = float(np.median(np.diff(s)))
+            # Two passes: the first, parametrised by the raw (noise-inflated) arc
+            # length, yields a nearly true arc length; the second smooths the raw
+            # vertices again in that parameter, with a window in true length.
+            raw, param = pts, s
+            for _ in range(2):
+                w0 = window if window is not None else default_window(spacing, noise, True)
+                smooth, _, _ = _local_quadratic(raw, param, param, np.maximum(param - w0, 0.0),
+                                                np.minimum(param + w0, param[-1]), w0,
+                                                _window_samples(w0, spacing))
+                keep = np.concatenate(([True], np.hypot(*np.diff(smooth, axis=0).T)
+                                       > 1e-12 * param[-1]))
+                raw, smooth, index = raw[keep], smooth[keep], index[keep]
+                param = np.concatenate(([0.0], np.cumsum(np.hypot(*np.diff(smooth, axis=0).T))))
+                spacing = float(np.median(np.diff(param)))
+            pts, s = smooth, param
         self.points, self.s, self.length = pts, s, float(s[-1])
         self._raw_at = self.raw_s[index]
         # after smoothing the residual noise is correlated over the smoothing
