@@ -6,7 +6,7 @@ Run from the repository root::
     python3 benchmarks/bench_statics.py --quick    # smaller sizes
 
 Prints markdown tables and writes ``benchmarks/results_statics.json``.
-Times are wall-clock seconds, best of ``repeat`` runs after one warm-up call
+Times are wall-clock seconds, best of 3 runs (5 for nlp-angles) after one warm-up call
 (so solver construction is excluded from "solve" and reported separately).
 """
 
@@ -150,7 +150,7 @@ def main(argv=None):
     results = {"machine": machine(), "date": time.strftime("%Y-%m-%d %H:%M:%S"),
                "critical_stiffness": bench_critical(big, repeat),
                "forward_statics": bench_forward(big[:2], repeat),
-               "nlp_angles": bench_nlp("nlp-angles", angles_sizes, repeat),
+               "nlp_angles": bench_nlp("nlp-angles", angles_sizes, 5 if not args.quick else 1),
                "nlp_curvature": bench_nlp("nlp-curvature", curv_sizes, 1),
                "accuracy": accuracy()}
     rows = {(r["N"], r["stability"]): r for r in results["nlp_angles"]}

@@ -349,8 +349,8 @@ def inverse_statics(spline, material, *, rest_curvature_bounds=None, curvature_b
         start = {"angles": spline.angles() if tol == 0 else _clipped_angles(spline, curv),
                  "EI": EI, "rest_curvatures": np.clip(
                      equilibrium_rest_curvatures(spline, EI, q), rest[0], rest[1])}
-    if flags.stability and not flags.softest:
-        start = _stable_start(spline, start, q, margin)
+    if not flags.softest:
+        start = _equilibrium_start(spline, start, q)
     form_name = Method.NLP_ANGLES.value if meth == "auto" else meth
     data = ProblemData(lengths=spline.lengths, target=spline.nodes(),
                        target_angles=spline.angles(), theta0=spline.theta0,
@@ -376,19 +376,18 @@ def inverse_statics(spline, material, *, rest_curvature_bounds=None, curvature_b
     return _result(spline, equilibrium, k0, mat, stats, tic)
 
 
-def _stable_start(spline, start, q, margin):
-    """Replace an unstable starting shape by the equilibrium Newton reaches from it.
+def _equilibrium_start(spline, start, q):
+    """Start the NLP from the equilibrium Newton reaches from the clipped sketch.
 
-    An interior-point method started where the stability pivots are negative
-    crawls (the pivot rows are far from consistent); the forward-statics
-    equilibrium of the clipped rest curvatures is stable and a cheap O(N) start.
+    The clipped closed-form ``k0`` with the (clipped) sketch shape violates the
+    equilibrium rows; their forward-statics equilibrium satisfies them and is
+    stable, which matters most when stability is constrained: an interior-point
+    method started where the stability pivots are negative crawls (146 against
+    16 iterations at N = 40). O(N); if Newton fails the clipped start is kept.
     """
-    EI = start["EI"]
-    diag, off = hessian_angles(spline.lengths, start["angles"], EI / (1.0 + margin), q)
-    if np.all(ldl_pivots(diag, off) > 0):
-        return start
     try:
-        angles, _ = newton_statics(spline.lengths, start["rest_curvatures"], EI, q, start["angles"])
+        angles, _ = newton_statics(spline.lengths, start["rest_curvatures"], start["EI"], q,
+                                   start["angles"])
     except SolverError:
         return start
     return dict(start, angles=angles)
