@@ -20,7 +20,6 @@ from pathlib import Path
 import numpy as np
 
 import rodopt
-from rodopt import nlp
 from rodopt.energy import equilibrium_rest_curvatures
 
 MAT = rodopt.Material(EI=0.5, rhoS=0.1)          # q = 0.981 N/m

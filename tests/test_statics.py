@@ -243,9 +243,6 @@ def test_nlp_dimensions(flags, expect_angles, expect_curv):
     n = 9
     for method, (per_x, per_g, extra) in (("nlp-angles", expect_angles),
                                           ("nlp-curvature", expect_curv)):
-        if method == "nlp-curvature":
-            flags = nlp.Flags(stability=flags.stability, softest=flags.softest,
-                              shape_constraint=flags.shape_constraint)
         form, _ = nlp.get_formulation(method, n, flags)
         shape_row = int(flags.softest and flags.shape_constraint)
         assert form.dimensions() == (per_x * n + extra, per_g * n + shape_row, 4 * n + 9)

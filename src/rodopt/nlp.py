@@ -61,7 +61,7 @@ import numpy as np
 
 from .energy import gradient_angles, gradient_curvatures_expr, hessian_angles
 from ._newton import moment_residual
-from .errors import InfeasibleError, SolverError
+from .errors import InfeasibleError, InputError, SolverError
 from .geometry import chords
 from .moments import rotated_moments
 
@@ -611,7 +611,11 @@ def get_formulation(method, n, flags):
     """
     method = Method(method)
     if method not in _CLASSES:
-        raise ValueError(f"method: {method.value!r} is not an NLP formulation")
+        raise InputError(f"method: {method.value!r} is not an NLP formulation")
+    if method is Method.NLP_CURVATURE and flags.curvature_bounds:
+        # curvatures are variables there: their bounds need no rows (one cache entry)
+        flags = Flags(stability=flags.stability, softest=flags.softest,
+                      shape_constraint=flags.shape_constraint)
     before = _cached.cache_info().misses
     form = _cached(method, int(n), flags)
     return form, _cached.cache_info().misses > before

@@ -21,12 +21,12 @@ import numpy as np
 
 from . import _validate as V
 from ._newton import moment_residual, newton_statics
-from .energy import equilibrium_rest_curvatures, gradient, hessian_angles
+from .energy import equilibrium_rest_curvatures, gradient
 from .errors import InfeasibleError, InputError, SolverError
 from .geometry import ArcSpline, node_angles
 from .material import Material
 from .nlp import Flags, Method, ProblemData, get_formulation
-from .stability import critical_stiffness, ldl_pivots, stability
+from .stability import critical_stiffness, stability
 
 __all__ = ["InverseResult", "inverse_statics", "forward_statics"]
 
@@ -357,9 +357,6 @@ def inverse_statics(spline, material, *, rest_curvature_bounds=None, curvature_b
                        EI=data_EI, q=q, rest_bounds=rest[:2], curvature_bounds=curv[:2],
                        stiffness_bounds=ei_bounds, smoothness=w, tangent_weight=wt,
                        margin=margin, shape_tolerance=tol)
-    if form_name == Method.NLP_CURVATURE.value:
-        flags = Flags(stability=flags.stability, softest=flags.softest,
-                      shape_constraint=flags.shape_constraint)
     form, built = get_formulation(form_name, n, flags)
     sol = form.solve(data, start)
     mat = material.with_EI(sol.EI)
