@@ -51,7 +51,7 @@ def test_min_generalized_eigenvalue_matches_dense(spline):
 def test_min_eigenvalue_is_curvature_hessian_in_elastic_metric(spline):
     """min_eigenvalue = smallest lambda of H_k x = lambda diag(l) x (curvature coordinates)."""
     mat = rodopt.Material(EI=0.3, rhoS=0.2)
-    rep = rodopt.stability(spline, mat)
+    rep = rodopt.stability_report(spline, mat)
     hk = energy.hessian(spline, mat)
     lam = scipy.linalg.eigh(hk, np.diag(spline.lengths), eigvals_only=True)[0]
     assert rep.min_eigenvalue == pytest.approx(lam, rel=1e-9, abs=1e-12)
@@ -65,8 +65,8 @@ def test_stable_on_both_sides_of_the_critical_stiffness(spline):
     rhoS, g = 0.5, 9.81
     ec = rodopt.critical_stiffness(spline, rhoS, g)
     assert ec > 0
-    above = rodopt.stability(spline, rodopt.Material(EI=ec * (1 + 1e-9), rhoS=rhoS, g=g))
-    below = rodopt.stability(spline, rodopt.Material(EI=ec * (1 - 1e-9), rhoS=rhoS, g=g))
+    above = rodopt.stability_report(spline, rodopt.Material(EI=ec * (1 + 1e-9), rhoS=rhoS, g=g))
+    below = rodopt.stability_report(spline, rodopt.Material(EI=ec * (1 - 1e-9), rhoS=rhoS, g=g))
     assert above.stable and not below.stable
     assert above.min_eigenvalue > 0 > below.min_eigenvalue
     assert above.critical_stiffness == pytest.approx(ec, rel=1e-13)
@@ -80,7 +80,7 @@ def test_critical_stiffness_zero_when_gravity_stabilises():
     hanging = rodopt.ArcSpline(np.full(10, 0.1), np.zeros(10), theta0=-np.pi / 2)
     assert rodopt.critical_stiffness(hanging, 1.0, 9.81) == 0.0
     assert rodopt.critical_stiffness(shape(10), 0.0, 9.81) == 0.0     # weightless
-    rep = rodopt.stability(hanging, rodopt.Material(EI=1e-9, rhoS=1.0))
+    rep = rodopt.stability_report(hanging, rodopt.Material(EI=1e-9, rhoS=1.0))
     assert rep.stable and rep.critical_stiffness == 0.0 and rep.min_eigenvalue > 1e-9
 
 
@@ -112,6 +112,6 @@ def test_bad_input():
     with pytest.raises(InputError, match="g: expected a finite number, got nan"):
         rodopt.critical_stiffness(shape(3), 1.0, float("nan"))
     with pytest.raises(InputError, match="material.EI: expected a positive bending stiffness, got None"):
-        rodopt.stability(shape(3), rodopt.Material(EI=None, rhoS=1.0))
+        rodopt.stability_report(shape(3), rodopt.Material(EI=None, rhoS=1.0))
     with pytest.raises(InputError, match="material: expected a rodopt.Material, got dict"):
-        rodopt.stability(shape(3), {"EI": 1.0})
+        rodopt.stability_report(shape(3), {"EI": 1.0})

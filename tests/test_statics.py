@@ -81,7 +81,7 @@ def test_forward_statics_is_a_minimum():
     for _ in range(5):
         dk = 1e-3 * rng.standard_normal(spline.n_segments)
         assert potential(out.with_curvatures(out.curvatures + dk), k0 + 0.3, mat) > e0
-    assert rodopt.stability(out, mat).stable
+    assert rodopt.stability_report(out, mat).stable
 
 
 def test_forward_statics_leaves_a_saddle():
@@ -93,7 +93,7 @@ def test_forward_statics_leaves_a_saddle():
     out, info = rodopt.forward_statics(up.lengths, np.zeros(n), mat, np.pi / 2, initial=up,
                                        full_output=True)
     assert info["saddle_escapes"] >= 1
-    assert rodopt.stability(out, mat).stable
+    assert rodopt.stability_report(out, mat).stable
     assert out.nodes()[-1, 1] < 0.9          # it buckled
     # above the critical stiffness the column is a stable equilibrium and stays
     stiff = mat.with_EI(1.5 * ec)
@@ -106,7 +106,7 @@ def test_forward_statics_soft_heavy_spring():
     mat = rodopt.Material(EI=0.01, rhoS=1.0)
     out, info = rodopt.forward_statics(np.full(n, 1.0 / n), np.full(n, 6.0), mat, full_output=True)
     assert info["shifts"] > 0 and info["relative_residual"] <= 1e-12
-    assert rodopt.stability(out, mat).stable
+    assert rodopt.stability_report(out, mat).stable
 
 
 def test_forward_statics_errors():
@@ -258,7 +258,7 @@ def test_softest_without_bounds_is_critical_times_margin():
                                  stability_margin=0.05)
     assert res.material.EI == pytest.approx(1.05 * ec, rel=1e-14)
     assert res.stable and res.shape_error == 0.0
-    assert not rodopt.stability(spline, MAT.with_EI(ec * (1 - 1e-9))).stable
+    assert not rodopt.stability_report(spline, MAT.with_EI(ec * (1 - 1e-9))).stable
 
 
 @pytest.mark.parametrize("method", FORMULATIONS)

@@ -19,7 +19,9 @@ from .geometry import ArcSpline
 from .material import Material
 from .fitting import FitOptions, FitResult, fit_arcs
 from .sketch import load_csv, load_svg, load_svg_path
-from .stability import StabilityReport, critical_stiffness, stability
+from .stability import StabilityReport, critical_stiffness
+from .stability import stability as stability_report
+from . import stability  # the module; the function is stability_report
 from .statics import InverseResult, forward_statics, inverse_statics
 from .scene import Scene, load_scene
 from .pipeline import run_scene, solve_scene
@@ -45,6 +47,7 @@ __all__ = [
     "InverseResult",
     "StabilityReport",
     "stability",
+    "stability_report",
     "fit_arcs",
     "FitResult",
     "FitOptions",
