@@ -17,20 +17,12 @@ import numpy as np
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1] / "tests"))
 
 import oracle  # noqa: E402
+from oracle import mixed_rod  # noqa: E402
 
 import rodopt  # noqa: E402
 from rodopt import energy, paper  # noqa: E402
 
 MAT = rodopt.Material(EI=0.37, rhoS=0.8, g=9.81)
-
-
-def mixed_rod(seed, n=7):
-    rng = np.random.default_rng(seed)
-    lengths = rng.uniform(0.05, 0.6, n)
-    kinds = rng.permutation(np.resize(["ordinary", "near", "straight"], n))
-    phi = np.where(kinds == "ordinary", rng.uniform(-2.5, 2.5, n),
-                   np.where(kinds == "near", rng.choice([-1, 1], n) * 10.0 ** rng.uniform(-12, -3, n), 0.0))
-    return rodopt.ArcSpline(lengths, phi / lengths, theta0=rng.uniform(-np.pi, np.pi))
 
 
 def worst_errors(seeds):

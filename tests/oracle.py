@@ -16,6 +16,19 @@ import mpmath as mp
 import numpy as np
 
 
+def mixed_rod(seed, n=7):
+    """Random rod mixing ordinary, near-straight (|k l| in 1e-12..1e-3) and straight arcs."""
+    import rodopt
+
+    rng = np.random.default_rng(seed)
+    lengths = rng.uniform(0.05, 0.6, n)
+    kinds = rng.permutation(np.resize(["ordinary", "near", "straight"], n))
+    phi = np.where(kinds == "ordinary", rng.uniform(-2.5, 2.5, n),
+                   np.where(kinds == "near", rng.choice([-1, 1], n) * 10.0 ** rng.uniform(-12, -3, n), 0.0))
+    return rodopt.ArcSpline(lengths, phi / lengths, theta0=rng.uniform(-np.pi, np.pi),
+                            origin=rng.normal(size=2))
+
+
 def _arcs(lengths, curvatures, theta0):
     lengths = [mp.mpf(float(x)) for x in lengths]
     curvatures = [mp.mpf(float(x)) for x in curvatures]

@@ -10,19 +10,9 @@ from rodopt import energy, paper
 from rodopt.moments import moments
 
 import oracle
+from oracle import mixed_rod
 
 MAT = rodopt.Material(EI=0.37, rhoS=0.8, g=9.81)
-
-
-def mixed_rod(seed, n=7):
-    """Random rod mixing ordinary, near-straight (|k l| in 1e-12..1e-3) and straight arcs."""
-    rng = np.random.default_rng(seed)
-    lengths = rng.uniform(0.05, 0.6, n)
-    kinds = rng.permutation(np.resize(["ordinary", "near", "straight"], n))
-    phi = np.where(kinds == "ordinary", rng.uniform(-2.5, 2.5, n),
-                   np.where(kinds == "near", rng.choice([-1, 1], n) * 10.0 ** rng.uniform(-12, -3, n), 0.0))
-    return rodopt.ArcSpline(lengths, phi / lengths, theta0=rng.uniform(-np.pi, np.pi),
-                            origin=rng.normal(size=2))
 
 
 def rest_of(spline, seed):
