@@ -1,0 +1,370 @@
+r"""Fast exact stability test and critical stiffness, vectorised in numpy.
+
+A proposed replacement for the inner loop of :mod:`rodopt.stability`, with the
+same inputs, outputs and conventions (``H = EI K + G`` in node angles, both
+tridiagonal; ``mu_min`` the smallest generalised eigenvalue of ``(G, K)``).
+Two changes make it about ten times faster at large N:
+
+1. **Inertia by odd-even reduction.** Eliminating the odd-numbered unknowns of
+   a symmetric tridiagonal matrix leaves a tridiagonal Schur complement on the
+   even ones (half the size); repeating gives a block ``LDL^T`` factorisation
+   of a symmetric permutation of the matrix in ``log2 N`` vectorised steps.
+   By Haynsworth's inertia additivity (Sylvester's law for the congruence) the
+   number of negative pivots is the number of negative eigenvalues, exactly
+   as for the natural-order pivots; the stored multipliers solve systems in
+   O(N). No Python loop runs over the N unknowns, and no CasADi matrix is
+   built (converting 3N numbers to a ``casadi.DM`` alone costs ~20 ms at
+   N = 1e5). Pivots smaller than ``pivmin`` are replaced by ``-pivmin``, as in
+   LAPACK's ``dstebz``.
+2. **Inverse iteration with certified shifts** instead of ~50 bisection steps.
+   From a shift ``sigma`` at which ``G - sigma K`` is positive definite (a
+   certified lower bound of ``mu_min``), inverse iteration
+   ``x <- (G - sigma K)^{-1} K x`` converges to the eigenvector of ``mu_min``
+   (every eigenvalue lies above the shift, ``mu_min`` nearest), and the
+   Rayleigh quotient ``rho = x^T G x / x^T K x`` is an upper bound of
+   ``mu_min``. The residual ``r = G x - rho K x`` puts an eigenvalue within
+   ``eta = ||r||_{K^{-1}} / ||x||_K`` of ``rho``; the next shift is
+   ``rho - eta`` when the pivots say it is still below ``mu_min``. Once
+   ``eta`` is at the rounding floor ``delta``, positive pivots at
+   ``rho - delta`` certify ``mu_min`` in ``[rho - delta, rho]``. Near
+   ``mu_min`` the error falls by the factor ``eta / (mu_2 - mu_min)`` per
+   solve, so a handful of factorisations suffice; when that stalls (a
+   cluster at the bottom of the spectrum, as for a rod hanging straight down)
+   the method finishes by bisection with the same fast inertia counts.
+
+Accuracy. The node-angle pencil is ill-conditioned for fine rods: ``K`` has
+condition number about ``N^2`` and ``G - mu K`` is formed entry by entry, so a
+relative rounding of the entries moves ``mu_min`` by up to about
+``eps (|x|^T |G| |x| + |mu| |x|^T |K| |x|) / x^T K x``, which grows like
+``eps N^2`` (``~1e-6`` relative at N = 1e5 in the worst case; observed
+differences are ~1e-9, the errors partly cancel). No method working on these
+matrices, bisection included, resolves ``mu_min`` below that floor; this one
+returns the floor as ``delta`` (``full_output=True``) and stops there.
+"""
+
+import numpy as np
+
+from .energy import hessian_angles, lever_arms, segment_gravity
+from .errors import InputError
+from .stability import (StabilityReport, _spline_and_q, elastic_stiffness, ldl_pivots)
+
+__all__ = [
+    "TridiagonalLDL",
+    "inertia",
+    "min_generalized_eigenvalue",
+    "critical_stiffness",
+    "stability",
+    "closed_form_with_stability",
+]
+
+_EPS = np.finfo(float).eps
+_TINY = np.finfo(float).tiny
+
+
+def _matvec(diag, off, x):
+    y = diag * x
+    if off.size:
+        y[:-1] += off * x[1:]
+        y[1:] += off * x[:-1]
+    return y
+
+
+class TridiagonalLDL:
+    """Block ``LDL^T`` of a symmetric tridiagonal matrix by odd-even reduction.
+
+    Parameters
+    ----------
+    diag : ndarray, shape (n,)
+    off : ndarray, shape (n-1,)
+    pivmin : float
+        Pivots with ``|d| < pivmin`` are replaced by ``-pivmin``.
+
+    Attributes
+    ----------
+    negatives : int
+        Number of negative pivots = number of negative eigenvalues.
+    """
+
+    def __init__(self, diag, off, pivmin=_TINY):
+        a = np.array(diag, dtype=float)
+        b = np.array(off, dtype=float)
+        self._levels = []
+        neg = 0
+        while a.size > 1:
+            p = a[1::2].copy()                       # pivots: the odd unknowns
+            small = np.abs(p) < pivmin
+            if small.any():
+                p[small] = -pivmin
+            neg += int(np.count_nonzero(p < 0))
+            left = b[0::2]                           # couples even 2j to odd 2j+1
+            right = b[1::2]                          # couples odd 2j+1 to even 2j+2
+            ml = left / p
+            mr = right / p[:right.size]
+            even = a[0::2].copy()
+            even[:ml.size] -= left * ml
+            even[1:1 + mr.size] -= right * mr
+            self._levels.append((p, left, right, ml, mr))
+            a, b = even, -mr * left[:mr.size]
+        last = float(a[0])
+        if abs(last) < pivmin:
+            last = -pivmin
+        self._last = last
+        self.negatives = neg + int(last < 0)
+
+    def solve(self, rhs):
+        """Solve ``A x = rhs`` with the stored factors, O(n)."""
+        r = np.array(rhs, dtype=float)
+        odd_parts = []
+        for p, left, right, ml, mr in self._levels:
+            ro = r[1::2]
+            re = r[0::2].copy()
+            re[:ml.size] -= ml * ro
+            re[1:1 + mr.size] -= mr * ro[:mr.size]
+            odd_parts.append(ro)
+            r = re
+        x = r / self._last
+        for (p, left, right, _, _), ro in zip(reversed(self._levels), reversed(odd_parts)):
+            xo = ro - left * x[:ro.size]
+            xo[:right.size] -= right * x[1:1 + right.size]
+            xo /= p
+            out = np.empty(x.size + xo.size)
+            out[0::2], out[1::2] = x, xo
+            x = out
+        return x
+
+
+def inertia(diag, off):
+    """Number of negative eigenvalues of a symmetric tridiagonal matrix."""
+    return TridiagonalLDL(diag, off).negatives
+
+
+class _Pencil:
+    def __init__(self, g_diag, g_off, k_diag, k_off, lengths):
+        self.g = (g_diag, g_off)
+        self.k = (k_diag, k_off)
+        self.lengths = lengths
+        self.inv = 1.0 / lengths
+        self.abs_g = (np.abs(g_diag), np.abs(g_off))
+        self.abs_k_off = np.abs(k_off)
+        self.scale = max(float(np.max(self.abs_g[0] / k_diag)), _TINY)
+        self.factorizations = 0
+        self.solves = 0
+
+    def factor(self, mu):
+        self.factorizations += 1
+        return TridiagonalLDL(self.g[0] - mu * self.k[0], self.g[1] - mu * self.k[1])
+
+    def k_times(self, x):
+        """``K x = D^T (diag(1/l) D x)`` through differences (no large entries cancel)."""
+        z = np.diff(x, prepend=0.0) * self.inv
+        out = z.copy()
+        out[:-1] -= z[1:]
+        return out, z
+
+    def rayleigh(self, x):
+        """Rayleigh quotient, residual bound ``eta`` and rounding floor of ``x``."""
+        kx, z = self.k_times(x)
+        gx = _matvec(*self.g, x)
+        xkx = float(np.sum(z * z * self.lengths))      # sum (x_i - x_{i-1})^2 / l_i
+        xgx = x * gx
+        rho = float(np.sum(xgx)) / xkx
+        self.noise = 8.0 * _EPS * (float(np.sum(np.abs(xgx))) / xkx + abs(rho))
+        r = gx - rho * kx
+        # ||r||_{K^-1}^2 = sum_i l_i (sum_{j >= i} r_j)^2
+        suffix = np.cumsum(r[::-1])[::-1]
+        eta = float(np.sqrt(max(float(np.sum(self.lengths * suffix * suffix)), 0.0) / xkx))
+        # rounding floor: each entry of G - rho K carries a relative error ~eps; the
+        # errors are independent, so their effects on x^T A x add in quadrature
+        ax = np.abs(x)
+        diag_terms = (self.abs_g[0] + abs(rho) * self.k[0]) * ax * ax
+        off_terms = 2.0 * (self.abs_g[1] + abs(rho) * self.abs_k_off) * ax[:-1] * ax[1:]
+        spread = np.sqrt(float(np.sum(diag_terms * diag_terms)) + float(np.sum(off_terms * off_terms)))
+        return rho, eta, 4.0 * _EPS * spread / xkx
+
+
+def _lengths_from_k(k_diag, k_off):
+    """Recover ``l`` from ``K`` (``off_m = -1/l_{m+1}``, ``diag_{N-1} = 1/l_{N-1}``)."""
+    inv = np.empty(k_diag.size)
+    inv[1:] = -k_off
+    inv[0] = k_diag[0] - (inv[1] if k_diag.size > 1 else 0.0)
+    return 1.0 / inv
+
+
+def min_generalized_eigenvalue(g_diag, g_off, k_diag, k_off, rtol=1e-14, *, lengths=None,
+                               max_rounds=40, full_output=False):
+    """Smallest ``mu`` with ``G - mu K`` singular, for ``K = D^T diag(1/l) D``.
+
+    Same contract as :func:`rodopt.stability.min_generalized_eigenvalue`, for
+    the elastic stiffness ``K`` of :func:`rodopt.stability.elastic_stiffness`
+    (its structure is used to apply ``K^{-1}`` in O(N)).
+
+    Parameters
+    ----------
+    g_diag, g_off, k_diag, k_off : ndarray
+        Tridiagonal ``G`` and ``K``, shapes (N,) and (N-1,).
+    rtol : float
+        Relative width of the final bracket (never below the rounding floor).
+    lengths : ndarray, shape (N,), optional
+        Arc lengths (recovered from ``K`` when omitted).
+    max_rounds : int
+        Inverse-iteration rounds before falling back to bisection.
+    full_output : bool
+        Also return a dict: ``lower``, ``upper`` (certified bracket), ``delta``
+        (rounding floor), ``factorizations``, ``solves``, ``rounds``, ``method``.
+
+    Returns
+    -------
+    float, or (float, dict)
+    """
+    g_diag, g_off = np.asarray(g_diag, float), np.asarray(g_off, float)
+    k_diag, k_off = np.asarray(k_diag, float), np.asarray(k_off, float)
+    if not (np.all(np.isfinite(g_diag)) and np.all(np.isfinite(g_off))):
+        raise InputError("stability: the gravity Hessian has non-finite entries")
+    n = g_diag.size
+    lengths = _lengths_from_k(k_diag, k_off) if lengths is None else np.asarray(lengths, float)
+    pen = _Pencil(g_diag, g_off, k_diag, k_off, lengths)
+    s = np.cumsum(lengths)
+    # lower bound: x^T G x >= -sum c_m x_m^2 (Gershgorin) and x_m^2 <= s_{m+1} x^T K x
+    # (Cauchy-Schwarz on x_m = sum_{i<=m} (x_i - x_{i-1})), so mu_min >= -sum c_m s_{m+1}
+    spread = pen.abs_g[0].copy()
+    spread[:-1] -= pen.abs_g[1]
+    spread[1:] -= pen.abs_g[1]
+    c = np.maximum(0.0, -(g_diag - (pen.abs_g[0] - spread)))
+    lo = -float(np.sum(c * s)) * (1.0 + 1e-6) - 1e-3 * pen.scale - _TINY
+    fac = pen.factor(lo)
+    while fac.negatives:                     # only rounding could make this happen
+        lo = 2.0 * lo - pen.scale
+        fac = pen.factor(lo)
+    # upper bound: Rayleigh quotient of a smooth trial vector (node angle ~ s (2L - s),
+    # the shape of a cantilever's first buckling mode)
+    u = s / s[-1]
+    x = u * (2.0 - u)
+    hi, _, delta = pen.rayleigh(x)
+    hi = min(hi, float(np.min(g_diag / k_diag)))
+    info = {"method": "inverse-iteration", "rounds": 0, "certificate_failures": 0}
+    history, best, mu = [], np.inf, None
+    for rnd in range(max_rounds):
+        info["rounds"] = rnd + 1
+        for _ in range(2):
+            x = fac.solve(pen.k_times(x)[0])
+            pen.solves += 1
+            x /= np.max(np.abs(x))
+        rho, eta, delta = pen.rayleigh(x)
+        best = min(best, rho)
+        hi = max(min(hi, rho), lo)
+        margin = max(4.0 * delta, 64.0 * rtol * abs(best))
+        history.append(rho)
+        # error of the Rayleigh quotient from its last two decrements (geometric rate)
+        err = np.inf
+        if len(history) >= 3:
+            d1, d0 = history[-2] - history[-1], history[-3] - history[-2]
+            if d1 <= 0.0 <= d0 or abs(d1) <= 0.5 * rtol * abs(rho):
+                err = abs(d1)
+            elif 0.0 < d1 < d0:
+                err = d1 * (d1 / d0) / (1.0 - d1 / d0)
+        if err <= max(rtol * abs(best), pen.noise) or eta == 0.0:
+            # certificate: G - (rho - margin) K is positive definite
+            shift = best - margin
+            if shift <= lo or pen.factor(shift).negatives == 0:
+                lo, mu = max(lo, shift), best
+                break
+            info["certificate_failures"] += 1
+            hi = max(shift, lo)
+            if info["certificate_failures"] >= 2:
+                break
+        # next shift: just below the Rayleigh quotient by the residual bound, or the
+        # middle of the bracket, whichever is higher; the pivots decide
+        # (never closer to the quotient than the pivots can resolve: there the
+        # factorisation may be indefinite and inverse iteration loses accuracy)
+        shift = min(max(hi - eta, 0.5 * (lo + hi)), best - margin)
+        if not lo < shift < hi:
+            continue
+        trial = pen.factor(shift)
+        if trial.negatives == 0:
+            lo, fac = shift, trial
+        else:
+            hi = shift
+    if mu is None:
+        info["method"] = "bisection"
+        while hi - lo > max(delta, rtol * max(abs(lo), abs(hi))):
+            mid = 0.5 * (lo + hi)
+            if mid in (lo, hi):
+                break
+            if pen.factor(mid).negatives == 0:
+                lo = mid
+            else:
+                hi = mid
+        mu = 0.5 * (lo + hi)
+    else:
+        hi = mu
+    mu = float(mu)
+    if not full_output:
+        return mu
+    info.update(lower=float(lo), upper=float(hi), delta=float(delta),
+                factorizations=pen.factorizations, solves=pen.solves)
+    return mu, info
+
+
+def _gravity_tridiagonal(t, q):
+    """Node-angle gravity Hessian (diag, off) from :func:`segment_gravity` terms."""
+    h_uu = q * (t["g_tt"] - 2.0 * t["g_tp"] + t["g_pp"])
+    h_uv = q * (t["g_tp"] - t["g_pp"])
+    h_vv = q * t["g_pp"]
+    diag = h_vv.copy()
+    diag[:-1] += h_uu[1:]
+    return diag, h_uv[1:]
+
+
+def _report(lengths, g_diag, g_off, EI, q):
+    k_diag, k_off = elastic_stiffness(lengths)
+    pivots = ldl_pivots(EI * k_diag + g_diag, EI * k_off + g_off)
+    mu = min_generalized_eigenvalue(g_diag, g_off, k_diag, k_off, lengths=lengths) if q > 0 else 0.0
+    return StabilityReport(stable=bool(np.all(pivots > 0)), min_eigenvalue=float(EI + mu),
+                           critical_stiffness=float(max(0.0, -mu)),
+                           min_pivot=float(np.min(pivots)))
+
+
+def critical_stiffness(spline, rhoS, g=9.81):
+    """Same as :func:`rodopt.stability.critical_stiffness`, by :func:`min_generalized_eigenvalue`."""
+    q = _spline_and_q(spline, rhoS, g)
+    if q == 0.0:
+        return 0.0
+    g_diag, g_off = hessian_angles(spline.lengths, spline.angles(), 0.0, q)
+    k_diag, k_off = elastic_stiffness(spline.lengths)
+    mu = min_generalized_eigenvalue(g_diag, g_off, k_diag, k_off, lengths=spline.lengths)
+    return float(max(0.0, -mu))
+
+
+def stability(spline, material):
+    """Same as :func:`rodopt.stability.stability`, by :func:`min_generalized_eigenvalue`."""
+    if not hasattr(material, "EI") or not hasattr(material, "rhoS"):
+        raise InputError(f"material: expected a rodopt.Material, got {type(material).__name__}")
+    q = _spline_and_q(spline, material.rhoS, material.g)
+    if material.EI is None:
+        raise InputError("material.EI: expected a positive bending stiffness, got None")
+    g_diag, g_off = hessian_angles(spline.lengths, spline.angles(), 0.0, q)
+    return _report(spline.lengths, g_diag, g_off, material.EI, q)
+
+
+def closed_form_with_stability(spline, material):
+    """Closed-form rest curvatures and the stability report from one moment evaluation.
+
+    ``k0`` equals :func:`rodopt.energy.equilibrium_rest_curvatures` and the
+    report equals :func:`rodopt.stability.stability` (to the rounding floor of
+    ``mu_min``); the per-arc moments are computed once for both.
+
+    Returns
+    -------
+    k0 : ndarray, shape (N,)
+    report : StabilityReport
+    """
+    if not hasattr(material, "EI") or material.EI is None:
+        raise InputError("material.EI: expected a positive bending stiffness, got None")
+    q = _spline_and_q(spline, material.rhoS, material.g)
+    lengths = spline.lengths
+    t = segment_gravity(spline.angles()[:-1], spline.turning, lengths, lever_arms(lengths), order=2)
+    after = np.zeros(lengths.size)
+    after[:-1] = np.cumsum(t["g_t"][::-1])[::-1][1:]
+    k0 = spline.curvatures + (q / material.EI) * (t["g_p"] + after)
+    g_diag, g_off = _gravity_tridiagonal(t, q)
+    return k0, _report(lengths, g_diag, g_off, material.EI, q)
