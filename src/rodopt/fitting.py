@@ -129,7 +129,9 @@ class FitResult:
     spline : ArcSpline
         The fitted G1 arc spline (N arcs, starting at the fitted start point).
     rms_error : float
-        Root mean square distance between the N+1 spline nodes and their gates.
+        Root mean square distance between the N+1 spline nodes and their gates
+        (the linear fits' objective; the refinement lets nodes slide along
+        the sketch, so there it is no measure of quality: see ``rms_distance``).
     max_error : float
         Localized two-sided Hausdorff distance between the spline and the
         sketch polyline (see :mod:`rodopt._fitgeom`): each arc is compared with
@@ -142,6 +144,8 @@ class FitResult:
         from the sketch to the spline), ``sketch_length``, ``window``,
         ``corners`` (list of dict), ``warnings`` (list of str),
         ``lower_bounds`` (N,) or None, ``active_bounds`` (count),
+        ``build_time`` and ``solve_time`` (IPOPT formulations), ``start_method``
+        (refinement: the linear fit it started from),
         ``tolerance_search`` (list of (N, max_error)) when ``tolerance`` was given.
     """
 
@@ -334,6 +338,9 @@ def _reject_reversed(lengths, lb, method):
 def _fit_gates(gates, sketch, *, min_length, max_curvature, method, options, refine_ok):
     """One fit at fixed gates; returns a FitResult (stats without tolerance_search)."""
     t_start = time.perf_counter()
+    if method == "refine" and not refine_ok:
+        raise InputError("method: 'refine' needs a raw sketch; with tangents given the "
+                         "points are the gates and there is no sketch between them")
     n = gates.points.shape[0] - 1
     turning = np.diff(gates.angles)
     c = arc_directions(gates.angles)
@@ -376,9 +383,7 @@ def _fit_gates(gates, sketch, *, min_length, max_curvature, method, options, ref
             stats.update(st, method="nlp")
     angles = gates.angles
     if method == "refine":
-        if not refine_ok:
-            raise InputError("method: 'refine' needs a raw sketch; with tangents given the "
-                             "points are the gates and there is no sketch between them")
+        stats["start_method"] = stats["method"]
         angles, lengths, origin, st = _refine(gates, sketch, angles, lengths, origin, lower,
                                               max_curvature, options)
         stats.update(st, method="refine")

@@ -31,16 +31,22 @@ Refinement (``refine``)
     two sketch ends are tied to the spline ends::
 
         minimise    [sum_{i,j} |x_i + u_ij l_i R(theta_i) E1(u_ij Delta_i) - q_ij|^2
-                     + |x_0 - q_start|^2 + |x_N - q_end|^2] / f_ref
+                     + |x_0 - q_start|^2 + |x_N - q_end|^2
+                     + reg sum_i |x_i - x_i^0|^2] / f_ref
         subject to  x_{i+1} - x_i - l_i R(theta_i) E1(Delta_i) = 0     (2N)
                     kappa l_i - Delta_i >= 0, kappa l_i + Delta_i >= 0 (2N, only with
                                                                        max_curvature)
                     l_i >= lb_i, 0 <= u_ij <= 1
 
     with ``Delta_i = theta_{i+1} - theta_i`` (the curvature bound is linear in
-    ``(theta, l)``). Decision vector ``[theta_0..theta_N, l (N), vec(X) (2N+2),
-    vec(U) (N m)]``; parameters ``[vec(Qx), vec(Qy) (N m each), q_start,
-    q_end, kappa, f_ref]``. Warm-started from the linear fit; nonconvex, banded.
+    ``(theta, l)``) and a tiny ``reg`` (1e-6) tying the nodes to their start
+    ``x^0``, which only removes the flat directions of nodes sliding along
+    straight stretches. Decision vector ``[theta_0..theta_N, l (N),
+    x_0, y_0, .., x_N, y_N, u_0 (m), .., u_{N-1} (m)]``; parameters
+    ``[Q (m x 2N, arc i in columns 2i, 2i+1), x^0 (2N+2), q_start, q_end,
+    kappa, f_ref, reg]``. One arc's cost and chord are compiled once and
+    mapped over the arcs, so building the solver costs little for any N.
+    Warm-started from the linear fit; nonconvex, banded.
 """
 
 import time
@@ -69,6 +75,9 @@ DEFAULT_IPOPT = {
 # with the closed form to ~1e-9 relative
 _QP_IPOPT = {"hessian_constant": "yes", "jac_c_constant": "yes", "jac_d_constant": "yes",
              "tol": 1e-14, "acceptable_tol": 1e-10, "acceptable_iter": 3}
+# the refinement's end terms are two among N m: at 1e-10 the spline's ends stop
+# short of the sketch's by ~1e-8 of its length for N in the thousands
+_REFINE_IPOPT = {"tol": 1e-12}
 
 
 def _ipopt_options(extra, base):
@@ -99,31 +108,41 @@ def _linear_solver(n, ipopt_items):
 def _refine_solver(n, m, bounded, ipopt_items):
     import casadi as ca
 
-    th = ca.SX.sym("theta", n + 1)
-    l = ca.SX.sym("l", n)
-    x = ca.SX.sym("X", n + 1, 2)
-    u = ca.SX.sym("U", n, m)
-    qx = ca.SX.sym("Qx", n, m)
-    qy = ca.SX.sym("Qy", n, m)
-    ends = ca.SX.sym("ends", 4)
-    kappa = ca.SX.sym("kappa")
-    f_ref = ca.SX.sym("f_ref")
-    dth = th[1:] - th[:-1]
-    (p0, q0), = rotated_moments(th[:-1], dth, 0)
-    g = [ca.vec(x[1:, :] - x[:-1, :] - ca.horzcat(l * q0, l * p0))]
+    # one arc and its m samples, compiled once (SX) and mapped over the N arcs (MX),
+    # so that building the solver costs nearly nothing whatever N
+    a, b, length = ca.SX.sym("theta_i"), ca.SX.sym("theta_i1"), ca.SX.sym("l_i")
+    x, u, q = ca.SX.sym("x_i", 2), ca.SX.sym("u_i", m), ca.SX.sym("q_i", m, 2)
+    x0, reg = ca.SX.sym("x0_i", 2), ca.SX.sym("reg")
+    (ps, qs), = rotated_moments(ca.repmat(a, m, 1), (b - a) * u, 0)
+    resid = ca.sumsqr(x[0] + u * length * qs - q[:, 0]) + ca.sumsqr(x[1] + u * length * ps - q[:, 1])
+    arc_cost = ca.Function("arc_cost", [a, b, length, x, u, q, x0, reg],
+                           [resid + reg * ca.sumsqr(x - x0)])
+    (p0, q0), = rotated_moments(a, b - a, 0)
+    arc_chord = ca.Function("arc_chord", [a, b, length], [ca.vertcat(length * q0, length * p0)])
+
+    th = ca.MX.sym("theta", n + 1)
+    l = ca.MX.sym("l", n)
+    xs = ca.MX.sym("X", 2, n + 1)
+    us = ca.MX.sym("U", m, n)
+    qs_ = ca.MX.sym("Q", m, 2 * n)
+    anchor = ca.MX.sym("X0", 2, n + 1)
+    ends = ca.MX.sym("ends", 4)
+    kappa = ca.MX.sym("kappa")
+    f_ref = ca.MX.sym("f_ref")
+    reg_w = ca.MX.sym("reg")
+    cost = arc_cost.map(n)(th[:-1].T, th[1:].T, l.T, xs[:, :-1], us, qs_, anchor[:, :-1],
+                           ca.repmat(reg_w, 1, n))
+    f = (ca.sum2(cost) + ca.sumsqr(xs[:, 0] - ends[0:2]) + ca.sumsqr(xs[:, n] - ends[2:4])
+         + reg_w * ca.sumsqr(xs[:, n] - anchor[:, n])) / f_ref
+    g = [ca.vec(xs[:, 1:] - xs[:, :-1] - arc_chord.map(n)(th[:-1].T, th[1:].T, l.T))]
     if bounded:
+        dth = th[1:] - th[:-1]
         g += [kappa * l - dth, kappa * l + dth]
-    (ps, qs), = rotated_moments(ca.repmat(th[:-1], 1, m), ca.repmat(dth, 1, m) * u, 0)
-    ul = u * ca.repmat(l, 1, m)
-    ex = ca.repmat(x[:-1, 0], 1, m) + ul * qs - qx
-    ey = ca.repmat(x[:-1, 1], 1, m) + ul * ps - qy
-    f = (ca.sumsqr(ex) + ca.sumsqr(ey)
-         + ca.sumsqr(x[0, :].T - ends[0:2]) + ca.sumsqr(x[n, :].T - ends[2:4])) / f_ref
-    w = ca.vertcat(th, l, ca.vec(x), ca.vec(u))
-    par = ca.vertcat(ca.vec(qx), ca.vec(qy), ends, kappa, f_ref)
+    w = ca.vertcat(th, l, ca.vec(xs), ca.vec(us))
+    par = ca.vertcat(ca.vec(qs_), ca.vec(anchor), ends, kappa, f_ref, reg_w)
     nlp = {"x": w, "p": par, "f": f, "g": ca.vertcat(*g)}
     return ca.nlpsol(f"rodopt_fit_refine_{n}_{m}_{int(bounded)}", "ipopt", nlp,
-                     _ipopt_options(ipopt_items, {}))
+                     _ipopt_options(ipopt_items, _REFINE_IPOPT))
 
 
 def _items(options):
@@ -195,7 +214,7 @@ def solve_bounded_linear(gates, chords, lower, lengths0, *, ipopt=None):
 
 
 def solve_refinement(samples, ends, angles0, lengths0, origin0, footpoints0, lower, *,
-                     max_curvature=None, ipopt=None):
+                     max_curvature=None, regularisation=1e-6, ipopt=None):
     """Float tangents, lengths and nodes to minimise the squared distance to the sketch.
 
     Parameters
@@ -214,6 +233,9 @@ def solve_refinement(samples, ends, angles0, lengths0, origin0, footpoints0, low
         Positive lower bounds on the lengths.
     max_curvature : float, optional
         Bound on ``|Delta_i| / l_i``.
+    regularisation : float
+        Weight of ``|x_i - x_i^0|^2`` (nodes tied to their start), which only
+        removes the flat directions of nodes sliding along straight stretches.
     ipopt : dict, optional
 
     Returns
@@ -247,9 +269,13 @@ def solve_refinement(samples, ends, angles0, lengths0, origin0, footpoints0, low
     x0[1:] += x0[0]
     f_ref = 1.0
     kappa = max_curvature * scale if bounded else 0.0
-    w0 = np.concatenate((angles0, l0, x0.ravel(order="F"), footpoints0.ravel(order="F")))
-    par = np.concatenate((q[..., 0].ravel(order="F"), q[..., 1].ravel(order="F"), e.ravel(),
-                          [kappa, f_ref]))
+    # node layout (2, N+1): x_i in column i; samples (m, 2N): arc i in columns 2i, 2i+1
+    w0 = np.concatenate((angles0, l0, x0.T.ravel(order="F"), footpoints0.T.ravel(order="F")))
+    qmat = np.empty((m, 2 * n))
+    qmat[:, 0::2] = q[..., 0].T
+    qmat[:, 1::2] = q[..., 1].T
+    par = np.concatenate((qmat.ravel(order="F"), x0.T.ravel(order="F"), e.ravel(),
+                          [kappa, f_ref, regularisation]))
     nv = w0.size
     lbx = np.full(nv, -np.inf)
     ubx = np.full(nv, np.inf)
@@ -264,5 +290,5 @@ def solve_refinement(samples, ends, angles0, lengths0, origin0, footpoints0, low
     stats["build_time"] = build
     angles = w[:n + 1]
     lengths = np.maximum(w[n + 1:2 * n + 1], lb)
-    xs = w[2 * n + 1:2 * n + 1 + 2 * (n + 1)].reshape((n + 1, 2), order="F")
-    return angles, lengths * scale, xs[0] * scale + centre, stats
+    xs = w[2 * n + 1:2 * n + 1 + 2 * (n + 1)].reshape((2, n + 1), order="F")
+    return angles, lengths * scale, xs[:, 0] * scale + centre, stats
