@@ -351,7 +351,8 @@ class Sketch:
         after = self.at(self.s[idx] + self.window) - here
         turn = np.arctan2(before[:, 0] * after[:, 1] - before[:, 1] * after[:, 0],
                           np.einsum("ij,ij->i", before, after))
-        cand = [int(i) for i in np.argsort(-np.abs(turn)) if abs(turn[i]) >= threshold]
+        order = np.argsort(-np.abs(turn), kind="stable")
+        cand = [int(i) for i in order[np.abs(turn[order]) >= threshold]]
         kept = []
         for i in cand:  # strongest first; suppress weaker ones within one window
             if all(abs(self.s[idx[i]] - self.s[idx[j]]) > self.window for j in kept):
