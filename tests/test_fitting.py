@@ -439,6 +439,16 @@ def test_quickdraw_refinement_beats_the_paper_fit():
         assert refined.max_error < linear.max_error
 
 
+def test_a_full_reversal_is_one_corner_arc():
+    # a coarse stroke that runs out and folds straight back (a 180 degree cusp)
+    pts = [[0, 0], [1, 0], [2, 0], [3, 0], [2, 1e-4], [1, 1e-4], [0, 1e-4]]
+    fit = fit_arcs(pts, segments=7)
+    assert [c["index"] for c in fit.stats["corners"]] == [3]
+    np.testing.assert_allclose(np.delete(fit.spline.lengths, 3), 1.0, rtol=1e-6)
+    assert fit.spline.lengths[3] < 1e-5 and abs(fit.spline.turning[3]) == pytest.approx(math.pi, abs=1e-3)
+    assert fit.max_error < 1e-4
+
+
 def test_corner_split_needs_enough_segments():
     pts = strokes()["tornado"]
     with pytest.raises(InputError, match="needs at least 25 segments, got 24"):

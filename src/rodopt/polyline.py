@@ -123,16 +123,19 @@ def estimate_noise(points, s):
 def is_noisy(points, s, noise, spacing):
     """Whether the vertices carry measurement noise (rather than being a clean or coarse sampling).
 
-    True when ``noise > 0.3 spacing``, or when ``noise > 0.02 spacing`` and the
-    noise is white: :func:`estimate_noise` of every other vertex is less than
+    Never for fewer than 20 vertices (the median over so few runs does not
+    ignore a corner). Otherwise true when ``noise > 0.3 spacing``, or when
+    ``noise > 0.02 spacing`` and the noise is white: :func:`estimate_noise` of every other vertex is less than
     1.5 times that of all vertices. White noise does not depend on the
     sampling, whereas the part of the estimate that comes from the curve's
     shape grows like ``spacing^4``; coarse drawn polylines (for example the
     Quick, Draw! strokes) grow by 2 to 5 times.
     """
+    if points.shape[0] < 20:   # too few runs for the median to ignore corners
+        return False
     if noise > 0.3 * spacing:
         return True
-    if noise <= 0.02 * spacing or points.shape[0] < 10:
+    if noise <= 0.02 * spacing:
         return False
     sub = []
     for start in (0, 1):
