@@ -494,6 +494,12 @@ def test_bad_arguments(kwargs, match):
         fit_arcs(pts, **kwargs)
 
 
+def test_paper_formulation_refuses_huge_dense_systems():
+    spline = rodopt.ArcSpline(np.full(5000, 1e-3), np.full(5000, 1.0))
+    with pytest.raises(InputError, match=r"dense \(5002\)\^2 system"):
+        fit_arcs(spline.nodes(), spline.angles(), method="paper")
+
+
 def test_bad_arguments_with_tangents():
     spline = random_spline(5, seed=1)
     with pytest.raises(InputError, match="expected segments=None or 5, got 4"):

@@ -68,6 +68,8 @@ __all__ = [
 
 #: Accepted values of ``method``.
 METHODS = ("auto", "closed-form", "paper", "nlp", "refine")
+# largest N for the supplement's dense normal equations (0.13 GB)
+_PAPER_MAX = 4096
 
 
 @dataclass(frozen=True)
@@ -361,6 +363,10 @@ def _fit_gates(gates, sketch, *, min_length, max_curvature, method, options, ref
              "success": True, "iterations": 0}
 
     if method == "paper":
+        if n > _PAPER_MAX:
+            raise InputError(f"method: 'paper' builds a dense ({n + 2})^2 system "
+                             f"({8 * (n + 2) ** 2 / 1e9:.2g} GB, O(N^3) to solve); it is kept for "
+                             f"validation up to N = {_PAPER_MAX}: use 'closed-form' (same result)")
         t = np.column_stack((np.cos(gates.angles), np.sin(gates.angles)))
         origin, alpha = paper.fit_normal_equations(gates.points, t)
         lengths = alpha * turning
