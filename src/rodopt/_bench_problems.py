@@ -296,11 +296,14 @@ class Forward:
         def spline(k):
             return ArcSpline(lengths, k, self.theta0)
 
+        # gtol near the energy's rounding floor: below ~sqrt(eps E H) the trust region
+        # cannot see an improvement and stops with "a bad approximation" (accepted
+        # below 1e-7 of the moment scale; error_discrete shows what it reached)
+        scale = (MAT.q + MAT.EI) * lengths.min()
         res = minimize(lambda k: potential(spline(k), k0, MAT), k0, method="trust-exact",
                        jac=lambda k: gradient(spline(k), k0, MAT),
-                       hess=lambda k: hessian(spline(k), MAT),
-                       options={"gtol": 1e-11 * (MAT.q + MAT.EI) * lengths.min()})
-        if not res.success:
+                       hess=lambda k: hessian(spline(k), MAT), options={"gtol": 1e-10 * scale})
+        if not (res.success or np.max(np.abs(res.jac)) <= 1e-7 * scale):
             raise RodoptError(f"scipy trust-exact: {res.message}")
         return spline(res.x)
 
