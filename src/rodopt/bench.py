@@ -16,6 +16,8 @@ and errors against ground truth (:mod:`rodopt.ground_truth`), and writes
   (``bounded`` also ``iterations``);
 * ``DIR/ipopt.csv``: IPOPT settings compared on the bounded problem
   (exact Hessian vs limited memory, MX vs SX, MUMPS options, tolerances);
+* ``DIR/stress.csv``: the stress suite (:mod:`rodopt._bench_stress`), one row
+  per case and solver with its worst error and the solves that failed;
 * ``DIR/targets.json``: the three headline measurements of the issue;
 * ``DIR/img/<problem>-pareto.png`` (error against time, log-log) and
   ``DIR/img/<problem>-cost.png`` (time against N with fitted slopes).
@@ -43,7 +45,7 @@ from .errors import InputError, RodoptError
 __all__ = ["register", "run", "Timer", "limit_blas_threads", "PROBLEM_NAMES"]
 
 #: Problems in the order they run.
-PROBLEM_NAMES = ("fit", "inverse", "bounded", "forward", "critical", "ipopt")
+PROBLEM_NAMES = ("fit", "inverse", "bounded", "forward", "critical", "ipopt", "stress")
 
 #: Methods allowed to N = 10^5 (O(N) closed forms); the others stop at 10^4.
 _LINEAR = {"closed-form", "closed-form-fast", "newton", "fast", "bisection", "nlp"}
@@ -478,6 +480,10 @@ def run(out="bench-out", *, quick=False, problems=None, max_n=None, repeats=None
             results["machine"]["blas_limited"] = limit_blas_threads(blas_threads)
         if name == "ipopt":
             rows = _ipopt_settings(mode, max_n, timer, progress)
+        elif name == "stress":
+            from ._bench_stress import run_stress
+
+            rows = run_stress(mode, progress)
         else:
             problem = PROBLEMS[name]()
             rows = []
@@ -489,7 +495,7 @@ def run(out="bench-out", *, quick=False, problems=None, max_n=None, repeats=None
                 rows = _bounded_references(problem, rows, progress)
         results[name] = rows
         _write_csv(folder / f"{name}.csv", rows)
-        if plots and rows:
+        if plots and rows and name != "stress":
             _plots(name, rows, folder / "img")
         progress(f"[{name}] {time.perf_counter() - tic:.1f} s")
     results["targets"] = _targets(results)

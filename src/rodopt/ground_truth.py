@@ -31,6 +31,7 @@ from .errors import InputError, SolverError
 
 __all__ = [
     "horizontal_rod_rest_curvatures",
+    "rest_curvatures_mp",
     "heavy_cantilever",
     "continuum_critical_stiffness",
     "dense_min_eigenvalue",
@@ -67,7 +68,42 @@ def horizontal_rod_rest_curvatures(lengths, EI, q):
     return q * (a * a + a * b + b * b) / (6.0 * EI)
 
 
-def heavy_cantilever(theta0, rest_curvature, EI, q, L=1.0, tol=1e-11):
+def rest_curvatures_mp(lengths, curvatures, theta0, EI, q, dps=30):
+    """Closed-form-free rest curvatures by mpmath quadrature of the definitions (O(N) quadratures).
+
+    ``dE_g/dk_j = q int (L - s) cos(theta(s)) dtheta(s)/dk_j ds`` with
+    ``dtheta/dk_j = u`` on arc j (local arc length u) and ``l_j`` beyond it, so
+    ``dE_g/dk_j = q (B_j + l_j sum_{i > j} A_i)``, ``A_i = int_0^{l_i} (a_i - u)
+    cos(theta_i + k_i u) du``, ``B_j = int_0^{l_j} u (a_j - u) cos(theta_j + k_j u) du``
+    (tanh-sinh quadrature from the exact binary values of the inputs), and
+    ``k0_j = k_j + (dE_g/dk_j) / (EI l_j)``.
+
+    Returns
+    -------
+    ndarray, shape (N,)
+    """
+    import mpmath as mp
+
+    with mp.workdps(dps):
+        ls = [mp.mpf(float(x)) for x in lengths]
+        ks = [mp.mpf(float(x)) for x in curvatures]
+        total = mp.fsum(ls)
+        theta, s, a_int, b_int = mp.mpf(float(theta0)), mp.mpf(0), [], []
+        for l, k in zip(ls, ks):
+            a = total - s
+            a_int.append(mp.quad(lambda u: (a - u) * mp.cos(theta + k * u), [0, l]))
+            b_int.append(mp.quad(lambda u: u * (a - u) * mp.cos(theta + k * u), [0, l]))
+            theta += k * l
+            s += l
+        out, tail = [], mp.mpf(0)
+        for j in range(len(ls) - 1, -1, -1):
+            grad = mp.mpf(float(q)) * (b_int[j] + ls[j] * tail)
+            out.append(ks[j] + grad / (mp.mpf(float(EI)) * ls[j]))
+            tail += a_int[j]
+        return np.array([float(x) for x in reversed(out)])
+
+
+def heavy_cantilever(theta0, rest_curvature, EI, q, L=1.0, tol=1e-11, initial=None):
     """Continuum equilibrium of a heavy rod clamped at s = 0 (y up, gravity -y).
 
     Solves ``theta' = m / EI + k0(s)``, ``m' = q (L - s) cos theta``,
@@ -82,11 +118,15 @@ def heavy_cantilever(theta0, rest_curvature, EI, q, L=1.0, tol=1e-11):
     EI, q, L : float
     tol : float
         ``solve_bvp`` tolerance.
+    initial : callable, optional
+        A previous result of this function (for continuation in EI: floppy
+        rods, EI below ~1e-2 q L^3, need it).
 
     Returns
     -------
     callable
-        ``positions(s) -> ndarray (M, 2)``; raises SolverError if the BVP failed.
+        ``positions(s) -> ndarray (M, 2)``, with the scipy solution as its
+        ``solution`` attribute; raises SolverError if the BVP failed.
     """
     _scipy("heavy_cantilever")
     from scipy.integrate import solve_bvp
@@ -99,14 +139,23 @@ def heavy_cantilever(theta0, rest_curvature, EI, q, L=1.0, tol=1e-11):
     def bc(ya, yb):
         return np.array([ya[0] - theta0, yb[1], ya[2], ya[3]])
 
-    s = np.linspace(0.0, L, 64)
-    guess = np.zeros((4, s.size))
-    guess[0] = theta0 + np.cumsum(rest_curvature(s)) * (L / s.size)
-    guess[2], guess[3] = s * np.cos(theta0), s * np.sin(theta0)
-    sol = solve_bvp(rhs, bc, s, guess, tol=tol, max_nodes=500000)
+    if initial is None:
+        s = np.linspace(0.0, L, 64)
+        guess = np.zeros((4, s.size))
+        guess[0] = theta0 + np.cumsum(rest_curvature(s)) * (L / s.size)
+        guess[2], guess[3] = s * np.cos(theta0), s * np.sin(theta0)
+    else:
+        s = initial.solution.x
+        guess = initial.solution.y
+    sol = solve_bvp(rhs, bc, s, guess, tol=tol, max_nodes=200000)
     if not sol.success:
         raise SolverError(f"heavy_cantilever: solve_bvp failed ({sol.message})")
-    return lambda t: sol.sol(np.asarray(t, dtype=float))[2:4].T
+
+    def positions(t):
+        return sol.sol(np.asarray(t, dtype=float))[2:4].T
+
+    positions.solution = sol
+    return positions
 
 
 def continuum_critical_stiffness(theta, q=1.0, L=1.0):
