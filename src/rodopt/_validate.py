@@ -11,7 +11,7 @@ import numpy as np
 
 from .errors import InputError
 
-__all__ = ["real_array", "real_scalar", "point2", "choice"]
+__all__ = ["real_array", "real_scalar", "integer", "has_bool", "point2", "choice"]
 
 
 def _short(value):
@@ -26,6 +26,8 @@ def real_array(name, value, *, ndim=1, shape=None, min_size=0, positive=False,
         arr = np.array(value, dtype=float)
     except (TypeError, ValueError):
         raise InputError(f"{name}: expected an array of real numbers, got {_short(value)}") from None
+    if has_bool(value):
+        raise InputError(f"{name}: expected an array of real numbers, got booleans {_short(value)}")
     if arr.ndim != ndim:
         raise InputError(f"{name}: expected a {ndim}-d array, got shape {arr.shape}")
     if shape is not None:
@@ -45,6 +47,26 @@ def real_array(name, value, *, ndim=1, shape=None, min_size=0, positive=False,
         idx = np.argwhere(arr < 0)[0]
         raise InputError(f"{name}: expected non-negative values, got {arr[tuple(idx)]} at index {tuple(int(i) for i in idx)}")
     return np.ascontiguousarray(arr)
+
+
+def has_bool(value):
+    """True if ``value`` is a boolean array or a (nested) sequence holding a bool."""
+    if isinstance(value, np.ndarray):
+        return value.dtype == bool
+    if isinstance(value, (bool, np.bool_)):
+        return True
+    if isinstance(value, (list, tuple)):
+        return any(has_bool(v) for v in value)
+    return False
+
+
+def integer(name, value, *, minimum=1, maximum=None):
+    """Return ``value`` as an int within ``[minimum, maximum]``, or raise InputError."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
+        raise InputError(f"{name}: expected an integer >= {minimum}, got {_short(value)}")
+    if maximum is not None and value > maximum:
+        raise InputError(f"{name}: expected an integer <= {maximum}, got {value}")
+    return int(value)
 
 
 def real_scalar(name, value, *, positive=False, nonnegative=False, allow_none=False):

@@ -137,9 +137,27 @@ def _table(rows):
     return "\n".join(lines)
 
 
+def _check_out(out):
+    """Why ``out`` cannot be the output folder (a file, or under a file), or None."""
+    path = os.path.abspath(out)
+    while not os.path.exists(path):
+        parent = os.path.dirname(path)
+        if parent == path:
+            return None
+        path = parent
+    if not os.path.isdir(path):
+        where = "" if path == os.path.abspath(out) else f" (inside {path})"
+        return f"expected a folder, got the file {out!r}{where}"
+    return None
+
+
 def _cmd_solve(args):
     from .scene import load_scene
 
+    out_error = _check_out(args.out)
+    if out_error:
+        print(f"rodopt: error: --out: {out_error}", file=sys.stderr)
+        return EXIT_INPUT
     # validate every scene before solving any: a typo costs no compute
     scenes, failed = [], False
     for path in args.scenes:

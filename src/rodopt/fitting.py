@@ -95,7 +95,8 @@ class FitOptions:
         Lower bound on every length when lengths must be kept positive and no
         ``min_length`` is given, relative to the mean arc length ``L / N``.
     max_segments : int
-        Largest N tried when searching for ``tolerance``.
+        Largest N accepted as ``segments`` and tried when searching for
+        ``tolerance`` (beyond it the bounded NLP needs gigabytes).
     error_samples : int
         Samples per arc (and per gate interval) when measuring ``max_error``.
     ipopt : dict
@@ -490,6 +491,9 @@ def fit_arcs(points, tangents=None, segments=None, *, tolerance=None, max_curvat
     tolerance = V.real_scalar("tolerance", tolerance, positive=True, allow_none=True)
     if segments is not None:
         segments = _integer("segments", segments, 1)
+        if segments > options.max_segments:
+            raise InputError(f"segments: expected an integer <= {options.max_segments} "
+                             f"(FitOptions.max_segments), got {segments}")
     kw = dict(min_length=min_length, max_curvature=max_curvature, method=method, options=options)
 
     if tangents is not None:

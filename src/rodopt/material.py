@@ -3,6 +3,8 @@
 import math
 from dataclasses import dataclass
 
+import numpy as np
+
 from . import _validate as V
 
 __all__ = ["Material"]
@@ -53,7 +55,11 @@ class Material:
         young = V.real_scalar("young", young, positive=True)
         radius = V.real_scalar("radius", radius, positive=True)
         density = V.real_scalar("density", density, nonnegative=True)
-        return cls(EI=young * math.pi * radius**4 / 4.0, rhoS=density * math.pi * radius**2, g=g)
+        # numpy floats overflow to inf (rejected by __post_init__), Python's raise OverflowError
+        young, radius, density = np.float64(young), np.float64(radius), np.float64(density)
+        with np.errstate(over="ignore"):
+            EI, rhoS = young * math.pi * radius**4 / 4.0, density * math.pi * radius**2
+        return cls(EI=float(EI), rhoS=float(rhoS), g=g)
 
     def with_EI(self, EI):
         """A copy with another bending stiffness."""

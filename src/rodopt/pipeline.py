@@ -30,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import RodoptError, SceneError, SolverError
+from .errors import InputError, RodoptError, SceneError, SolverError
 from .geometry import ArcSpline
 from .scene import Scene, load_scene
 
@@ -435,9 +435,13 @@ def write_outputs(run, out_dir, *, plots=True, progress=None):
         The scene's output folder.
     """
     out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
     final = out_dir / run.scene.name
-    tmp = Path(tempfile.mkdtemp(prefix=f".{run.scene.name}.", suffix=".tmp", dir=out_dir))
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        tmp = Path(tempfile.mkdtemp(prefix=f".{run.scene.name}.", suffix=".tmp", dir=out_dir))
+    except OSError as exc:
+        raise InputError(f"--out: cannot create an output folder in {str(out_dir)!r} "
+                         f"({exc.strerror or exc})") from None
     try:
         result = dict(run.result)
         files = []
@@ -462,6 +466,9 @@ def write_outputs(run, out_dir, *, plots=True, progress=None):
         os.replace(tmp, final)
         if old is not None:
             shutil.rmtree(old, ignore_errors=True)
+    except OSError as exc:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise InputError(f"--out: cannot write {str(final)!r} ({exc.strerror or exc})") from None
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise

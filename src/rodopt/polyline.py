@@ -206,8 +206,11 @@ def _local_quadratic(points, s_vertices, s, lo, hi, window, samples):
     basis = np.stack((np.ones_like(tau), tau, tau * tau), axis=-1)
     normal = np.einsum("gk,gki,gkj->gij", weight, basis, basis)
     normal += 1e-12 * np.trace(normal, axis1=1, axis2=2)[:, None, None] * np.eye(3)
-    coef = np.linalg.solve(normal, np.einsum("gk,gki,gkd->gid", weight, basis, x))
-    return coef[:, 0, :], coef[:, 1, :], scale
+    # fit relative to a point of each window: the ridge term above then biases
+    # nothing at the scale of the coordinates (translation invariance)
+    ref = x[:, samples // 2, :]
+    coef = np.linalg.solve(normal, np.einsum("gk,gki,gkd->gid", weight, basis, x - ref[:, None, :]))
+    return coef[:, 0, :] + ref, coef[:, 1, :], scale
 
 
 def _window_samples(window, spacing):
@@ -497,8 +500,10 @@ class Sketch:
         basis = np.stack((np.ones_like(tau), tau, tau * tau), axis=-1)
         normal = np.einsum("gk,gki,gkj->gij", weight, basis, basis)
         normal += 1e-12 * np.trace(normal, axis1=1, axis2=2)[:, None, None] * np.eye(3)
-        coef = np.linalg.solve(normal, np.einsum("gk,gki,gkd->gid", weight, basis, self.points[idx]))
-        return coef[:, 0, :], coef[:, 1, :], radius
+        ref = self.points[np.clip(centre, 0, m - 1)]  # relative fit, as in _local_quadratic
+        coef = np.linalg.solve(normal, np.einsum("gk,gki,gkd->gid", weight, basis,
+                                                 self.points[idx] - ref[:, None, :]))
+        return coef[:, 0, :] + ref, coef[:, 1, :], radius
 
     def gates(self, segments, split_corners=True):
         """Gate arc lengths, positions and unwrapped tangent angles for N = ``segments``.

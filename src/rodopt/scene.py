@@ -55,6 +55,11 @@ FIT_METHODS = ("auto", "closed-form", "paper", "nlp", "refine")
 #: Statics methods accepted by ``[statics].method`` (``rodopt.nlp.Method`` and "auto").
 STATICS_METHODS = ("auto", "closed-form", "nlp-angles", "nlp-curvature")
 STABILITY = ("check", "enforce", "none")
+#: Largest ``[fit].segments``: ``rodopt.FitOptions().max_segments`` (the bounded
+#: fit NLP needs gigabytes beyond it).
+MAX_SEGMENTS = 1 << 14
+#: Largest ``[output].sweep`` (one stability analysis per value).
+MAX_SWEEP = 1000
 STIFFNESS = ("given", "softest")
 
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
@@ -107,12 +112,14 @@ class _Table:
             raise self.expected(key, "a non-negative number", value)
         return value
 
-    def integer(self, key, default=None, *, minimum=1):
+    def integer(self, key, default=None, *, minimum=1, maximum=None):
         if key not in self.data:
             return default
         value = self.data[key]
         if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
             raise self.expected(key, f"an integer >= {minimum}", value)
+        if maximum is not None and value > maximum:
+            raise self.expected(key, f"an integer <= {maximum}", value)
         return int(value)
 
     def boolean(self, key, default):
@@ -416,7 +423,7 @@ def _sketch(t, base):
 def _fit(t, sketch):
     if t.has("segments") and t.has("tolerance"):
         raise t.error(None, "expected segments or tolerance, got both")
-    spec = FitSpec(segments=t.integer("segments", minimum=1),
+    spec = FitSpec(segments=t.integer("segments", minimum=1, maximum=MAX_SEGMENTS),
                    tolerance=t.real("tolerance", positive=True),
                    max_curvature=t.real("max_curvature", positive=True),
                    min_length=t.real("min_length", positive=True),
@@ -500,7 +507,7 @@ def _output(t, statics):
     if dpi > 1200:
         raise t.expected("dpi", "an integer <= 1200", dpi)
     return OutputSpec(plots=plots, formats=t.strings("formats", ("png",), options=FORMATS),
-                      dpi=dpi, sweep=t.integer("sweep", 41, minimum=3))
+                      dpi=dpi, sweep=t.integer("sweep", 41, minimum=3, maximum=MAX_SWEEP))
 
 
 def _sub(source, data, name, allowed):
@@ -585,6 +592,8 @@ def load_scene(path):
     """
     source = str(path)
     p = Path(path)
+    if p.is_dir():
+        raise SceneError(f"{source}: expected a scene file, got a folder")
     if not p.is_file():
         raise SceneError(f"{source}: no such scene file")
     try:

@@ -215,6 +215,8 @@ def min_generalized_eigenvalue(g_diag, g_off, k_diag, k_off, rtol=1e-14):
     k_diag, k_off = np.asarray(k_diag, float), np.asarray(k_off, float)
     if not (np.all(np.isfinite(g_diag)) and np.all(np.isfinite(g_off))):
         raise InputError("stability: the gravity Hessian has non-finite entries")
+    if not (g_diag.any() or g_off.any()):
+        return 0.0  # G = 0 (a horizontal straight rod): exactly 0, not a bisection's -5e-324
     with _QuietLdl():
         return _bisect(_Pencil(g_diag, g_off, k_diag, k_off), g_diag, g_off, k_diag, k_off, rtol)
 

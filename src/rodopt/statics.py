@@ -93,9 +93,19 @@ class InverseResult:
 # ---------------------------------------------------------------------------
 # validation
 
+def _is_pair(value):
+    """A list, tuple or array of two entries (not a dict, set or string)."""
+    if isinstance(value, np.ndarray):
+        return value.ndim >= 1 and len(value) == 2
+    return isinstance(value, (list, tuple)) and len(value) == 2
+
+
 def _bound_side(name, value, n, default):
     if value is None:
         return np.full(n, default)
+    if V.has_bool(value):
+        raise InputError(f"{name}: expected a number or an array of {n} numbers, "
+                         f"got booleans {value!r}")
     try:
         arr = np.array(value, dtype=float)
     except (TypeError, ValueError):
@@ -114,7 +124,7 @@ def _bounds(name, value, n):
     """``(lo, hi)`` arrays from None or a pair of scalars/arrays/None."""
     if value is None:
         return np.full(n, -np.inf), np.full(n, np.inf), False
-    if isinstance(value, (str, bytes)) or not hasattr(value, "__len__") or len(value) != 2:
+    if not _is_pair(value):
         raise InputError(f"{name}: expected a (lower, upper) pair, got {value!r}")
     lo = _bound_side(f"{name}[0]", value[0], n, -np.inf)
     hi = _bound_side(f"{name}[1]", value[1], n, np.inf)
@@ -131,7 +141,7 @@ def _bounds(name, value, n):
 def _stiffness_bounds(value):
     if value is None:
         return 0.0, np.inf
-    if isinstance(value, (str, bytes)) or not hasattr(value, "__len__") or len(value) != 2:
+    if not _is_pair(value):
         raise InputError(f"stiffness_bounds: expected a (lower, upper) pair, got {value!r}")
     lo = 0.0 if value[0] is None else V.real_scalar("stiffness_bounds[0]", value[0], nonnegative=True)
     hi = np.inf if value[1] is None or value[1] == np.inf else V.real_scalar(
@@ -179,6 +189,11 @@ def _closed_stats(status="closed form"):
             "iterations": 0, "build_time": 0.0}
 
 
+_NO_SOFTEST = ("stiffness='softest': {what} is a stable equilibrium for every EI > 0 within "
+               "the bounds (critical stiffness 0); give stiffness_bounds=(EI_min, EI_max) "
+               "with EI_min > 0")
+
+
 def _softest_exact(spline, q, rest, curv, ei_bounds, margin):
     """Least EI keeping the sketch itself a stable equilibrium within the bounds.
 
@@ -210,9 +225,7 @@ def _softest_exact(spline, q, rest, curv, ei_bounds, margin):
     highs = np.concatenate((b[pos], a[neg], [t_hi]))
     lo, hi = float(np.max(lows)), float(np.min(highs))
     if hi == np.inf:
-        raise InputError("stiffness='softest': the sketch is a stable equilibrium for every "
-                         "EI > 0 within the bounds (critical stiffness 0); give "
-                         "stiffness_bounds=(EI_min, EI_max) with EI_min > 0")
+        raise InputError(_NO_SOFTEST.format(what="the sketch"))
     if hi < lo * (1.0 - 1e-12) or hi <= 0.0:
         raise InfeasibleError(
             "stiffness='softest': no EI within stiffness_bounds keeps the sketch a stable "
@@ -370,7 +383,11 @@ def inverse_statics(spline, material, *, rest_curvature_bounds=None, curvature_b
                  bound_violation=max(_violation(k0, rest[0], rest[1]),
                                      _violation(equilibrium.curvatures, curv[0], curv[1])),
                  objective=sol.objective)
-    return _result(spline, equilibrium, k0, mat, stats, tic)
+    result = _result(spline, equilibrium, k0, mat, stats, tic)
+    if flags.softest and ei_bounds[0] == 0.0 and result.critical_stiffness == 0.0:
+        # the NLP only drove EI towards 0: no least EI exists (as with shape_tolerance = 0)
+        raise InputError(_NO_SOFTEST.format(what="a shape within shape_tolerance of the sketch"))
+    return result
 
 
 def _equilibrium_start(spline, start, q):
@@ -438,6 +455,7 @@ def forward_statics(lengths, rest_curvatures, material, theta0=0.0, origin=(0.0,
     theta0 = V.real_scalar("theta0", theta0)
     origin = V.point2("origin", origin)
     tol = V.real_scalar("tol", tol, positive=True)
+    max_iter = V.integer("max_iter", max_iter, minimum=1)
     if initial is None:
         start = k0
     elif isinstance(initial, ArcSpline):
