@@ -94,6 +94,9 @@ def test_closed_form_with_stability_equals_the_separate_calls():
 def test_no_gravity_and_bad_input():
     spline = SHAPES["arch17"]
     assert fast_stability.critical_stiffness(spline, 0.0) == 0.0
+    horizontal = rodopt.ArcSpline(np.full(5, 0.2), np.zeros(5))      # G = 0 exactly
+    assert fast_stability.critical_stiffness(horizontal, 1.0) == 0.0
+    assert fast_stability.stability(horizontal, MAT).min_eigenvalue == MAT.EI
     with pytest.raises(rodopt.InputError, match="non-finite"):
         fast_stability.min_generalized_eigenvalue(np.array([np.nan, 1.0]), np.array([0.0]),
                                                   np.array([2.0, 1.0]), np.array([-1.0]))

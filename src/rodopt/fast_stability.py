@@ -221,6 +221,10 @@ def min_generalized_eigenvalue(g_diag, g_off, k_diag, k_off, rtol=1e-14, *, leng
     if not (np.all(np.isfinite(g_diag)) and np.all(np.isfinite(g_off))):
         raise InputError("stability: the gravity Hessian has non-finite entries")
     n = g_diag.size
+    if not (g_diag.any() or g_off.any()):      # G = 0 (a horizontal straight rod): exactly 0
+        info = {"method": "exact", "rounds": 0, "lower": 0.0, "upper": 0.0, "delta": 0.0,
+                "factorizations": 0, "solves": 0, "certificate_failures": 0}
+        return (0.0, info) if full_output else 0.0
     lengths = _lengths_from_k(k_diag, k_off) if lengths is None else np.asarray(lengths, float)
     pen = _Pencil(g_diag, g_off, k_diag, k_off, lengths)
     s = np.cumsum(lengths)

@@ -49,7 +49,7 @@ import numpy as np
 
 from . import _validate as V
 from .energy import (equilibrium_rest_curvatures, gradient, hessian, hessian_to_curvatures,
-                     lever_arms, segment_gravity)
+                     lever_arms)
 from .errors import InfeasibleError, InputError, SolverError
 from .geometry import ArcSpline, node_angles
 from .material import Material
@@ -300,7 +300,7 @@ class ScipyCurvatureNLP:
             if n > 1 and w > 0:
                 i = np.arange(n)
                 sm = np.zeros((n, n))
-                sm[i, i] = 2.0 * w * np.r_[1.0, np.full(n - 2, 2.0), 1.0] if n > 1 else 0.0
+                sm[i, i] = 2.0 * w * np.r_[1.0, np.full(n - 2, 2.0), 1.0]
                 sm[i[:-1], i[1:]] = sm[i[1:], i[:-1]] = -2.0 * w
                 out[n:, n:] = sm
             return out
