@@ -161,21 +161,27 @@ def _sizes(method, mode, max_n):
     return [n for n in sizes if max_n is None or n <= max_n]
 
 
-def _predict(points, n):
+#: Dense formulations: their cost (and CasADi's build of a dense Hessian) grows
+#: at least like N^3 once the overheads are paid, whatever the small-N slope says.
+_DENSE = {"nlp-curvature", "paper", "scipy", "scipy-trust-constr", "dense"}
+
+
+def _predict(points, n, method=None):
     """Time at ``n`` extrapolated from the last two measured (N, time) points."""
+    floor = 3.0 if method in _DENSE else 1.0
     if len(points) < 2:
         return points[-1][1] * (n / points[-1][0]) ** 3 if points else 0.0
     (n1, t1), (n2, t2) = points[-2:]
-    slope = max(1.0, np.log(max(t2, 1e-9) / max(t1, 1e-9)) / np.log(n2 / n1))
+    slope = max(floor, np.log(max(t2, 1e-9) / max(t1, 1e-9)) / np.log(n2 / n1))
     return t2 * (n / n2) ** slope
 
 
 def _sweep(problem, method, mode, max_n, timer, progress, rows):
     points = []
     for n in _sizes(method, mode, max_n):
-        if points and _predict(points, n) > 3.0 * timer.cap:
+        if points and _predict(points, n, method) > 3.0 * timer.cap:
             progress(f"  {problem.name} {method}: stop before N={n} (predicted "
-                     f"{_predict(points, n):.3g} s > 3 x cap {timer.cap:g} s)")
+                     f"{_predict(points, n, method):.3g} s > 3 x cap {timer.cap:g} s)")
             break
         try:
             row = problem.run(method, n, timer)
