@@ -531,7 +531,8 @@ def register(subparsers):
                     "statics, critical stiffness) and formulation (closed-form, nlp-curvature, "
                     "nlp-angles, scipy), over N from 10 up, record wall time (median of "
                     "repeats; build separate) and error against ground truth; write "
-                    "DIR/<problem>.csv, DIR/ipopt.csv, DIR/targets.json and plots in DIR/img.",
+                    "DIR/<problem>.csv, DIR/ipopt.csv (IPOPT settings), DIR/stress.csv (stress "
+                    "suite), DIR/targets.json and plots in DIR/img.",
         epilog="--quick runs in under 2 minutes. See benchmarks/README.md for the measured "
                "numbers and what they mean.")
     p.add_argument("--quick", action="store_true", help="small sizes, 3 repeats, 1 s time cap")
