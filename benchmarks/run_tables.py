@@ -1,15 +1,16 @@
 """Markdown tables of a ``rodopt bench`` output folder (for benchmarks/README.md).
 
 Run: python3 benchmarks/run_tables.py bench-out [--copy-images benchmarks/img]
+
+``--copy-images`` redraws the plots from the CSVs at 72 dpi into that folder.
 """
 
 import argparse
 import csv
 import json
-import shutil
 from pathlib import Path
 
-from rodopt.bench import slopes
+from rodopt.bench import _plots, slopes
 
 ORDER = ("fit", "inverse", "bounded", "forward", "critical", "ipopt", "stress")
 
@@ -64,15 +65,17 @@ def main(argv=None):
         print(f"\n### {name}\n")
         print(table(rows, keys))
         if name not in ("stress", "ipopt"):
-            print("\nslopes of time against N (N >= 100):",
+            print("\nslopes of log time against log N (3 largest N >= 100):",
                   ", ".join(f"{m} {s:.2f}" for m, s in slopes([r for r in rows if not r.get("failed")]).items()))
     print("\n### targets\n")
     print(json.dumps(targets["targets"], indent=1))
-    if args.copy_images:
+    if args.copy_images:          # redrawn from the CSVs at a smaller resolution
         dest = Path(args.copy_images)
         dest.mkdir(parents=True, exist_ok=True)
-        for png in sorted((folder / "img").glob("*.png")):
-            shutil.copy(png, dest / png.name)
+        for name in ORDER[:-1]:
+            path = folder / f"{name}.csv"
+            if path.exists():
+                _plots(name, read(path), dest, dpi=72)
 
 
 if __name__ == "__main__":

@@ -94,7 +94,7 @@ def _decades(rows, big):
     for m, call in (("closed-form", lambda: inverse_statics(sp, mat)),
                     ("nlp-angles", lambda: inverse_statics(sp, mat, method="nlp-angles")),
                     ("scipy", lambda: inverse_statics_scipy(sp, mat, options=ScipyOptions(max_iter=300)))):
-        case = _Case(f"decades/{m}", "mpmath k0, entry-wise / (|k_j| + q L^2/EI)")
+        case = _Case(f"decades/{m}", "mpmath k0, entry-wise / (abs(k_j) + q L^2/EI)")
         case(7, call, lambda r: np.max(np.abs(r.rest_curvatures - ref) / scale))
         rows.append(case.row)
     n = big
@@ -164,8 +164,8 @@ def _stiffness(rows):
 def _near_critical(rows):
     sketch = ArcSpline(np.full(2000, 0.0005), np.full(2000, -1.5), theta0=0.2)
     ec = critical_stiffness(sketch, 1.0, 1.0)
-    sign = _Case("near-critical/stability", "|min_eigenvalue - offset EI_c| / EI_c; sign")
-    fast = _Case("near-critical/fast-stability", "|min_eigenvalue - offset EI_c| / EI_c; sign")
+    sign = _Case("near-critical/stability", "abs(min_eigenvalue - offset EI_c) / EI_c; sign")
+    fast = _Case("near-critical/fast-stability", "abs(min_eigenvalue - offset EI_c) / EI_c; sign")
     fw = _Case("near-critical/forward", "sketch nodes when stable (m)")
     for offset in (-1e-6, -1e-8, 1e-8, 1e-6):
         mat = MAT.with_EI(ec * (1 + offset))

@@ -313,19 +313,23 @@ def _write_csv(path, rows):
             writer.writerow({k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in r.items()})
 
 
-def slopes(rows, min_n=100):
-    """Least-squares slope of log(time) against log(N) per method, over N >= ``min_n``."""
+def slopes(rows, min_n=100, last=3):
+    """Least-squares slope of log(time) against log(N) per method: its ``last`` largest N >= ``min_n``.
+
+    The largest sizes show the asymptotic cost; at small N fixed overheads
+    (Python, CasADi calls, IPOPT set-up) flatten every curve.
+    """
     out = {}
     for method in sorted({r["method"] for r in rows}):
-        pts = [(r["N"], r["time_s"]) for r in rows if r["method"] == method
-               and r["N"] >= min_n and np.isfinite(r["time_s"]) and r["time_s"] > 0]
+        pts = sorted((r["N"], r["time_s"]) for r in rows if r["method"] == method
+                     and r["N"] >= min_n and np.isfinite(r["time_s"]) and r["time_s"] > 0)[-last:]
         if len(pts) >= 2:
             n, t = np.array(pts, dtype=float).T
             out[method] = float(np.polyfit(np.log(n), np.log(t), 1)[0])
     return out
 
 
-def _plots(name, rows, folder):
+def _plots(name, rows, folder, dpi=90):
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
@@ -352,7 +356,7 @@ def _plots(name, rows, folder):
                 ax.legend(fontsize=6)
         fig.suptitle(f"{name}: error against time (labels: largest N)", fontsize=9)
         path = folder / f"{name}-pareto.png"
-        fig.savefig(path, dpi=90)
+        fig.savefig(path, dpi=dpi)
         paths.append(path)
     fig = Figure(figsize=(5.2, 3.8), layout="constrained")
     FigureCanvasAgg(fig)
@@ -368,9 +372,9 @@ def _plots(name, rows, folder):
     ax.set_ylabel("time (s)")
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=6)
-    ax.set_title(f"{name}: cost against N (slopes fitted over N >= 100)", fontsize=9)
+    ax.set_title(f"{name}: cost against N (slope over the 3 largest N)", fontsize=9)
     path = folder / f"{name}-cost.png"
-    fig.savefig(path, dpi=90)
+    fig.savefig(path, dpi=dpi)
     paths.append(path)
     return paths
 
