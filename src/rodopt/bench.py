@@ -120,11 +120,16 @@ def limit_blas_threads(n=1):
 
 
 def _clear_solver_caches():
-    """Forget compiled NLPs so that each problem's first call builds (and times) its solver."""
+    """Forget compiled NLPs so that each problem's first call builds (and times) its solver.
+
+    Reaches into the solver caches of :mod:`rodopt.nlp` and :mod:`rodopt.fitting_nlp`;
+    if they change shape, build times are simply reported as 0 for cached solvers.
+    """
     from . import fitting_nlp, nlp
 
-    nlp._cached.cache_clear()
-    fitting_nlp._linear_solver.cache_clear()
+    for cached in (getattr(nlp, "_cached", None), getattr(fitting_nlp, "_linear_solver", None)):
+        if hasattr(cached, "cache_clear"):
+            cached.cache_clear()
 
 
 def _machine():
