@@ -17,9 +17,11 @@ elastic metric:
   which the shape is a stable equilibrium (0 when gravity alone stabilises it,
   as for a rod hanging straight down).
 
-``mu_min`` is found by bisection on Sylvester's inertia of ``G - mu K``,
-counted by a sparse ``LDL^T`` (CasADi's ``ldl`` linear solver, built once per
-N): O(N) per test, about 50 tests to reach float64 resolution.
+``mu_min`` is found by inverse iteration whose shifts are certified by
+Sylvester's inertia of ``G - mu K`` (:mod:`rodopt.fast_stability`: vectorised
+odd-even reduction, a handful of O(N) factorisations). The bisection of
+:func:`min_generalized_eigenvalue` (CasADi's sparse ``ldl``, about 50 inertia
+tests) is kept as an independent reference.
 """
 
 import sys
@@ -252,9 +254,14 @@ def _spline_and_q(spline, rhoS, g):
 
 
 def _mu_min(spline, q):
+    # Inverse iteration with pivot-certified shifts (rodopt.fast_stability):
+    # exact to the rounding floor of the pencil and ~10x faster than the
+    # bisection of min_generalized_eigenvalue, which stays as the reference.
+    from .fast_stability import min_generalized_eigenvalue as certified_min_eigenvalue
+
     g_diag, g_off = gravity_stiffness(spline, q)
     k_diag, k_off = elastic_stiffness(spline.lengths)
-    return min_generalized_eigenvalue(g_diag, g_off, k_diag, k_off)
+    return certified_min_eigenvalue(g_diag, g_off, k_diag, k_off, lengths=spline.lengths)
 
 
 def critical_stiffness(spline, rhoS, g=9.81):
