@@ -83,8 +83,10 @@ __all__ = [
 #: have a rounding floor ~ N^2 eps EI/(sigma L) (differences of node angles
 #: divided by l), 5e-10 at N = 2000, far above their physical meaning; the
 #: physical residual max |dE_p/dk|/l is checked after every solve instead
-#: (``<= 1e-8 (q L^2 + EI/L)``, else SolverError). ``bound_relax_factor`` is
-#: tiny so that bounds mean the same in both formulations.
+#: (``<= 1e-8 (q L^2 + EI/L)``, else SolverError). ``bound_relax_factor = 0``
+#: keeps the bounds exact in both formulations (the results stay inside them),
+#: and ``compl_inf_tol = 1e-16`` removes a 7e-8 relative objective gap at
+#: N = 1000 for one more iteration (benchmarks/README.md, IPOPT settings).
 IPOPT_DEFAULTS = {
     "ipopt.print_level": 0,
     "ipopt.sb": "yes",
@@ -95,7 +97,8 @@ IPOPT_DEFAULTS = {
     "ipopt.acceptable_constr_viol_tol": 1e-5,
     "ipopt.max_iter": 500,
     "ipopt.mu_strategy": "adaptive",
-    "ipopt.bound_relax_factor": 1e-12,
+    "ipopt.bound_relax_factor": 0.0,
+    "ipopt.compl_inf_tol": 1e-16,
 }
 
 _SUCCESS = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
