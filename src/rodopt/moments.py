@@ -100,7 +100,7 @@ def moments(phi, nmax):
     """
     ops = backend(phi)
     if ops is _NUMPY:
-        phi = np.asarray(phi, dtype=float)
+        return _moments_numpy(np.asarray(phi, dtype=float), nmax)
     small = ops.fabs(phi) < SERIES_RADIUS
     x = phi * phi
     # Closed-form branch evaluated at a safe argument where the series is used.
@@ -117,6 +117,44 @@ def moments(phi, nmax):
         r_series = _horner(even, x)
         j_series = phi * _horner(odd, x)
         out.append((ops.where(small, r_series, r_closed), ops.where(small, j_series, j_closed)))
+    return out
+
+
+def _series_terms(phi_max):
+    """Fewest series terms whose first omitted one is below 1e-20 at ``phi_max``."""
+    term, j = 1.0, 0
+    x = phi_max * phi_max
+    while j < _TERMS and term > 1e-20:
+        j += 1
+        term *= x / ((2 * j - 1) * (2 * j))
+    return max(j, 1)
+
+
+def _moments_numpy(phi, nmax):
+    """The same values as the symbolic path, evaluating each branch only where
+    it is used and truncating the series at the accuracy the largest |phi| of
+    the series part needs (the symbolic path keeps every term so that AD of any
+    order stays exact)."""
+    small = np.abs(phi) < SERIES_RADIUS
+    out = [(np.empty_like(phi), np.empty_like(phi)) for _ in range(nmax + 1)]
+    if small.any():
+        p = phi[small]
+        x = p * p
+        terms = _series_terms(float(np.max(np.abs(p))))
+        for n in range(nmax + 1):
+            even, odd = _COEFFS[n]
+            out[n][0][small] = _horner(even[:terms], x)
+            out[n][1][small] = p * _horner(odd[:terms], x)
+    large = ~small
+    if large.any():
+        p = phi[large]
+        sin_p, cos_p, half = np.sin(p), np.cos(p), np.sin(0.5 * p)
+        r, j = sin_p / p, 2.0 * half * half / p
+        for n in range(nmax + 1):
+            if n > 0:
+                r, j = (sin_p - n * j) / p, (n * r - cos_p) / p
+            out[n][0][large] = r
+            out[n][1][large] = j
     return out
 
 
