@@ -159,3 +159,14 @@ def test_scene_segment_cap_is_the_fitter_default():
     from rodopt.scene import MAX_SEGMENTS
 
     assert MAX_SEGMENTS == rodopt.FitOptions().max_segments
+
+
+def test_command_line_usage_errors_are_one_line(capsys):
+    from rodopt import cli
+
+    with pytest.raises(SystemExit) as exc:
+        cli.main(["solve", "models/tail.toml", "--out", "unused", "--jobs", "0"])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1
+    assert err.startswith("rodopt: error: rodopt solve: argument --jobs/-j: expected a positive integer, got 0")

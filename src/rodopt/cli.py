@@ -45,10 +45,17 @@ def _jobs(text):
     return value
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with the command's one-line error format (usage stays in --help)."""
+
+    def error(self, message):
+        self.exit(EXIT_INPUT, f"rodopt: error: {self.prog}: {message} (see '{self.prog} --help')\n")
+
+
 def build_parser():
     from . import __version__
 
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="rodopt",
         description="Stable inverse dynamic curves: turn a sketched planar curve into an elastic "
                     "rod that hangs in stable equilibrium under gravity in exactly that shape.",
