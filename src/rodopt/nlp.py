@@ -329,8 +329,7 @@ class Formulation:
             IPOPT stopped without converging.
         """
         x0 = self._start(data, start)
-        lbx, ubx = self._bounds(data, start)
-        lbg, ubg = self._constraint_bounds(data)
+        lbx, ubx, lbg, ubg = self._all_bounds(data, start)
         tic = time.perf_counter()
         out = self._solver(x0=x0, p=self._parameters(data), lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
         wall = time.perf_counter() - tic
@@ -366,9 +365,18 @@ class Formulation:
         return NLPSolution(angles=angles, rest_curvatures=k0, EI=EI,
                            objective=float(out["f"]), stats=stats)
 
-    def _ei_bounds(self, data):
-        lo, hi = data.stiffness_bounds
-        return max(lo, 0.0) / data.EI, hi / data.EI
+    def _all_bounds(self, data, start):
+        """Per-node bounds of the subclass, then the trailing EI variable and the
+        trailing shape row, which every formulation places last."""
+        lbx, ubx = self._bounds(data, start)
+        lbg, ubg = self._constraint_bounds(data)
+        if self.flags.softest:
+            lo, hi = data.stiffness_bounds
+            lbx, ubx = np.append(lbx, max(lo, 0.0) / data.EI), np.append(ubx, hi / data.EI)
+            if self.flags.shape_constraint:
+                lbg = np.append(lbg, 0.0)
+                ubg = np.append(ubg, (data.shape_tolerance / data.length) ** 2)
+        return lbx, ubx, lbg, ubg
 
     def _warm_pivots(self, data, angles, EI):
         diag, off = hessian_angles(data.lengths, angles, EI, data.q)
@@ -474,11 +482,7 @@ class AngleNLP(Formulation):
             lo[:, 1] = hi[:, 1] = start["angles"][1:]
         if self.flags.stability:
             lo[:, 4] = 0.0
-        lbx, ubx = lo.ravel(), hi.ravel()
-        if self.flags.softest:
-            elo, ehi = self._ei_bounds(data)
-            lbx, ubx = np.append(lbx, elo), np.append(ubx, ehi)
-        return lbx, ubx
+        return lo.ravel(), hi.ravel()
 
     def _constraint_bounds(self, data):
         n, L = self.n, data.length
@@ -486,10 +490,7 @@ class AngleNLP(Formulation):
         hi = np.zeros((n, self._ngb))
         if self.flags.curvature_bounds:
             lo[:, 3], hi[:, 3] = data.curvature_bounds[0] * L, data.curvature_bounds[1] * L
-        lbg, ubg = lo.ravel(), hi.ravel()
-        if self.flags.softest and self.flags.shape_constraint:
-            lbg, ubg = np.append(lbg, 0.0), np.append(ubg, (data.shape_tolerance / L) ** 2)
-        return lbg, ubg
+        return lo.ravel(), hi.ravel()
 
     def _extract(self, data, xopt):
         n, nb = self.n, self._nb
@@ -574,19 +575,10 @@ class CurvatureNLP(Formulation):
             lo[:, 0] = hi[:, 0] = np.diff(start["angles"]) / data.lengths * L
         if self.flags.stability:
             lo[:, 2] = 0.0
-        lbx, ubx = lo.ravel(), hi.ravel()
-        if self.flags.softest:
-            elo, ehi = self._ei_bounds(data)
-            lbx, ubx = np.append(lbx, elo), np.append(ubx, ehi)
-        return lbx, ubx
+        return lo.ravel(), hi.ravel()
 
     def _constraint_bounds(self, data):
-        lbg = np.zeros(self.n * self._ngb)
-        ubg = np.zeros(self.n * self._ngb)
-        if self.flags.softest and self.flags.shape_constraint:
-            lbg = np.append(lbg, 0.0)
-            ubg = np.append(ubg, (data.shape_tolerance / data.length) ** 2)
-        return lbg, ubg
+        return np.zeros(self.n * self._ngb), np.zeros(self.n * self._ngb)
 
     def _extract(self, data, xopt):
         n, nb, L = self.n, self._nb, data.length
