@@ -42,6 +42,8 @@ from rodopt import paper
 from rodopt.fitting import arc_directions, solve_closed_form
 from rodopt.fitting_nlp import solve_bounded_linear
 
+from _timing import best  # benchmarks/_timing.py, beside this script
+
 TOTAL = 3.0   # clothoid arc length
 
 
@@ -51,16 +53,6 @@ def clothoid_polyline(m):
     v = np.exp(0.5j * s * s)
     z = np.concatenate(([0.0], np.cumsum(0.5 * (v[1:] + v[:-1]) * np.diff(s))))[::16]
     return np.column_stack((z.real, z.imag))
-
-
-def best(fn, repeat):
-    out = fn()
-    times = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        out = fn()
-        times.append(time.perf_counter() - t0)
-    return min(times), out
 
 
 def run(sizes, points, repeat, paper_max, refine_max):

@@ -20,26 +20,12 @@ from pathlib import Path
 import numpy as np
 
 import rodopt
+from rodopt._bench_problems import wave
 from rodopt.energy import equilibrium_rest_curvatures
 
+from _timing import best  # benchmarks/_timing.py, beside this script
+
 MAT = rodopt.Material(EI=0.5, rhoS=0.1)          # q = 0.981 N/m
-
-
-def wave(n):
-    """Unit-length sketch, curvature 1.5 sin(3 s) + 0.5, clamped at 0.3 rad."""
-    lengths = np.full(n, 1.0 / n)
-    mid = np.cumsum(lengths) - 0.5 * lengths
-    return rodopt.ArcSpline(lengths, 1.5 * np.sin(3 * mid) + 0.5, theta0=0.3)
-
-
-def best(fn, repeat):
-    fn()
-    times = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        out = fn()
-        times.append(time.perf_counter() - t0)
-    return min(times), out
 
 
 def bench_critical(sizes, repeat):
