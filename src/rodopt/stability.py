@@ -308,9 +308,8 @@ def stability(spline, material):
     q = _spline_and_q(spline, material.rhoS, material.g)
     if material.EI is None:
         raise InputError("material.EI: expected a positive bending stiffness, got None")
-    diag, off = hessian_angles(spline.lengths, spline.angles(), material.EI, q)
-    pivots = ldl_pivots(diag, off)
-    mu = _mu_min(spline, q) if q > 0 else 0.0  # no gravity: H = EI K
-    return StabilityReport(stable=bool(np.all(pivots > 0)), min_eigenvalue=float(material.EI + mu),
-                           critical_stiffness=float(max(0.0, -mu)),
-                           min_pivot=float(np.min(pivots)))
+    # one gravity Hessian serves both the pivots of EI K + G and mu_min
+    from .fast_stability import _report
+
+    g_diag, g_off = gravity_stiffness(spline, q)
+    return _report(spline.lengths, g_diag, g_off, material.EI, q)
