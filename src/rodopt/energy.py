@@ -51,6 +51,7 @@ __all__ = [
     "potential_curvatures_expr",
     "gradient_curvatures_expr",
     "equilibrium_rest_curvatures",
+    "rest_curvatures_of_angles",
 ]
 
 
@@ -308,6 +309,28 @@ def equilibrium_rest_curvatures(spline, EI, q):
     """
     t = _gravity_terms(spline, 1)
     return spline.curvatures + (q / EI) * (t["g_p"] + _suffix_after(t["g_t"]))
+
+
+def rest_curvatures_of_angles(lengths, angles, EI, q):
+    """:func:`equilibrium_rest_curvatures` of the shape with node angles ``angles``.
+
+    Backend-generic (the ``nlp-reduced`` formulation eliminates ``k0`` with it).
+
+    Parameters
+    ----------
+    lengths : shape (N,)
+    angles : shape (N+1,)
+        Node angles, ``angles[0] = theta_0``.
+    EI, q : float or symbol
+
+    Returns
+    -------
+    shape (N,), 1/length.
+    """
+    u = angles[:-1]
+    phi = angles[1:] - u
+    t = segment_gravity(u, phi, lengths, lever_arms(lengths), order=1)
+    return phi / lengths + (q / EI) * (t["g_p"] + _suffix_after(t["g_t"]))
 
 
 # ---------------------------------------------------------------------------

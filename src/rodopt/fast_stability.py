@@ -52,6 +52,9 @@ __all__ = [
     "TridiagonalLDL",
     "inertia",
     "min_generalized_eigenvalue",
+    "dense_min_eigenvalue",
+    "smallest_eigenvalue",
+    "DENSE_MAX_N",
     "critical_stiffness",
     "stability",
     "closed_form_with_stability",
@@ -309,6 +312,40 @@ def min_generalized_eigenvalue(g_diag, g_off, k_diag, k_off, rtol=1e-14, *, leng
     return mu, info
 
 
+#: Up to this many arcs :func:`smallest_eigenvalue` uses the dense symmetric
+#: eigensolver (0.05 ms against 0.6 ms for inverse iteration at N = 30; equal
+#: near N = 100, where O(N^3) takes over; benchmarks/README.md).
+DENSE_MAX_N = 64
+
+
+def dense_min_eigenvalue(g_diag, g_off, lengths):
+    """``mu_min`` of ``(G, K)`` by LAPACK on the curvature form, O(N^3).
+
+    ``K = R^T R`` with ``R = diag(l)^{-1/2} D``, so ``mu_min`` is the smallest
+    eigenvalue of ``R^{-T} G R^{-1} = diag(sqrt l) T^T G T diag(sqrt l)`` (``T``
+    lower-triangular ones): the curvature Hessian in the elastic metric, a
+    bounded operator without the ``N^2`` conditioning of the node-angle pencil.
+    Backward stable: the error is ``O(eps ||G_k||)``.
+    """
+    g_diag, g_off = np.asarray(g_diag, float), np.asarray(g_off, float)
+    if not (np.all(np.isfinite(g_diag)) and np.all(np.isfinite(g_off))):
+        raise InputError("stability: the gravity Hessian has non-finite entries")
+    dense = np.diag(g_diag) + np.diag(g_off, 1) + np.diag(g_off, -1)
+    suffix = np.cumsum(np.cumsum(dense[::-1, ::-1], axis=0), axis=1)[::-1, ::-1]
+    root = np.sqrt(np.asarray(lengths, float))
+    return float(np.linalg.eigvalsh(root[:, None] * suffix * root[None, :])[0])
+
+
+def smallest_eigenvalue(g_diag, g_off, lengths):
+    """``mu_min`` of ``(G, K(lengths))``: dense up to :data:`DENSE_MAX_N` arcs, else
+    :func:`min_generalized_eigenvalue` (certified inverse iteration, O(N))."""
+    lengths = np.asarray(lengths, float)
+    if lengths.size <= DENSE_MAX_N:
+        return dense_min_eigenvalue(g_diag, g_off, lengths)
+    k_diag, k_off = elastic_stiffness(lengths)
+    return min_generalized_eigenvalue(g_diag, g_off, k_diag, k_off, lengths=lengths)
+
+
 def _gravity_tridiagonal(t, q):
     """Node-angle gravity Hessian (diag, off) from :func:`segment_gravity` terms."""
     h_uu = q * (t["g_tt"] - 2.0 * t["g_tp"] + t["g_pp"])
@@ -322,7 +359,7 @@ def _gravity_tridiagonal(t, q):
 def _report(lengths, g_diag, g_off, EI, q):
     k_diag, k_off = elastic_stiffness(lengths)
     pivots = ldl_pivots(EI * k_diag + g_diag, EI * k_off + g_off)
-    mu = min_generalized_eigenvalue(g_diag, g_off, k_diag, k_off, lengths=lengths) if q > 0 else 0.0
+    mu = smallest_eigenvalue(g_diag, g_off, lengths) if q > 0 else 0.0
     return StabilityReport(stable=bool(np.all(pivots > 0)), min_eigenvalue=float(EI + mu),
                            critical_stiffness=float(max(0.0, -mu)),
                            min_pivot=float(np.min(pivots)))
@@ -334,9 +371,7 @@ def critical_stiffness(spline, rhoS, g=9.81):
     if q == 0.0:
         return 0.0
     g_diag, g_off = hessian_angles(spline.lengths, spline.angles(), 0.0, q)
-    k_diag, k_off = elastic_stiffness(spline.lengths)
-    mu = min_generalized_eigenvalue(g_diag, g_off, k_diag, k_off, lengths=spline.lengths)
-    return float(max(0.0, -mu))
+    return float(max(0.0, -smallest_eigenvalue(g_diag, g_off, spline.lengths)))
 
 
 def stability(spline, material):

@@ -1,13 +1,17 @@
-r"""Constrained inverse statics as CasADi/IPOPT nonlinear programs.
+r"""Constrained inverse statics as CasADi nonlinear programs (IPOPT, SQP).
 
-Two transcriptions of one problem share the interface of :class:`Formulation`:
+Three transcriptions of one problem share the interface of :class:`Formulation`:
 
 * :class:`CurvatureNLP` (``"nlp-curvature"``): the paper's coordinates, scaled
   curvatures and rest curvatures; node positions are cumulative sums of chords,
   so the Jacobian and the Hessian of the Lagrangian are dense (the reference);
 * :class:`AngleNLP` (``"nlp-angles"``): node angles, lifted node positions and
   scaled rest curvatures, ordered per node, so every constraint touches a few
-  neighbouring blocks and the KKT matrix is banded: O(N) work per iteration.
+  neighbouring blocks and the KKT matrix is banded: O(N) work per iteration;
+* :class:`ReducedNLP` (``"nlp-reduced"``): node angles only; the equilibrium is
+  solved for ``k0`` in closed form and the bounds become rows of ``k0(theta)``;
+  dense, solved by an SQP with the exact Hessian (3 iterations on the benchmark
+  problem): the fastest for small N, without stability constraint or softest EI.
 
 The problem (design.md section 5), for a sketch with node positions ``p^``::
 
@@ -59,8 +63,9 @@ from functools import lru_cache
 
 import numpy as np
 
-from .energy import gradient_angles, gradient_curvatures_expr, hessian_angles
+from .energy import gradient_angles, gradient_curvatures_expr, hessian_angles, rest_curvatures_of_angles
 from ._newton import moment_residual
+from ._quiet import LineFilter
 from .errors import InfeasibleError, InputError, SolverError
 from .geometry import chords
 from .moments import rotated_moments
@@ -73,8 +78,11 @@ __all__ = [
     "Formulation",
     "CurvatureNLP",
     "AngleNLP",
+    "ReducedNLP",
     "get_formulation",
     "IPOPT_DEFAULTS",
+    "SQP_DEFAULTS",
+    "REDUCED_MAX_N",
 ]
 
 #: IPOPT options every formulation starts from (copied, never mutated).
@@ -111,6 +119,7 @@ class Method(str, enum.Enum):
     CLOSED_FORM = "closed-form"
     NLP_CURVATURE = "nlp-curvature"
     NLP_ANGLES = "nlp-angles"
+    NLP_REDUCED = "nlp-reduced"
 
 
 @dataclass(frozen=True)
@@ -228,8 +237,12 @@ class Formulation:
     """
 
     name = None
+    solver_label = "ipopt"
     #: CasADi symbol class used to build the problem ("SX" or "MX").
     symbolic = "MX"
+    #: CasADi nlpsol plugin and the options it starts from.
+    plugin = "ipopt"
+    defaults = IPOPT_DEFAULTS
 
     def __init__(self, n, flags, ipopt_options=None):
         ca = _sx()
@@ -239,12 +252,15 @@ class Formulation:
         self._S = getattr(ca, self.symbolic)
         self._p = self._S.sym("p", 4 * self.n + 9)
         x, f, g = self._build()
-        opts = dict(IPOPT_DEFAULTS)
+        opts = dict(self.defaults)
         opts.update(ipopt_options or {})
-        self._solver = ca.nlpsol(f"{self.name.replace('-', '_')}_{self.n}", "ipopt",
-                                 {"x": x, "p": self._p, "f": f, "g": g}, opts)
+        self._solver = self._nlpsol(f"{self.name.replace('-', '_')}_{self.n}",
+                                    {"x": x, "p": self._p, "f": f, "g": g}, opts)
         self.nx, self.ng = int(x.numel()), int(g.numel())
         self.build_time = time.perf_counter() - start
+
+    def _nlpsol(self, name, problem, opts):
+        return _sx().nlpsol(name, self.plugin, problem, opts)
 
     # -- parameters -------------------------------------------------------
     def _unpack(self):
@@ -324,9 +340,9 @@ class Formulation:
         Raises
         ------
         InfeasibleError
-            IPOPT detected (local) infeasibility.
+            The solver detected (local) infeasibility.
         SolverError
-            IPOPT stopped without converging.
+            The solver stopped without converging.
         """
         x0 = self._start(data, start)
         lbx, ubx, lbg, ubg = self._all_bounds(data, start)
@@ -335,18 +351,18 @@ class Formulation:
         wall = time.perf_counter() - tic
         raw = self._solver.stats()
         stats = {
-            "method": self.name, "solver": "ipopt", "status": raw["return_status"],
+            "method": self.name, "solver": self.solver_label, "status": raw["return_status"],
             "iterations": int(raw["iter_count"]), "solve_time": wall,
             "success": bool(raw["success"]), "nx": self.nx, "ng": self.ng,
         }
         if raw["return_status"] in _INFEASIBLE:
             raise InfeasibleError(
-                f"{self.name}: IPOPT reports {raw['return_status']} after "
+                f"{self.name}: {self.solver_label} reports {raw['return_status']} after "
                 f"{stats['iterations']} iterations: the bounds (and stability margin) admit "
                 "no equilibrium; widen rest_curvature_bounds/curvature_bounds", )
         if not raw["success"] or raw["return_status"] not in _SUCCESS:
             raise SolverError(
-                f"{self.name}: IPOPT did not converge (status {raw['return_status']!r}, "
+                f"{self.name}: {self.solver_label} did not converge (status {raw['return_status']!r}, "
                 f"{stats['iterations']} iterations)", stats)
         xopt = np.asarray(out["x"]).ravel()
         gopt = np.asarray(out["g"]).ravel()
@@ -360,7 +376,7 @@ class Formulation:
         stats["moment_residual"] = res
         if not res <= 1e-8 * (data.q * data.length**2 + EI / data.length):
             raise SolverError(
-                f"{self.name}: IPOPT reports {raw['return_status']} but the equilibrium "
+                f"{self.name}: {self.solver_label} reports {raw['return_status']} but the equilibrium "
                 f"residual max |dE_p/dk|/l is {res:.3g} N m (> 1e-8 (q L^2 + EI/L))", stats)
         return NLPSolution(angles=angles, rest_curvatures=k0, EI=EI,
                            objective=float(out["f"]), stats=stats)
@@ -588,7 +604,123 @@ class CurvatureNLP(Formulation):
         return angles, blocks[:, 1] / L, float(EI)
 
 
-_CLASSES = {Method.NLP_ANGLES: AngleNLP, Method.NLP_CURVATURE: CurvatureNLP}
+#: Options of the SQP behind ``nlp-reduced``: exact Hessian, qpOASES dense active
+#: set for the QPs. The rows and the objective are O(1) (dimensionless rest
+#: curvatures ``k0 L``, positions in units of L): it stops at primal infeasibility
+#: 1e-12 and Lagrangian gradient 1e-10, the floor the dense QPs reach (one more
+#: digit stalls with steps ~1e-11; the objective is then exact to ~1e-20).
+#: ``min_step_size`` 1e-16 lets those last steps through instead of stopping
+#: with "Search_Direction_Becomes_Too_Small".
+SQP_DEFAULTS = {
+    "qpsol": "qpoases",
+    "qpsol_options": {"printLevel": "none", "sparse": False, "error_on_fail": False},
+    "tol_pr": 1e-12,
+    "tol_du": 1e-10,
+    "min_step_size": 1e-16,
+    "max_iter": 100,
+    "print_header": False,
+    "print_iteration": False,
+    "print_status": False,
+    "print_time": False,
+}
+
+
+#: qpOASES prints its licence banner (through ``sys.stdout``) when it is built.
+_QPOASES_BANNER = ("qpOASES", "Copyright (C) 2007-2015", "Christian Kirches",
+                   "GNU Lesser General Public License", "useful, but WITHOUT ANY WARRANTY",
+                   "MERCHANTABILITY", "See the GNU Lesser")
+
+
+class ReducedNLP(Formulation):
+    r"""``nlp-reduced``: node angles only, rest curvatures eliminated; dense SQP.
+
+    Notes
+    -----
+    The equilibrium is linear in ``k0``, so ``k0`` is a function of the shape:
+    ``k0(theta)`` is the closed form of :func:`rodopt.energy.rest_curvatures_of_angles`,
+    and the problem becomes ``min J(theta) + w R(k0(theta))`` subject to
+    ``lo <= k0(theta) <= hi`` (and the curvature bounds, linear in ``theta``):
+    ``N`` unknowns, no equality rows. The price is density: node positions are
+    cumulative sums and ``k0`` holds suffix sums, so the Jacobian and the Hessian
+    are dense and the expression graph of the Hessian grows as ``N^2``; it pays
+    for small ``N`` (``method="auto"`` uses it up to :data:`REDUCED_MAX_N` arcs).
+
+    Solved by CasADi's ``sqpmethod`` with the exact Hessian and qpOASES (dense
+    active set) for the QPs; started from the sketch it takes 3 SQP iterations on
+    the benchmark problem at every N measured (5 to 200). Every equilibrium it
+    returns is exact by construction (residual at rounding level), and a rest
+    curvature may violate its bound by rounding (~1e-14 L^-1).
+
+    Decision vector ``theta_1 .. theta_N`` (``N`` entries). Constraints, block
+    ``i = 0..N-1``: ``[rest_i, (curvature_i)]`` with ``rest_i = k0_i L`` in
+    ``[lo L, hi L]`` and ``curvature_i = L (theta_{i+1} - theta_i)/l_i``.
+    ``stability="enforce"`` and ``stiffness="softest"`` are not offered (the
+    pivots and EI would need lifted variables: use ``nlp-angles``).
+    """
+
+    name = Method.NLP_REDUCED.value
+    solver_label = "sqpmethod/qpoases"
+    symbolic = "SX"
+    plugin = "sqpmethod"
+    defaults = SQP_DEFAULTS
+
+    def __init__(self, n, flags, options=None):
+        if flags.stability or flags.softest:
+            raise InputError(
+                "method='nlp-reduced': supports rest_curvature_bounds, curvature_bounds and "
+                "smoothness with stability='check' and stiffness='given'; use method='nlp-angles'")
+        super().__init__(n, flags, options)
+
+    def _nlpsol(self, name, problem, opts):
+        with LineFilter("stdout", _QPOASES_BANNER, drop_blank=True):
+            return super()._nlpsol(name, problem, opts)
+
+    def _build(self):
+        ca = _sx()
+        n, fl = self.n, self.flags
+        theta = self._S.sym("x", n)
+        d = self._unpack()
+        l, L = d["l"], d["L"]
+        full = ca.vertcat(d["theta0"], theta)
+        (p0, q0), = rotated_moments(full[:-1], full[1:] - full[:-1], 0)
+        X, Y = ca.cumsum(l * q0) / L, ca.cumsum(l * p0) / L
+        k0 = rest_curvatures_of_angles(l, full, d["EI_ref"], d["q"])
+        rows, names = [k0 * L], ["rest"]
+        if fl.curvature_bounds:
+            rows.append(L * (full[1:] - full[:-1]) / l)
+            names.append("curvature")
+        f, _ = self._objective(d, X, Y, theta, k0, d["EI_ref"])
+        self.layout = ["theta"]
+        self.constraint_layout = names
+        self._nb, self._ngb = 1, len(rows)
+        return theta, f, _stack_blocks(rows)
+
+    def _start(self, data, start):
+        return np.asarray(start["angles"][1:], dtype=float)
+
+    def _bounds(self, data, start):
+        return np.full(self.n, -np.inf), np.full(self.n, np.inf)
+
+    def _constraint_bounds(self, data):
+        L = data.length
+        lo = [data.rest_bounds[0] * L]
+        hi = [data.rest_bounds[1] * L]
+        if self.flags.curvature_bounds:
+            lo.append(data.curvature_bounds[0] * L)
+            hi.append(data.curvature_bounds[1] * L)
+        return np.column_stack(lo).ravel(), np.column_stack(hi).ravel()
+
+    def _extract(self, data, xopt):
+        angles = np.concatenate(([data.theta0], xopt))
+        return angles, rest_curvatures_of_angles(data.lengths, angles, data.EI, data.q), float(data.EI)
+
+
+#: Largest N for which ``method="auto"`` picks ``nlp-reduced`` (its dense Hessian
+#: costs O(N^2) to build and evaluate; benchmarks/README.md has the crossover).
+REDUCED_MAX_N = 64
+
+_CLASSES = {Method.NLP_ANGLES: AngleNLP, Method.NLP_CURVATURE: CurvatureNLP,
+            Method.NLP_REDUCED: ReducedNLP}
 
 
 @lru_cache(maxsize=32)

@@ -53,7 +53,7 @@ FORMATS = ("png", "svg", "pdf")
 #: Fitting methods accepted by ``[fit].method`` (``rodopt.fitting.METHODS``).
 FIT_METHODS = ("auto", "closed-form", "paper", "nlp", "refine")
 #: Statics methods accepted by ``[statics].method`` (``rodopt.nlp.Method`` and "auto").
-STATICS_METHODS = ("auto", "closed-form", "nlp-angles", "nlp-curvature")
+STATICS_METHODS = ("auto", "closed-form", "nlp-angles", "nlp-curvature", "nlp-reduced")
 STABILITY = ("check", "enforce", "none")
 #: Largest ``[fit].segments``: ``rodopt.FitOptions().max_segments`` (the bounded
 #: fit NLP needs gigabytes beyond it).

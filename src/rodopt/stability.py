@@ -17,14 +17,15 @@ elastic metric:
   which the shape is a stable equilibrium (0 when gravity alone stabilises it,
   as for a rod hanging straight down).
 
-``mu_min`` is found by inverse iteration whose shifts are certified by
-Sylvester's inertia of ``G - mu K`` (:mod:`rodopt.fast_stability`: vectorised
-odd-even reduction, a handful of O(N) factorisations). The bisection of
+``mu_min`` is found by LAPACK on the dense curvature form for up to
+``rodopt.fast_stability.DENSE_MAX_N`` arcs, else by inverse iteration whose
+shifts are certified by Sylvester's inertia of ``G - mu K``
+(:mod:`rodopt.fast_stability`: vectorised odd-even reduction, a handful of
+O(N) factorisations). The bisection of
 :func:`min_generalized_eigenvalue` (CasADi's sparse ``ldl``, about 50 inertia
 tests) is kept as an independent reference.
 """
 
-import sys
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -34,6 +35,7 @@ from . import _validate as V
 from .energy import hessian_angles
 from .errors import InputError
 from .geometry import ArcSpline
+from ._quiet import LineFilter
 
 __all__ = [
     "StabilityReport",
@@ -134,40 +136,10 @@ def _tridiagonal_nonzeros(diag, off):
     return nz
 
 
-class _QuietLdl:
-    """Drop CasADi's "LDL factorization has zeros in D" lines from ``sys.stderr``.
-
-    The bisection factorises ``G - mu K`` arbitrarily close to ``mu_min``; an
-    exactly singular trial matrix makes CasADi's ``ldl`` warn, harmlessly (only
-    the inertia is used). CasADi writes through ``sys.stderr`` in pieces, so
-    lines are buffered; everything else passes through unchanged.
-    """
-
-    _NOISE = ("LDL factorization has zeros in D", "linsol_ldl.cpp")
-
-    def __init__(self):
-        self._stream, self._buffer = None, ""
-
-    def write(self, text):
-        self._buffer += text
-        *lines, self._buffer = self._buffer.split("\n")
-        for line in lines:
-            if not any(n in line for n in self._NOISE):
-                self._stream.write(line + "\n")
-        return len(text)
-
-    def flush(self):
-        self._stream.flush()
-
-    def __enter__(self):
-        self._stream, sys.stderr = sys.stderr, self
-        return self
-
-    def __exit__(self, *exc):
-        sys.stderr = self._stream
-        if self._buffer and not any(n in self._buffer for n in self._NOISE):
-            self._stream.write(self._buffer)
-        return False
+#: CasADi's ``ldl`` warns when a trial matrix of the bisection, which factorises
+#: ``G - mu K`` arbitrarily close to ``mu_min``, is exactly singular; harmless
+#: (only the inertia is used).
+_LDL_NOISE = ("LDL factorization has zeros in D", "linsol_ldl.cpp")
 
 
 class _Pencil:
@@ -219,7 +191,7 @@ def min_generalized_eigenvalue(g_diag, g_off, k_diag, k_off, rtol=1e-14):
         raise InputError("stability: the gravity Hessian has non-finite entries")
     if not (g_diag.any() or g_off.any()):
         return 0.0  # G = 0 (a horizontal straight rod): exactly 0, not a bisection's -5e-324
-    with _QuietLdl():
+    with LineFilter("stderr", _LDL_NOISE):
         return _bisect(_Pencil(g_diag, g_off, k_diag, k_off), g_diag, g_off, k_diag, k_off, rtol)
 
 
@@ -254,14 +226,13 @@ def _spline_and_q(spline, rhoS, g):
 
 
 def _mu_min(spline, q):
-    # Inverse iteration with pivot-certified shifts (rodopt.fast_stability):
-    # exact to the rounding floor of the pencil and ~10x faster than the
-    # bisection of min_generalized_eigenvalue, which stays as the reference.
-    from .fast_stability import min_generalized_eigenvalue as certified_min_eigenvalue
+    # dense LAPACK for small N, else inverse iteration with pivot-certified shifts
+    # (rodopt.fast_stability): exact to the rounding floor and ~10x faster than
+    # the bisection of min_generalized_eigenvalue, which stays as the reference.
+    from .fast_stability import smallest_eigenvalue
 
     g_diag, g_off = gravity_stiffness(spline, q)
-    k_diag, k_off = elastic_stiffness(spline.lengths)
-    return certified_min_eigenvalue(g_diag, g_off, k_diag, k_off, lengths=spline.lengths)
+    return smallest_eigenvalue(g_diag, g_off, spline.lengths)
 
 
 def critical_stiffness(spline, rhoS, g=9.81):

@@ -25,7 +25,7 @@ from .energy import equilibrium_rest_curvatures, gradient
 from .errors import InfeasibleError, InputError, SolverError
 from .geometry import ArcSpline, node_angles
 from .material import Material
-from .nlp import Flags, Method, ProblemData, get_formulation
+from .nlp import REDUCED_MAX_N, Flags, Method, ProblemData, get_formulation
 from .stability import critical_stiffness, stability
 
 __all__ = ["InverseResult", "inverse_statics", "forward_statics"]
@@ -260,9 +260,12 @@ def inverse_statics(spline, material, *, rest_curvature_bounds=None, curvature_b
         the sketch must stay the equilibrium (O(N) closed form: ``(1+m) EI_c``
         without bounds); with ``shape_tolerance > 0`` an NLP minimises EI subject
         to ``rms node error <= shape_tolerance``.
-    method : {"auto", "closed-form", "nlp-angles", "nlp-curvature"}
+    method : {"auto", "closed-form", "nlp-angles", "nlp-curvature", "nlp-reduced"}
         ``"auto"``: the closed form when it satisfies every bound (and the
-        stability requirement), else ``"nlp-angles"``.
+        stability requirement); else ``"nlp-reduced"`` (dense SQP) for up to
+        ``rodopt.nlp.REDUCED_MAX_N`` arcs with ``stability="check"`` and
+        ``stiffness="given"``, falling back to ``"nlp-angles"`` if it fails
+        (``stats["fallback"]`` says why); else ``"nlp-angles"``.
     stiffness_bounds : (float, float), optional
         ``(EI_min, EI_max)`` for ``stiffness="softest"``; default ``(0, inf)``.
     smoothness : float
@@ -286,9 +289,9 @@ def inverse_statics(spline, material, *, rest_curvature_bounds=None, curvature_b
     InputError
         Bad arguments (the message names the field and the value).
     InfeasibleError
-        Inverted or contradictory bounds; IPOPT found the NLP infeasible.
+        Inverted or contradictory bounds; the solver found the NLP infeasible.
     SolverError
-        IPOPT did not converge.
+        The solver did not converge.
     """
     tic = time.perf_counter()
     if not isinstance(spline, ArcSpline):
@@ -362,22 +365,35 @@ def inverse_statics(spline, material, *, rest_curvature_bounds=None, curvature_b
         start = {"angles": spline.angles() if tol == 0 else _clipped_angles(spline, curv),
                  "EI": EI, "rest_curvatures": np.clip(
                      equilibrium_rest_curvatures(spline, EI, q), rest[0], rest[1])}
-    if not flags.softest:
-        start = _equilibrium_start(spline, start, q)
-    form_name = Method.NLP_ANGLES.value if meth == "auto" else meth
+    reducible = not (flags.stability or flags.softest)
+    if meth == Method.NLP_REDUCED.value and not reducible:
+        raise InputError("method='nlp-reduced': supports stability='check' and stiffness='given' "
+                         f"only, got stability={stab!r}, stiffness={stiff!r}; use "
+                         "method='nlp-angles'")
     data = ProblemData(lengths=spline.lengths, target=spline.nodes(),
                        target_angles=spline.angles(), theta0=spline.theta0,
                        EI=data_EI, q=q, rest_bounds=rest[:2], curvature_bounds=curv[:2],
                        stiffness_bounds=ei_bounds, smoothness=w, tangent_weight=wt,
                        margin=margin, shape_tolerance=tol)
-    form, built = get_formulation(form_name, n, flags)
-    sol = form.solve(data, start)
+    fallback = None
+    if meth == "auto" and reducible and n <= REDUCED_MAX_N:
+        try:
+            form, built, sol = _solve_nlp(Method.NLP_REDUCED.value, n, flags, data, start, q)
+        except SolverError as exc:
+            # the SQP has no infeasibility detection or barrier globalisation: IPOPT decides
+            fallback = f"nlp-reduced failed ({exc}); solved by nlp-angles"
+    if meth != "auto" or not (reducible and n <= REDUCED_MAX_N) or fallback:
+        form_name = Method.NLP_ANGLES.value if meth == "auto" else meth
+        form, built, sol = _solve_nlp(form_name, n, flags, data, start, q)
     mat = material.with_EI(sol.EI)
     equilibrium = ArcSpline.from_angles(spline.lengths, sol.angles, spline.origin)
     nlp_res = moment_residual(spline.lengths, sol.angles, sol.rest_curvatures, sol.EI, q)
-    # polish: the rest curvatures that make the NLP's shape an exact equilibrium
-    k0 = equilibrium_rest_curvatures(equilibrium, sol.EI, q)
+    # polish: the rest curvatures that make the NLP's shape an exact equilibrium,
+    # then rounding-level bound violations (<= 1e-12 relative) snapped onto the bound
+    k0 = _snap(equilibrium_rest_curvatures(equilibrium, sol.EI, q), rest, equilibrium.length)
     stats = dict(sol.stats)
+    if fallback:
+        stats["fallback"] = fallback
     stats.update(build_time=form.build_time if built else 0.0, bounded=bounded,
                  nlp_moment_residual=nlp_res, polish_change=float(np.max(np.abs(k0 - sol.rest_curvatures))),
                  bound_violation=max(_violation(k0, rest[0], rest[1]),
@@ -388,6 +404,28 @@ def inverse_statics(spline, material, *, rest_curvature_bounds=None, curvature_b
         # the NLP only drove EI towards 0: no least EI exists (as with shape_tolerance = 0)
         raise InputError(_NO_SOFTEST.format(what="a shape within shape_tolerance of the sketch"))
     return result
+
+
+def _solve_nlp(name, n, flags, data, start, q):
+    """Build (or reuse) formulation ``name`` and solve; the start as it needs it."""
+    form, built = get_formulation(name, n, flags)
+    if name != Method.NLP_REDUCED.value and not flags.softest:
+        start = _equilibrium_start(data, start, q)
+    return form, built, form.solve(data, start)
+
+
+def _snap(k0, rest, length):
+    """``k0`` with entries outside ``rest`` by at most ``1e-12 max(1/L, |bound|)`` put on the bound.
+
+    The polished ``k0`` is evaluated in floating point, and ``nlp-reduced`` meets
+    its rows to the QP's tolerance: both leave violations at rounding level.
+    Moving ``k0`` by that much changes the equilibrium residual by ``EI l 1e-12``.
+    """
+    lo, hi = rest[0], rest[1]
+    slack = 1e-12 * np.maximum(1.0 / length, np.maximum(np.abs(lo), np.abs(hi)))
+    slack = np.where(np.isfinite(slack), slack, 1e-12 / length)
+    out = np.where((k0 < lo) & (k0 >= lo - slack), lo, k0)
+    return np.where((out > hi) & (out <= hi + slack), hi, out)
 
 
 def _equilibrium_start(spline, start, q):

@@ -1,0 +1,200 @@
+"""The ``nlp-reduced`` formulation (k0 eliminated, dense SQP) and the small-N dense eigenvalue."""
+
+import numpy as np
+import pytest
+import scipy.linalg
+
+import rodopt
+from rodopt import energy, fast_stability, nlp
+from rodopt.energy import equilibrium_rest_curvatures
+from rodopt.errors import InfeasibleError, InputError, SolverError
+from rodopt.scipy_nlp import ScipyOptions, inverse_statics_scipy
+from rodopt.stability import elastic_stiffness, gravity_stiffness
+
+MAT = rodopt.Material(EI=0.5, rhoS=0.1)          # q = 0.981 N/m, L = 1 m
+
+
+def wave(n=24, theta0=0.3, nonuniform=False):
+    lengths = np.full(n, 1.0 / n)
+    if nonuniform:
+        lengths = np.random.default_rng(7).uniform(0.5, 1.5, n)
+        lengths /= lengths.sum()
+    mid = np.cumsum(lengths) - 0.5 * lengths
+    return rodopt.ArcSpline(lengths, 1.5 * np.sin(3 * mid) + 0.5, theta0=theta0, origin=(0.2, -0.1))
+
+
+def stem(n=20):
+    """Upright stem bending over, with exactly straight arcs."""
+    k = np.linspace(-2.0, 1.0, n)
+    k[::5] = 0.0
+    return rodopt.ArcSpline(np.full(n, 1.0 / n), k, theta0=np.pi / 2)
+
+
+def bounds(spline, mat=MAT):
+    k0 = equilibrium_rest_curvatures(spline, mat.EI, mat.q)
+    k = spline.curvatures
+    return {"rest": (k0.min() + 0.3, k0.max() - 0.3), "curvature": (k.min() + 0.2, k.max() - 0.3)}
+
+
+CASES = {
+    "rest": lambda b: dict(rest_curvature_bounds=b["rest"]),
+    "curvature+smooth": lambda b: dict(curvature_bounds=b["curvature"], smoothness=1e-3),
+    "both": lambda b: dict(rest_curvature_bounds=b["rest"], curvature_bounds=b["curvature"]),
+    "plain-objective": lambda b: dict(rest_curvature_bounds=b["rest"], tangent_weight=0.0),
+}
+SKETCHES = {"wave": wave(), "nonuniform": wave(30, nonuniform=True), "stem": stem()}
+
+
+@pytest.mark.parametrize("sketch", list(SKETCHES))
+@pytest.mark.parametrize("case", list(CASES))
+def test_reduced_agrees_with_nlp_angles(sketch, case):
+    spline = SKETCHES[sketch]
+    kw = CASES[case](bounds(spline))
+    red = rodopt.inverse_statics(spline, MAT, method="nlp-reduced", **kw)
+    ang = rodopt.inverse_statics(spline, MAT, method="nlp-angles", **kw)
+    assert red.stats["method"] == "nlp-reduced" and red.stats["status"] == "Solve_Succeeded"
+    assert np.max(np.abs(red.equilibrium.nodes() - ang.equilibrium.nodes())) <= 1e-6
+    scale = 1.0 + np.max(np.abs(ang.rest_curvatures))
+    assert np.max(np.abs(red.rest_curvatures - ang.rest_curvatures)) <= 1e-6 * scale
+    # equal or better objective (both stop at their KKT tolerances)
+    assert red.stats["objective"] <= ang.stats["objective"] * (1 + 1e-10)
+    # the equilibrium is exact by construction; rest bounds hold exactly after the snap
+    qL2 = MAT.q * spline.length**2
+    assert red.stats["moment_residual"] <= 1e-13 * qL2
+    if "rest_curvature_bounds" in kw:
+        lo, hi = kw["rest_curvature_bounds"]
+        assert np.all(red.rest_curvatures >= lo) and np.all(red.rest_curvatures <= hi)
+        assert np.any(red.rest_curvatures == lo) or np.any(red.rest_curvatures == hi)
+    if "curvature_bounds" in kw:
+        lo, hi = kw["curvature_bounds"]
+        k = red.equilibrium.curvatures
+        assert np.all(k >= lo - 1e-13) and np.all(k <= hi + 1e-13)
+    # round trip: forward statics from the returned shape stays there
+    eq = red.equilibrium
+    fw = rodopt.forward_statics(eq.lengths, red.rest_curvatures, MAT, eq.theta0, eq.origin,
+                                initial=eq)
+    assert np.max(np.linalg.norm(fw.nodes() - eq.nodes(), axis=1)) <= 1e-10
+
+
+def test_reduced_objective_matches_scipy_at_its_best():
+    """An independent solver (SLSQP with exact derivatives) finds no better point."""
+    spline = wave(12)
+    kw = dict(rest_curvature_bounds=bounds(spline)["rest"])
+    red = rodopt.inverse_statics(spline, MAT, method="nlp-reduced", **kw)
+    ref = inverse_statics_scipy(spline, MAT, options=ScipyOptions(solver="SLSQP"), **kw)
+    assert red.stats["objective"] <= ref.stats["objective"] * (1 + 1e-11)
+    assert np.max(np.abs(red.equilibrium.nodes() - ref.equilibrium.nodes())) <= 1e-6
+
+
+def test_auto_picks_reduced_for_small_rods_only():
+    small = wave(nlp.REDUCED_MAX_N)
+    big = wave(nlp.REDUCED_MAX_N + 1)
+    for spline, expect in ((small, "nlp-reduced"), (big, "nlp-angles")):
+        res = rodopt.inverse_statics(spline, MAT, rest_curvature_bounds=bounds(spline)["rest"])
+        assert res.stats["method"] == expect
+        assert "fallback" not in res.stats
+    enforce = rodopt.inverse_statics(wave(20), MAT, rest_curvature_bounds=bounds(wave(20))["rest"],
+                                     stability="enforce")
+    assert enforce.stats["method"] == "nlp-angles"
+
+
+def test_auto_falls_back_to_ipopt_and_reports_infeasibility():
+    spline = rodopt.ArcSpline(np.full(12, 1 / 12), np.ones(12), theta0=0.3)
+    kw = dict(rest_curvature_bounds=(5, 5), curvature_bounds=(-1, 1))
+    with pytest.raises(InfeasibleError, match="nlp-angles: ipopt reports Infeasible_Problem_Detected"):
+        rodopt.inverse_statics(spline, MAT.with_EI(50.0), **kw)
+    # asked for by name, the SQP's failure is reported as such, never as a result
+    with pytest.raises(SolverError, match="nlp-reduced: sqpmethod/qpoases did not converge"):
+        rodopt.inverse_statics(spline, MAT.with_EI(50.0), method="nlp-reduced", **kw)
+
+
+def test_fallback_is_recorded(monkeypatch):
+    def fail(self, data, start):
+        raise SolverError("nlp-reduced: forced failure", {})
+
+    monkeypatch.setattr(nlp.ReducedNLP, "solve", fail)
+    spline = wave(16)
+    res = rodopt.inverse_statics(spline, MAT, rest_curvature_bounds=bounds(spline)["rest"])
+    assert res.stats["method"] == "nlp-angles"
+    assert res.stats["fallback"].startswith("nlp-reduced failed (nlp-reduced: forced failure)")
+
+
+def test_reduced_refuses_stability_and_softest():
+    spline = wave(10)
+    with pytest.raises(InputError, match="method='nlp-reduced': supports stability='check' and "
+                                         "stiffness='given' only, got stability='enforce'"):
+        rodopt.inverse_statics(spline, MAT, method="nlp-reduced", stability="enforce",
+                               rest_curvature_bounds=(0, 1))
+    with pytest.raises(InputError, match="got stability='check', stiffness='softest'"):
+        rodopt.inverse_statics(spline, MAT, method="nlp-reduced", stiffness="softest",
+                               shape_tolerance=0.01)
+    with pytest.raises(InputError, match="use method='nlp-angles'"):
+        nlp.ReducedNLP(5, nlp.Flags(stability=True))
+
+
+@pytest.mark.parametrize("n", [1, 2])
+def test_reduced_one_and_two_arcs(n):
+    spline = rodopt.ArcSpline(np.full(n, 1.0 / n), np.ones(n), theta0=0.3)
+    k0 = rodopt.inverse_statics(spline, MAT).rest_curvatures
+    kw = dict(rest_curvature_bounds=(None, k0.max() - 0.1))
+    red, ang = (rodopt.inverse_statics(spline, MAT, method=m, **kw) for m in ("nlp-reduced", "nlp-angles"))
+    np.testing.assert_allclose(red.rest_curvatures, ang.rest_curvatures, atol=1e-8)
+    assert red.rest_curvatures.max() <= k0.max() - 0.1
+
+
+def test_reduced_build_prints_nothing(capsys):
+    form = nlp.ReducedNLP(7, nlp.Flags(curvature_bounds=True))     # a fresh build
+    out = capsys.readouterr()
+    assert form.dimensions() == (7, 14, 37)
+    assert "qpOASES" not in out.out and "qpOASES" not in out.err
+
+
+def test_rest_curvatures_of_angles_is_the_closed_form():
+    for spline in (wave(), stem(), wave(5, nonuniform=True)):
+        a = equilibrium_rest_curvatures(spline, MAT.EI, MAT.q)
+        b = energy.rest_curvatures_of_angles(spline.lengths, spline.angles(), MAT.EI, MAT.q)
+        assert np.max(np.abs(a - b)) <= 1e-13 * (1 + np.max(np.abs(a)))
+
+
+# ---------------------------------------------------------------------------
+# dense smallest eigenvalue (used up to DENSE_MAX_N arcs)
+
+def _shape(n, seed, theta0=np.pi / 2):
+    rng = np.random.default_rng(seed)
+    lengths = rng.uniform(0.5, 1.5, n)
+    return rodopt.ArcSpline(lengths / lengths.sum(), 3 * rng.standard_normal(n), theta0=theta0)
+
+
+@pytest.mark.parametrize("spline", [_shape(1, 0), _shape(2, 1), _shape(17, 2), _shape(64, 3, 0.2),
+                                    rodopt.ArcSpline(np.full(12, 1 / 12), np.zeros(12), theta0=-np.pi / 2)],
+                         ids=["n1", "n2", "n17", "n64", "hanging"])
+def test_dense_eigenvalue_matches_generalized_eigh_and_certified(spline):
+    q = 2.0
+    g_diag, g_off = gravity_stiffness(spline, q)
+    k_diag, k_off = elastic_stiffness(spline.lengths)
+    ref = scipy.linalg.eigh(energy.tridiagonal_to_dense(g_diag, g_off),
+                            energy.tridiagonal_to_dense(k_diag, k_off), eigvals_only=True)
+    scale = np.max(np.abs(ref))
+    dense = fast_stability.dense_min_eigenvalue(g_diag, g_off, spline.lengths)
+    certified = fast_stability.min_generalized_eigenvalue(g_diag, g_off, k_diag, k_off,
+                                                          lengths=spline.lengths)
+    assert abs(dense - ref[0]) <= 1e-12 * scale
+    assert abs(dense - certified) <= 1e-12 * scale
+    assert fast_stability.smallest_eigenvalue(g_diag, g_off, spline.lengths) == dense
+
+
+def test_horizontal_straight_rod_has_exactly_zero_eigenvalue():
+    spline = rodopt.ArcSpline(np.full(9, 1 / 9), np.zeros(9), theta0=0.0)
+    assert rodopt.critical_stiffness(spline, 0.1) == 0.0
+    g_diag, g_off = gravity_stiffness(spline, 0.981)
+    assert fast_stability.dense_min_eigenvalue(g_diag, g_off, spline.lengths) == 0.0
+
+
+def test_dense_and_iterative_paths_meet_at_the_threshold():
+    """The report switches method at DENSE_MAX_N; both sides agree with the dense reference."""
+    for n in (fast_stability.DENSE_MAX_N, fast_stability.DENSE_MAX_N + 1):
+        spline = _shape(n, 11)
+        rep = rodopt.stability_report(spline, MAT)
+        hk = energy.hessian(spline, MAT)
+        lam = scipy.linalg.eigh(hk, np.diag(spline.lengths), eigvals_only=True)[0]
+        assert rep.min_eigenvalue == pytest.approx(lam, rel=1e-10, abs=1e-12)
