@@ -142,6 +142,9 @@ class Inverse:
 class Bounded:
     """Rest-curvature bounds: objective against the best found, bound and equilibrium violations.
 
+    ``nlp-reduced`` is what ``method="auto"`` runs up to ``REDUCED_MAX_N`` arcs
+    (dense SQP); its Hessian's graph grows as N^2, so the time cap stops it early.
+
     ``nlp-angles-tight`` is ``nlp-angles`` with :data:`TIGHT_IPOPT` (same start,
     polish and stability report as :func:`rodopt.inverse_statics`), for the
     comparison at an equal objective.
@@ -149,7 +152,8 @@ class Bounded:
 
     name = "bounded"
     errors = ("error_objective", "error_bounds", "error_equilibrium")
-    methods = ("nlp-angles", "nlp-angles-tight", "nlp-curvature", "scipy", "scipy-trust-constr")
+    methods = ("nlp-reduced", "nlp-angles", "nlp-angles-tight", "nlp-curvature", "scipy",
+               "scipy-trust-constr")
 
     def __init__(self):
         self._forms = {}

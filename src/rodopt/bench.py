@@ -226,7 +226,8 @@ def _ipopt_settings(mode, max_n, timer, progress):
     from ._bench_problems import MAT, TIGHT_IPOPT, _problem_data, bounded_case, bounded_errors
     from .energy import equilibrium_rest_curvatures
     from .geometry import ArcSpline
-    from .nlp import AngleNLP, CurvatureNLP, Flags
+    from .nlp import (IPOPT_DEFAULTS, SQP_DEFAULTS, AngleNLP, CurvatureNLP, Flags, Formulation,
+                      ReducedNLP)
     from .statics import forward_statics
 
     class AngleSX(AngleNLP):
@@ -234,6 +235,26 @@ def _ipopt_settings(mode, max_n, timer, progress):
 
     class CurvatureSX(CurvatureNLP):
         symbolic = "SX"
+
+    class ReducedIpopt(ReducedNLP):
+        """``nlp-reduced``'s problem solved by IPOPT instead of the SQP."""
+
+        plugin, defaults, solver_label = "ipopt", IPOPT_DEFAULTS, "ipopt"
+
+        def _nlpsol(self, name, problem, opts):
+            return Formulation._nlpsol(self, name, problem, opts)
+
+    class AngleSQP(AngleSX):
+        """``nlp-angles`` (banded, lifted) solved by the SQP with CasADi's sparse qrqp."""
+
+        plugin, solver_label = "sqpmethod", "sqpmethod/qrqp"
+        defaults = dict(SQP_DEFAULTS, qpsol="qrqp", qpsol_options={
+            "print_iter": False, "print_header": False, "print_info": False,
+            "error_on_fail": False})
+
+    # other solvers for the same problem (small N: dense SQP, QR-based QPs)
+    solvers = [("nlp-reduced/SX/sqp-qpoases", ReducedNLP), ("nlp-reduced/SX/ipopt", ReducedIpopt),
+               ("nlp-angles/SX/sqp-qrqp", AngleSQP)]
 
     settings = [
         ("default", {}), ("limited-memory", {"ipopt.hessian_approximation": "limited-memory"}),
@@ -259,6 +280,7 @@ def _ipopt_settings(mode, max_n, timer, progress):
         start = {"angles": forward_statics(spline.lengths, k0, MAT, spline.theta0,
                                            initial=spline).angles(),
                  "rest_curvatures": k0, "EI": MAT.EI}
+        cases = []
         for name, cls, sym in forms:
             if name == "nlp-curvature" and n > dense_max:
                 continue
@@ -269,27 +291,30 @@ def _ipopt_settings(mode, max_n, timer, progress):
                     continue
                 if name == "nlp-curvature" and n > 100 and label not in ("default", "tight"):
                     continue
-                method = f"{name}/{sym}/{label}"
-                try:
-                    form = cls(n, Flags(), opts)
-                    if _BLAS[0]:
-                        limit_blas_threads(_BLAS[0])
-                    timing, sol = timer(lambda: form.solve(data, start))
-                except RodoptError as exc:
-                    progress(f"  ipopt {method} N={n}: FAILED ({' '.join(str(exc).split())[:120]})")
-                    rows.append({"method": method, "N": n, "time_s": float("nan"),
-                                 "build_s": float("nan"), "failed": 1})
-                    continue
-                eq = ArcSpline.from_angles(spline.lengths, sol.angles)
-                errs = bounded_errors(spline, eq, sol.rest_curvatures, sol.stats["moment_residual"],
-                                      lo, hi)
-                rows.append({"method": method, "N": n, "time_s": timing[0],
-                             "build_s": form.build_time, "objective": errs["objective"],
-                             "error_bounds": errs["error_bounds"],
-                             "error_equilibrium": errs["error_equilibrium"],
-                             "iterations": sol.stats["iterations"], "failed": 0})
-                progress(f"  ipopt {method} N={n}: {timing[0]:.4g} s (build {form.build_time:.3g} s), "
-                         f"{sol.stats['iterations']} iterations, objective {errs['objective']:.12g}")
+                cases.append((f"{name}/{sym}/{label}", cls, opts))
+        if n <= 100:      # the dense SQP's Hessian graph grows as N^2; qrqp's QR too
+            cases += [(label, cls, {}) for label, cls in solvers]
+        for method, cls, opts in cases:
+            try:
+                form = cls(n, Flags(), opts)
+                if _BLAS[0]:
+                    limit_blas_threads(_BLAS[0])
+                timing, sol = timer(lambda: form.solve(data, start))
+            except RodoptError as exc:
+                progress(f"  ipopt {method} N={n}: FAILED ({' '.join(str(exc).split())[:120]})")
+                rows.append({"method": method, "N": n, "time_s": float("nan"),
+                             "build_s": float("nan"), "failed": 1})
+                continue
+            eq = ArcSpline.from_angles(spline.lengths, sol.angles)
+            errs = bounded_errors(spline, eq, sol.rest_curvatures, sol.stats["moment_residual"],
+                                  lo, hi)
+            rows.append({"method": method, "N": n, "time_s": timing[0],
+                         "build_s": form.build_time, "objective": errs["objective"],
+                         "error_bounds": errs["error_bounds"],
+                         "error_equilibrium": errs["error_equilibrium"],
+                         "iterations": sol.stats["iterations"], "failed": 0})
+            progress(f"  ipopt {method} N={n}: {timing[0]:.4g} s (build {form.build_time:.3g} s), "
+                     f"{sol.stats['iterations']} iterations, objective {errs['objective']:.12g}")
     best = {}
     for r in rows:
         if "objective" in r:
@@ -411,18 +436,18 @@ def _targets(results):
             "error_objective": ang["error_objective"], "error_bounds": ang["error_bounds"],
             "error_equilibrium": ang["error_equilibrium"]}
     a30 = {r["method"]: r for r in results.get("bounded", []) if r["N"] == 30 and not r.get("failed")}
-    ipopt = [a30[m] for m in ("nlp-angles", "nlp-angles-tight") if m in a30]
+    ours = [a30[m] for m in ("nlp-reduced", "nlp-angles", "nlp-angles-tight") if m in a30]
     for name in ("scipy", "scipy-trust-constr"):
         ref = a30.get(name)
-        if ref is None or not ipopt:
+        if ref is None or not ours:
             continue
         # equal objective: within 1e-12 relative (the scale of a 5e-15 bound violation)
-        fair = [r for r in ipopt if r["error_objective"] <= ref["error_objective"] + 1e-12]
-        chosen = min(fair or ipopt, key=lambda r: r["time_s"])
+        fair = [r for r in ours if r["error_objective"] <= ref["error_objective"] + 1e-12]
+        chosen = min(fair or ours, key=lambda r: r["time_s"])
         out[f"bounded_N30_vs_{name}"] = {
-            "target_speedup": 10.0, "ipopt_method": chosen["method"],
-            "ipopt_time_s": chosen["time_s"], "ipopt_error_objective": chosen["error_objective"],
-            "ipopt_error_bounds": chosen["error_bounds"],
+            "target_speedup": 10.0, "rodopt_method": chosen["method"],
+            "rodopt_time_s": chosen["time_s"], "rodopt_error_objective": chosen["error_objective"],
+            "rodopt_error_bounds": chosen["error_bounds"],
             "scipy_time_s": ref["time_s"], "scipy_error_objective": ref["error_objective"],
             "scipy_error_bounds": ref["error_bounds"],
             "speedup": ref["time_s"] / chosen["time_s"],
