@@ -198,3 +198,50 @@ def test_dense_and_iterative_paths_meet_at_the_threshold():
         hk = energy.hessian(spline, MAT)
         lam = scipy.linalg.eigh(hk, np.diag(spline.lengths), eigvals_only=True)[0]
         assert rep.min_eigenvalue == pytest.approx(lam, rel=1e-10, abs=1e-12)
+
+
+# ---------------------------------------------------------------------------
+# the assembled derivatives against CasADi's AD of the same expressions
+
+@pytest.mark.parametrize("n", [1, 2, 3, 9, 31])
+@pytest.mark.parametrize("curvature_bounds", [False, True])
+def test_structured_derivatives_equal_automatic_differentiation(n, curvature_bounds):
+    import casadi as ca
+
+    spline = wave(n, nonuniform=n > 3)
+    k0 = equilibrium_rest_curvatures(spline, MAT.EI, MAT.q)
+    data = nlp.ProblemData(lengths=spline.lengths, target=spline.nodes(),
+                           target_angles=spline.angles(), theta0=spline.theta0, EI=MAT.EI,
+                           q=MAT.q, rest_bounds=(np.full(n, k0.min()), np.full(n, k0.max())),
+                           curvature_bounds=(np.full(n, -np.inf), np.full(n, np.inf)),
+                           smoothness=0.37, tangent_weight=0.6)
+    form = nlp.ReducedNLP(n, nlp.Flags(curvature_bounds=curvature_bounds))
+    x, f, g = form._build()
+    lam_f, lam_g = ca.SX.sym("lam_f"), ca.SX.sym("lam_g", g.numel())
+    auto_hess = ca.Function("h", [x, form._p, lam_f, lam_g],
+                            [ca.hessian(lam_f * f + ca.dot(lam_g, g), x)[0]])
+    auto_jac = ca.Function("j", [x, form._p], [f, ca.gradient(f, x), g, ca.jacobian(g, x)])
+    rng = np.random.default_rng(n)
+    p = form._parameters(data)
+    for _ in range(3):
+        theta = spline.angles()[1:] + 0.3 * rng.standard_normal(n)
+        lf, lg = rng.uniform(0.5, 2.0), rng.standard_normal(g.numel())
+        mine = np.array(form._hess_lag(theta, p, lf, lg))
+        ref = np.array(auto_hess(theta, p, lf, lg))
+        assert np.max(np.abs(mine - ref)) <= 1e-13 * np.max(np.abs(ref))
+        np.testing.assert_array_equal(mine, mine.T)
+        for a, b in zip(form._jac_fg(theta, p), auto_jac(theta, p)):
+            a, b = np.array(a), np.array(b)
+            assert np.max(np.abs(a - b)) <= 1e-13 * max(np.max(np.abs(b)), 1e-300)
+
+
+def test_hessian_cost_is_far_below_automatic_differentiation():
+    form = nlp.ReducedNLP(30, nlp.Flags())
+    assert form._hess_lag.n_instructions() < 30_000        # AD of |r|^2: ~148k
+
+
+def test_reduced_solve_without_smoothness_warns_nothing(capfd):
+    spline = wave(13)
+    rodopt.inverse_statics(spline, MAT, method="nlp-reduced", rest_curvature_bounds=bounds(spline)["rest"])
+    out = capfd.readouterr()
+    assert "NaN" not in out.err and "WARNING" not in out.err and "qpOASES" not in out.out
