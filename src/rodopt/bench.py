@@ -226,8 +226,7 @@ def _ipopt_settings(mode, max_n, timer, progress):
     from ._bench_problems import MAT, TIGHT_IPOPT, _problem_data, bounded_case, bounded_errors
     from .energy import equilibrium_rest_curvatures
     from .geometry import ArcSpline
-    from .nlp import (IPOPT_DEFAULTS, SQP_DEFAULTS, AngleNLP, CurvatureNLP, Flags, Formulation,
-                      ReducedNLP)
+    from .nlp import IPOPT_DEFAULTS, SQP_DEFAULTS, AngleNLP, CurvatureNLP, Flags, ReducedNLP
     from .statics import forward_statics
 
     class AngleSX(AngleNLP):
@@ -237,12 +236,9 @@ def _ipopt_settings(mode, max_n, timer, progress):
         symbolic = "SX"
 
     class ReducedIpopt(ReducedNLP):
-        """``nlp-reduced``'s problem solved by IPOPT instead of the SQP."""
+        """``nlp-reduced``'s problem (and derivatives) solved by IPOPT instead of the SQP."""
 
         plugin, defaults, solver_label = "ipopt", IPOPT_DEFAULTS, "ipopt"
-
-        def _nlpsol(self, name, problem, opts):
-            return Formulation._nlpsol(self, name, problem, opts)
 
     class AngleSQP(AngleSX):
         """``nlp-angles`` (banded, lifted) solved by the SQP with CasADi's sparse qrqp."""

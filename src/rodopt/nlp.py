@@ -756,7 +756,17 @@ class ReducedNLP(Formulation):
         super().__init__(n, flags, options)
 
     def _nlpsol(self, name, problem, opts):
-        opts = dict(opts, hess_lag=self._hess_lag, jac_fg=self._jac_fg)
+        ca = _sx()
+        x, p = problem["x"], problem["p"]
+        f, grad, g, jac = self._first
+        lam_f, lam_g, hess = self._second
+        if self.plugin == "ipopt":    # (the solver comparison of rodopt bench)
+            opts = dict(opts, grad_f=ca.Function("grad_f", [x, p], [f, grad], ["x", "p"], ["f", "grad_f"]),
+                        jac_g=ca.Function("jac_g", [x, p], [g, jac], ["x", "p"], ["g", "jac_g"]),
+                        hess_lag=ca.Function("hess_lag", [x, p, lam_f, lam_g], [ca.triu(hess)],
+                                             ["x", "p", "lam_f", "lam_g"], ["hess"]))
+        else:
+            opts = dict(opts, hess_lag=self._hess_lag, jac_fg=self._jac_fg)
         with LineFilter("stdout", _QPOASES_BANNER, drop_blank=True):
             return super()._nlpsol(name, problem, opts)
 
@@ -791,10 +801,13 @@ class ReducedNLP(Formulation):
         grad = 2 * (st * h * rt + ca.mtimes(jac_smooth.T, res[3]) if n > 1 else st * h * rt)
         for (alpha, beta), r in zip(jac_pos, (rx, ry)):
             grad += 2 * (beta * r + alpha * _suffix(r, inclusive=False))
-        self._jac_fg = ca.Function("reduced_jac_fg", [theta, self._p],
-                                   [f, grad, g, ca.densify(jac_g)],
+        self._first = (f, grad, g, ca.densify(jac_g))
+        self._jac_fg = ca.Function("reduced_jac_fg", [theta, self._p], list(self._first),
                                    ["x", "p"], ["f", "grad_f", "g", "jac_g"])
-        self._hess_lag = self._hessian(theta, t, res, jac_pos, jac_smooth, h, d, c)
+        self._second = self._hessian(theta, t, res, jac_pos, jac_smooth, h, d, c)
+        lam_f, lam_g, hess = self._second
+        self._hess_lag = ca.Function("reduced_hess_lag", [theta, self._p, lam_f, lam_g], [hess],
+                                     ["x", "p", "lam_f", "lam_g"], ["hess"])
         self.layout = ["theta"]
         self.constraint_layout = names
         self._nb, self._ngb = 1, len(rows)
@@ -864,6 +877,10 @@ class ReducedNLP(Formulation):
         are prefix sums of chords, ``k0`` holds suffix sums): tridiagonal
         (:func:`_arc_hessians`). AD of ``|r|^2`` would cost a sweep of the whole
         graph per variable (148k instructions at N = 30).
+
+        Returns
+        -------
+        lam_f : SX scalar, lam_g : SX (ng,), hess : SX (N, N) dense, symmetric
         """
         ca = _sx()
         n, ngb = self.n, 1 + int(self.flags.curvature_bounds)
@@ -887,9 +904,7 @@ class ReducedNLP(Formulation):
             gauss += upper + upper.T + ca.diag(beta * beta + count * alpha * alpha)
         if n > 1:
             gauss += ca.mtimes(jac_smooth.T, jac_smooth)
-        hess = 2 * lam_f * gauss + second
-        return ca.Function("reduced_hess_lag", [theta, self._p, lam_f, lam_g], [ca.densify(hess)],
-                           ["x", "p", "lam_f", "lam_g"], ["hess"])
+        return lam_f, lam_g, ca.densify(2 * lam_f * gauss + second)
 
     def _start(self, data, start):
         return np.asarray(start["angles"][1:], dtype=float)
