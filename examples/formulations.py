@@ -1,9 +1,10 @@
-"""Comparing formulations: closed form, NLP in node angles, NLP in curvatures.
+"""Comparing formulations: closed form, NLP in node angles, NLP in curvatures, reduced SQP.
 
 One bounded problem (the cat's tail of models/tail.toml with |k0| <= 25 1/m) is solved
-by both NLP transcriptions at several resolutions N; the unbounded closed form is the
-baseline. Both NLPs must agree on the shape; the node-angle one has a banded KKT
-matrix and scales better.
+by the three NLP transcriptions at several resolutions N; the unbounded closed form is
+the baseline. All NLPs must agree on the shape; the node-angle one has a banded KKT
+matrix and scales best, the reduced one (k0 eliminated, dense SQP) is the fastest at
+small N and is what method="auto" runs there.
 
     python examples/formulations.py          # writes examples/out/formulations.png
 """
@@ -28,7 +29,7 @@ points, _ = read_sketch(scene.sketch)
 material = scene.material.material()
 BOUNDS = (-25.0, 25.0)
 
-table = {m: [] for m in ("closed-form", "nlp-angles", "nlp-curvature")}
+table = {m: [] for m in ("closed-form", "nlp-reduced", "nlp-angles", "nlp-curvature")}
 sizes = (8, 16, 32, 64)
 print(f"{'N':>4} {'method':>14} {'time (s)':>9} {'iters':>6} {'shape err (m)':>14} {'residual':>10}")
 for n in sizes:
@@ -44,8 +45,9 @@ for n in sizes:
         shapes[method] = res.equilibrium.nodes()
         print(f"{n:4d} {method:>14} {dt:9.4f} {res.stats.get('iterations', 0):6d} "
               f"{res.shape_error:14.3e} {res.residual:10.2e}")
-    gap = np.max(np.abs(shapes["nlp-angles"] - shapes["nlp-curvature"]))
-    print(f"     nlp-angles vs nlp-curvature: largest node difference {gap:.2e} m")
+    for other in ("nlp-curvature", "nlp-reduced"):
+        gap = np.max(np.abs(shapes["nlp-angles"] - shapes[other]))
+        print(f"     nlp-angles vs {other}: largest node difference {gap:.2e} m")
 
 fig = plt.figure(figsize=(6.0, 4.0), layout="constrained")
 ax = fig.add_subplot()

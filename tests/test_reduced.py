@@ -245,3 +245,43 @@ def test_reduced_solve_without_smoothness_warns_nothing(capfd):
     rodopt.inverse_statics(spline, MAT, method="nlp-reduced", rest_curvature_bounds=bounds(spline)["rest"])
     out = capfd.readouterr()
     assert "NaN" not in out.err and "WARNING" not in out.err and "qpOASES" not in out.out
+
+
+def _soft_case(EI, frac=0.1):
+    """Wave sketch with q = 1: at EI = 1e-6 q L^3 no solver converges (both raise)."""
+    spline = wave(30)
+    mat = rodopt.Material(EI=EI, rhoS=1.0, g=1.0)
+    k0 = equilibrium_rest_curvatures(spline, mat.EI, mat.q)
+    span = k0.max() - k0.min()
+    return spline, mat, (k0.min() + frac * span, k0.max() - frac * span)
+
+
+def test_a_failed_solve_does_not_poison_the_next():
+    """qpOASES hot-starts across solves; after a failure the solver starts afresh."""
+    spline, mat, b = _soft_case(1.0)
+    first = rodopt.inverse_statics(spline, mat, method="nlp-reduced", rest_curvature_bounds=b)
+    soft_spline, soft_mat, soft_b = _soft_case(1e-6)
+    with pytest.raises(SolverError, match="nlp-reduced: sqpmethod/qpoases did not converge"):
+        rodopt.inverse_statics(soft_spline, soft_mat, method="nlp-reduced", rest_curvature_bounds=soft_b)
+    again = rodopt.inverse_statics(spline, mat, method="nlp-reduced", rest_curvature_bounds=b)
+    assert again.stats["iterations"] == first.stats["iterations"]
+    assert np.max(np.abs(again.equilibrium.nodes() - first.equilibrium.nodes())) <= 1e-13
+
+
+def test_results_do_not_depend_on_earlier_solves_beyond_rounding():
+    spline = wave(24)
+
+    def solve(EI, frac):
+        mat = MAT.with_EI(EI)
+        k0 = equilibrium_rest_curvatures(spline, mat.EI, mat.q)
+        span = k0.max() - k0.min()
+        return rodopt.inverse_statics(spline, mat, method="nlp-reduced",
+                                      rest_curvature_bounds=(k0.min() + frac * span,
+                                                             k0.max() - frac * span))
+
+    a = solve(0.5, 0.1)
+    for EI, frac in ((2.0, 0.3), (0.3, 0.05), (5.0, 0.4)):
+        solve(EI, frac)
+    b = solve(0.5, 0.1)
+    assert np.max(np.abs(a.equilibrium.nodes() - b.equilibrium.nodes())) <= 1e-13
+    assert np.max(np.abs(a.rest_curvatures - b.rest_curvatures)) <= 1e-11

@@ -18,7 +18,7 @@ from .geometry import ArcSpline
 from .material import Material
 from .nlp import IPOPT_DEFAULTS, AngleNLP, CurvatureNLP, Flags, ProblemData
 from .scipy_nlp import ScipyOptions, fit_lengths_scipy, inverse_statics_scipy, objective_angles
-from .stability import critical_stiffness
+from .stability import critical_stiffness, elastic_stiffness, gravity_stiffness, min_generalized_eigenvalue
 from .statics import forward_statics, inverse_statics
 
 __all__ = ["PROBLEMS", "wave", "straight", "bounded_case", "bounded_errors", "TIGHT_IPOPT"]
@@ -338,12 +338,27 @@ class Forward:
 # ---------------------------------------------------------------------------
 # critical stiffness
 
+def bisection_critical_stiffness(spline, rhoS, g=9.81):
+    """The reference: ``max(0, -mu_min)`` by bisection on the inertia of ``G - mu K``
+    (:func:`rodopt.stability.min_generalized_eigenvalue`), what
+    :func:`rodopt.critical_stiffness` used before the certified inverse iteration."""
+    q = rhoS * g
+    if q == 0.0:
+        return 0.0
+    mu = min_generalized_eigenvalue(*gravity_stiffness(spline, q), *elastic_stiffness(spline.lengths))
+    return float(max(0.0, -mu))
+
+
 def _bent(s):
     return np.pi / 2 + 1.2 * s - 0.8 * s**2
 
 
 class Critical:
-    """Critical stiffness of a bent stem: against the continuum and a well-conditioned discrete value."""
+    """Critical stiffness of a bent stem: against the continuum and a well-conditioned discrete value.
+
+    ``fast`` is what :func:`rodopt.critical_stiffness` runs (dense LAPACK up to
+    ``fast_stability.DENSE_MAX_N`` arcs, certified inverse iteration above);
+    ``bisection`` the inertia bisection kept as the reference."""
 
     name = "critical"
     errors = ("error_continuum", "error_discrete")
@@ -374,7 +389,7 @@ class Critical:
     def run(self, method, n, timer):
         spline = self.spline(n)
         calls = {
-            "bisection": lambda: critical_stiffness(spline, MAT.rhoS, MAT.g),
+            "bisection": lambda: bisection_critical_stiffness(spline, MAT.rhoS, MAT.g),
             "fast": lambda: fast_stability.critical_stiffness(spline, MAT.rhoS, MAT.g),
             "dense": lambda: max(0.0, -ground_truth.dense_min_eigenvalue(spline, MAT.q)),
             "scipy": lambda: max(0.0, -ground_truth.lanczos_min_eigenvalue(spline, MAT.q)),

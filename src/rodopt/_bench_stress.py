@@ -21,6 +21,7 @@ from .fitting import fit_arcs
 from .geometry import ArcSpline
 from .material import Material
 from .scipy_nlp import ScipyOptions, inverse_statics_scipy
+from ._bench_problems import bisection_critical_stiffness
 from .stability import critical_stiffness, stability
 from .statics import forward_statics, inverse_statics
 
@@ -66,7 +67,7 @@ def _wave(n):
 
 def _turning(rows):
     cases = {m: _Case(f"turning/{m}", "mpmath quadrature k0 (relative)")
-             for m in ("closed-form", "nlp-angles", "scipy")}
+             for m in ("closed-form", "nlp-angles", "nlp-reduced", "scipy")}
     trip = _Case("turning/forward-roundtrip", "sketch nodes (m, L = 1)")
     lengths = np.array([0.2, 0.15, 0.25, 0.1, 0.3])
     mat = MAT.with_EI(10.0)
@@ -75,8 +76,9 @@ def _turning(rows):
         ref = ground_truth.rest_curvatures_mp(lengths, sp.curvatures, sp.theta0, mat.EI, mat.q)
         cf = cases["closed-form"](5, lambda: inverse_statics(sp, mat),
                                   lambda r: _rel(r.rest_curvatures, ref))
-        cases["nlp-angles"](5, lambda: inverse_statics(sp, mat, method="nlp-angles"),
-                            lambda r: _rel(r.rest_curvatures, ref))
+        for m in ("nlp-angles", "nlp-reduced"):
+            cases[m](5, lambda: inverse_statics(sp, mat, method=m),
+                     lambda r: _rel(r.rest_curvatures, ref))
         cases["scipy"](5, lambda: inverse_statics_scipy(sp, mat), lambda r: _rel(r.rest_curvatures, ref))
         if cf is not None:
             trip(5, lambda: forward_statics(lengths, cf.rest_curvatures, mat, sp.theta0),
@@ -93,6 +95,7 @@ def _decades(rows, big):
     scale = np.abs(sp.curvatures) + mat.q * sp.length**2 / mat.EI
     for m, call in (("closed-form", lambda: inverse_statics(sp, mat)),
                     ("nlp-angles", lambda: inverse_statics(sp, mat, method="nlp-angles")),
+                    ("nlp-reduced", lambda: inverse_statics(sp, mat, method="nlp-reduced")),
                     ("scipy", lambda: inverse_statics_scipy(sp, mat, options=ScipyOptions(max_iter=300)))):
         case = _Case(f"decades/{m}", "mpmath k0, entry-wise / (abs(k_j) + q L^2/EI)")
         case(7, call, lambda r: np.max(np.abs(r.rest_curvatures - ref) / scale))
@@ -101,7 +104,7 @@ def _decades(rows, big):
     l = 10.0 ** rng.uniform(-6, 0, n)
     spline = ArcSpline(l / l.sum(), rng.normal(0, 2, n), theta0=1.2)
     ref_ec = -ground_truth.dense_min_eigenvalue(spline, 1.0)
-    for m, fn in (("bisection", critical_stiffness), ("fast", fast_stability.critical_stiffness)):
+    for m, fn in (("bisection", bisection_critical_stiffness), ("fast", fast_stability.critical_stiffness)):
         case = _Case(f"decades/critical-{m}", f"dense eigh in curvature coordinates, N = {n}")
         case(n, lambda: fn(spline, 1.0, 1.0), lambda ec: abs(ec - ref_ec) / ref_ec)
         rows.append(case.row)
@@ -120,7 +123,8 @@ def _large_n(rows, n):
     s = np.linspace(0.0, 1.0, n + 1)
     bent = ArcSpline.from_angles(np.diff(s), np.pi / 2 + 1.2 * s - 0.8 * s**2)
     ref = -ground_truth.lanczos_min_eigenvalue(bent, MAT.q)
-    for m, fn in (("critical-bisection", critical_stiffness), ("critical-fast", fast_stability.critical_stiffness)):
+    for m, fn in (("critical-bisection", bisection_critical_stiffness),
+                  ("critical-fast", fast_stability.critical_stiffness)):
         case = _Case(f"N1e5/{m}", "ARPACK in curvature coordinates (relative)")
         case(n, lambda: fn(bent, 1.0, 1.0), lambda ec: abs(ec - ref) / ref)
         rows.append(case.row)
@@ -136,7 +140,8 @@ def _stiffness(rows):
     closed = _Case("EI-decades/closed-form", "exact k0 of a straight rod (relative)")
     forward = _Case("EI-decades/forward", "heavy cantilever, N = 400: continuum BVP for EI >= q L^3, "
                     "the N = 3200 solution below (m)")
-    bounded = _Case("EI-decades/bounded-nlp-angles", "residual / (q L^2 + EI/L)")
+    bounded = {m: _Case(f"EI-decades/bounded-{m}", "residual / (q L^2 + EI/L)")
+               for m in ("nlp-angles", "nlp-reduced")}
     n = 400
     s = np.linspace(0.0, 1.0, n + 1)
     for scale in (1e-6, 1e-3, 1.0, 1e3, 1e6):
@@ -155,10 +160,12 @@ def _stiffness(rows):
         k0 = equilibrium_rest_curvatures(sk, mat.EI, mat.q)
         span = k0.max() - k0.min()
         sigma = mat.q + mat.EI
-        bounded(30, lambda: inverse_statics(sk, mat, rest_curvature_bounds=(k0.min() + 0.1 * span,
-                                                                           k0.max() - 0.1 * span)),
-                lambda r: r.stats["nlp_moment_residual"] / sigma)
-    rows += [closed.row, forward.row, bounded.row]
+        for m, case in bounded.items():
+            case(30, lambda: inverse_statics(sk, mat, method=m,
+                                             rest_curvature_bounds=(k0.min() + 0.1 * span,
+                                                                    k0.max() - 0.1 * span)),
+                 lambda r: r.stats["nlp_moment_residual"] / sigma)
+    rows += [closed.row, forward.row] + [c.row for c in bounded.values()]
 
 
 def _near_critical(rows):

@@ -167,8 +167,9 @@ def _sizes(method, mode, max_n):
 
 
 #: Dense formulations: their cost (and CasADi's build of a dense Hessian) grows
-#: at least like N^3 once the overheads are paid, whatever the small-N slope says.
-_DENSE = {"nlp-curvature", "paper", "scipy", "scipy-trust-constr", "dense"}
+#: at least like N^3 once the overheads are paid, whatever the small-N slope says
+#: (nlp-reduced: 0.09 s at N = 300, 67 s at N = 1000, qpOASES' dense active set).
+_DENSE = {"nlp-curvature", "nlp-reduced", "paper", "scipy", "scipy-trust-constr", "dense"}
 
 
 def _predict(points, n, method=None):

@@ -257,8 +257,9 @@ class Formulation:
         x, f, g = self._build()
         opts = dict(self.defaults)
         opts.update(ipopt_options or {})
-        self._solver = self._nlpsol(f"{self.name.replace('-', '_')}_{self.n}",
-                                    {"x": x, "p": self._p, "f": f, "g": g}, opts)
+        self._recipe = (f"{self.name.replace('-', '_')}_{self.n}",
+                        {"x": x, "p": self._p, "f": f, "g": g}, opts)
+        self._solver = self._nlpsol(*self._recipe)
         self.nx, self.ng = int(x.numel()), int(g.numel())
         self.build_time = time.perf_counter() - start
 
@@ -754,6 +755,16 @@ class ReducedNLP(Formulation):
                 "method='nlp-reduced': supports rest_curvature_bounds, curvature_bounds and "
                 "smoothness with stability='check' and stiffness='given'; use method='nlp-angles'")
         super().__init__(n, flags, options)
+
+    def solve(self, data, start):
+        try:
+            return super().solve(data, start)
+        except (SolverError, InfeasibleError):
+            # qpOASES hot-starts each QP from the last one, across solves too: after
+            # a failure its state is broken and the next solve would stop at once
+            # ("Search_Direction_Becomes_Too_Small" after 1 iteration), so start afresh
+            self._solver = self._nlpsol(*self._recipe)
+            raise
 
     def _nlpsol(self, name, problem, opts):
         ca = _sx()
