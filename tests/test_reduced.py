@@ -285,3 +285,37 @@ def test_results_do_not_depend_on_earlier_solves_beyond_rounding():
     b = solve(0.5, 0.1)
     assert np.max(np.abs(a.equilibrium.nodes() - b.equilibrium.nodes())) <= 1e-13
     assert np.max(np.abs(a.rest_curvatures - b.rest_curvatures)) <= 1e-11
+
+
+# ---------------------------------------------------------------------------
+# scales float64 cannot carry are refused with one clear message, never a wrong answer
+
+@pytest.mark.parametrize("scale", [1e-300, 1e-200, 1e100, 1e150, 1e300])
+def test_unrepresentable_scales_are_refused(scale):
+    spline = rodopt.ArcSpline(np.full(8, 0.1 * scale), np.linspace(-2, 3, 8) / scale, theta0=0.5)
+    mat = rodopt.Material(EI=1.0, rhoS=0.1)
+    with pytest.raises(InputError, match="lengths, material: the stiffness scale EI/l_min = .* must "
+                                         "stay below 1e\\+152"):
+        rodopt.inverse_statics(spline, mat)
+    with pytest.raises(InputError, match="lengths, material"):
+        rodopt.forward_statics(spline.lengths, spline.curvatures, mat, 0.5)
+
+
+@pytest.mark.parametrize("scale", [1e-300, 1e150, 1e300])
+def test_stability_report_refuses_overflow(scale, recwarn):
+    spline = rodopt.ArcSpline(np.full(8, 0.1 * scale), np.linspace(-2, 3, 8) / scale, theta0=0.5)
+    with pytest.raises(InputError, match="lengths, material: the stiffness scale"):
+        rodopt.stability_report(spline, rodopt.Material(EI=1.0, rhoS=0.1))
+    assert not [w for w in recwarn if issubclass(w.category, RuntimeWarning)]
+
+
+@pytest.mark.parametrize("scale", [1e-90, 1e-40, 1e50])
+def test_extreme_but_representable_scales_agree_with_unit_scale(scale):
+    """Lengths x s, curvatures / s, EI fixed, q x s^-3: the same dimensionless problem."""
+    ref_spline = rodopt.ArcSpline(np.full(8, 0.1), np.linspace(-2, 3, 8), theta0=0.5)
+    ref = rodopt.inverse_statics(ref_spline, rodopt.Material(EI=1.0, rhoS=0.1))
+    spline = rodopt.ArcSpline(np.full(8, 0.1 * scale), np.linspace(-2, 3, 8) / scale, theta0=0.5)
+    res = rodopt.inverse_statics(spline, rodopt.Material(EI=1.0, rhoS=0.1 / scale**3))
+    np.testing.assert_allclose(res.rest_curvatures * scale, ref.rest_curvatures, rtol=1e-12)
+    assert res.stable == ref.stable
+    assert res.critical_stiffness == pytest.approx(ref.critical_stiffness, rel=1e-12)

@@ -102,3 +102,21 @@ def choice(name, value, options):
     hint = difflib.get_close_matches(str(value), [str(o) for o in options], n=1)
     extra = f"; did you mean {hint[0]!r}?" if hint else ""
     raise InputError(f"{name}: expected one of {', '.join(repr(o) for o in options)}, got {value!r}{extra}")
+
+
+#: Largest stiffness (EI / l_min, N m) and weight (q L^3, N m^2) scale rodopt
+#: computes in: the stability pivots square them, and 1e152^2 is still finite.
+SCALE_LIMIT = 1e152
+
+
+def scales(lengths, EI, q):
+    """InputError when ``EI/l_min`` or ``q L^3`` exceeds :data:`SCALE_LIMIT` (EI None: not checked)."""
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+        total = np.sum(lengths, dtype=np.float64)
+        stiff = np.float64(EI if EI is not None else 0.0) / np.min(lengths)
+        weight = np.float64(q) * total**3
+    if not (stiff <= SCALE_LIMIT and weight <= SCALE_LIMIT):
+        raise InputError(
+            f"lengths, material: the stiffness scale EI/l_min = {stiff:.3g} N m and the weight "
+            f"scale q L^3 = {weight:.3g} N m^2 (L = {total:.3g} m) must stay below {SCALE_LIMIT:.0e} "
+            "to be computed in float64; give lengths, EI and rhoS in other units")

@@ -331,9 +331,18 @@ def dense_min_eigenvalue(g_diag, g_off, lengths):
     if not (np.all(np.isfinite(g_diag)) and np.all(np.isfinite(g_off))):
         raise InputError("stability: the gravity Hessian has non-finite entries")
     dense = np.diag(g_diag) + np.diag(g_off, 1) + np.diag(g_off, -1)
-    suffix = np.cumsum(np.cumsum(dense[::-1, ::-1], axis=0), axis=1)[::-1, ::-1]
     root = np.sqrt(np.asarray(lengths, float))
-    return float(np.linalg.eigvalsh(root[:, None] * suffix * root[None, :])[0])
+    with np.errstate(over="ignore", invalid="ignore"):
+        suffix = np.cumsum(np.cumsum(dense[::-1, ::-1], axis=0), axis=1)[::-1, ::-1]
+        scaled = root[:, None] * suffix * root[None, :]
+    if not np.all(np.isfinite(scaled)):
+        raise InputError("stability: the gravity Hessian in curvature coordinates overflows "
+                         "float64 (give lengths and rhoS in other units)")
+    try:
+        return float(np.linalg.eigvalsh(scaled)[0])
+    except np.linalg.LinAlgError as exc:
+        raise InputError(f"stability: the eigenvalue solver failed ({exc}) on a matrix of norm "
+                         f"{np.max(np.abs(scaled)):.3g}") from None
 
 
 def smallest_eigenvalue(g_diag, g_off, lengths):
@@ -356,10 +365,30 @@ def _gravity_tridiagonal(t, q):
     return diag, h_uv[1:]
 
 
+def _out_of_range(lengths, EI, q):
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+        total = np.sum(lengths, dtype=np.float64)
+        stiff, weight = np.float64(EI) / np.min(lengths), np.float64(q) * total**3
+    return InputError(
+        "stability: the stiffness and weight scales overflow float64 "
+        f"(EI/l_min = {stiff:.3g} N m, q L^3 = {weight:.3g} N m^2, L = {total:.3g} m); "
+        "give lengths, EI and rhoS in units that keep them within about 1e-150 .. 1e150")
+
+
 def _report(lengths, g_diag, g_off, EI, q):
     k_diag, k_off = elastic_stiffness(lengths)
-    pivots = ldl_pivots(EI * k_diag + g_diag, EI * k_off + g_off)
-    mu = smallest_eigenvalue(g_diag, g_off, lengths) if q > 0 else 0.0
+    with np.errstate(over="ignore", invalid="ignore"):
+        diag, off = EI * k_diag + g_diag, EI * k_off + g_off
+        # the pivots square the off-diagonal: it must stay finite too
+        if not (np.all(np.isfinite(diag)) and np.all(np.isfinite(off * off))):
+            raise _out_of_range(lengths, EI, q)
+        pivots = ldl_pivots(diag, off)
+    if np.any(np.isnan(pivots)) or np.any(pivots == np.inf):
+        raise _out_of_range(lengths, EI, q)
+    try:
+        mu = smallest_eigenvalue(g_diag, g_off, lengths) if q > 0 else 0.0
+    except InputError:
+        raise _out_of_range(lengths, EI, q) from None
     return StabilityReport(stable=bool(np.all(pivots > 0)), min_eigenvalue=float(EI + mu),
                            critical_stiffness=float(max(0.0, -mu)),
                            min_pivot=float(np.min(pivots)))

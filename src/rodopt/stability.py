@@ -258,6 +258,7 @@ def critical_stiffness(spline, rhoS, g=9.81):
     q = _spline_and_q(spline, rhoS, g)
     if q == 0.0:
         return 0.0
+    V.scales(spline.lengths, None, q)
     return float(max(0.0, -_mu_min(spline, q)))
 
 
@@ -279,6 +280,7 @@ def stability(spline, material):
     q = _spline_and_q(spline, material.rhoS, material.g)
     if material.EI is None:
         raise InputError("material.EI: expected a positive bending stiffness, got None")
+    V.scales(spline.lengths, material.EI, q)
     # one gravity Hessian serves both the pivots of EI K + G and mu_min
     from .fast_stability import _report
 

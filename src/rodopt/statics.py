@@ -300,6 +300,7 @@ def inverse_statics(spline, material, *, rest_curvature_bounds=None, curvature_b
     stiff = V.choice("stiffness", stiffness, ("given", "softest"))
     meth = V.choice("method", method, ("auto",) + tuple(m.value for m in Method))
     _check_material(material, need_EI=stiff == "given")
+    V.scales(spline.lengths, material.EI if stiff == "given" else None, material.q)
     n = spline.n_segments
     rest = _bounds("rest_curvature_bounds", rest_curvature_bounds, n)
     curv = _bounds("curvature_bounds", curvature_bounds, n)
@@ -494,6 +495,7 @@ def forward_statics(lengths, rest_curvatures, material, theta0=0.0, origin=(0.0,
     origin = V.point2("origin", origin)
     tol = V.real_scalar("tol", tol, positive=True)
     max_iter = V.integer("max_iter", max_iter, minimum=1)
+    V.scales(lengths, material.EI, material.q)
     if initial is None:
         start = k0
     elif isinstance(initial, ArcSpline):
