@@ -319,3 +319,12 @@ def test_extreme_but_representable_scales_agree_with_unit_scale(scale):
     np.testing.assert_allclose(res.rest_curvatures * scale, ref.rest_curvatures, rtol=1e-12)
     assert res.stable == ref.stable
     assert res.critical_stiffness == pytest.approx(ref.critical_stiffness, rel=1e-12)
+
+
+def test_clear_solver_caches_forces_a_rebuild():
+    spline = wave(11)
+    kw = dict(rest_curvature_bounds=bounds(spline)["rest"])
+    rodopt.inverse_statics(spline, MAT, **kw)
+    assert rodopt.inverse_statics(spline, MAT, **kw).stats["build_time"] == 0.0
+    assert rodopt.clear_solver_caches() >= 1
+    assert rodopt.inverse_statics(spline, MAT, **kw).stats["build_time"] > 0.0

@@ -26,6 +26,23 @@ from .statics import InverseResult, forward_statics, inverse_statics
 from .scene import Scene, load_scene
 from .pipeline import run_scene, solve_scene
 
+
+def clear_solver_caches():
+    """Forget every compiled CasADi solver (statics NLPs, fit NLPs, inertia solvers).
+
+    Solvers are built once per problem shape and kept (LRU caches of 8 to 32
+    entries); clearing frees their memory, and the next solve of each shape
+    builds again (``stats["build_time"]`` > 0). Returns the number dropped.
+    """
+    from . import fitting_nlp, nlp
+
+    caches = (nlp._cached, fitting_nlp._linear_solver, fitting_nlp._refine_solver,
+              stability._inertia_solver)
+    dropped = sum(c.cache_info().currsize for c in caches)
+    for c in caches:
+        c.cache_clear()
+    return dropped
+
 __all__ = [
     "ArcSpline",
     "Material",
@@ -41,6 +58,7 @@ __all__ = [
     "load_scene",
     "solve_scene",
     "run_scene",
+    "clear_solver_caches",
     "inverse_statics",
     "forward_statics",
     "critical_stiffness",

@@ -120,16 +120,10 @@ def limit_blas_threads(n=1):
 
 
 def _clear_solver_caches():
-    """Forget compiled NLPs so that each problem's first call builds (and times) its solver.
+    """Forget compiled solvers so that each problem's first call builds (and times) its solver."""
+    from . import clear_solver_caches
 
-    Reaches into the solver caches of :mod:`rodopt.nlp` and :mod:`rodopt.fitting_nlp`;
-    if they change shape, build times are simply reported as 0 for cached solvers.
-    """
-    from . import fitting_nlp, nlp
-
-    for cached in (getattr(nlp, "_cached", None), getattr(fitting_nlp, "_linear_solver", None)):
-        if hasattr(cached, "cache_clear"):
-            cached.cache_clear()
+    clear_solver_caches()
 
 
 def _machine():
