@@ -328,3 +328,57 @@ def test_clear_solver_caches_forces_a_rebuild():
     assert rodopt.inverse_statics(spline, MAT, **kw).stats["build_time"] == 0.0
     assert rodopt.clear_solver_caches() >= 1
     assert rodopt.inverse_statics(spline, MAT, **kw).stats["build_time"] > 0.0
+
+
+# ---------------------------------------------------------------------------
+# review findings: solver noise after failures, per-side snapping, ratio check, CasADi errors
+
+def test_failed_solves_in_a_row_print_nothing(capfd):
+    spline = rodopt.ArcSpline(np.full(12, 1 / 12), np.ones(12), theta0=0.3)
+    kw = dict(rest_curvature_bounds=(5, 5), curvature_bounds=(-1, 1), method="nlp-reduced")
+    for _ in range(3):
+        with pytest.raises(SolverError):
+            rodopt.inverse_statics(spline, MAT.with_EI(50.0), **kw)
+    good = wave(12)
+    rodopt.inverse_statics(good, MAT, rest_curvature_bounds=bounds(good)["rest"], method="nlp-reduced")
+    out = capfd.readouterr()
+    assert "ERROR" not in out.out and "ERROR" not in out.err and "qpOASES" not in out.out
+
+
+def test_snap_uses_each_bounds_own_allowance():
+    from rodopt.statics import _snap
+
+    n, L = 3, 1.0
+    lo, hi = np.full(n, -1e9), np.full(n, 1.0)
+    k0 = np.array([0.5, 1.0 + 5e-4, 1.0 + 5e-13])
+    out = _snap(k0, (lo, hi), L)
+    assert out[1] == 1.0 + 5e-4          # a real violation stays (and is reported)
+    assert out[2] == 1.0                 # rounding is snapped
+    # an infinite side has no allowance and does not remove the other's
+    big = np.full(n, 1000.0)
+    out = _snap(np.array([0.0, 1000.0 * (1 + 3e-15), 5.0]), (np.full(n, -np.inf), big), L)
+    assert out[1] == 1000.0
+
+
+def test_weight_to_stiffness_ratio_is_checked():
+    spline = rodopt.ArcSpline(np.full(5, 0.2), np.ones(5), theta0=0.3)
+    with pytest.raises(InputError, match="material: the weight-to-stiffness ratio q L\\^3/EI"):
+        rodopt.inverse_statics(spline, rodopt.Material(EI=1e-300, rhoS=1.0))
+
+
+def test_casadi_runtime_errors_become_solver_errors(monkeypatch):
+    form = nlp.ReducedNLP(6, nlp.Flags())
+
+    class Broken:
+        def __call__(self, **kw):
+            raise RuntimeError("Error in Function::call for 'x' [Sqpmethod]\nconic process failed")
+
+    monkeypatch.setattr(form, "_solver", Broken())
+    spline = wave(6)
+    data = nlp.ProblemData(lengths=spline.lengths, target=spline.nodes(), target_angles=spline.angles(),
+                           theta0=spline.theta0, EI=MAT.EI, q=MAT.q,
+                           rest_bounds=(np.full(6, -1.0), np.full(6, 1.0)),
+                           curvature_bounds=(np.full(6, -np.inf), np.full(6, np.inf)))
+    with pytest.raises(SolverError, match="nlp-reduced: sqpmethod/qpoases stopped with an error: "
+                                          "conic process failed"):
+        form.solve(data, {"angles": spline.angles()})

@@ -110,13 +110,20 @@ SCALE_LIMIT = 1e152
 
 
 def scales(lengths, EI, q):
-    """InputError when ``EI/l_min`` or ``q L^3`` exceeds :data:`SCALE_LIMIT` (EI None: not checked)."""
+    """InputError when ``EI/l_min``, ``q L^3`` or ``q L^3/EI`` exceeds :data:`SCALE_LIMIT`
+    (EI None: only ``q L^3``)."""
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
         total = np.sum(lengths, dtype=np.float64)
         stiff = np.float64(EI if EI is not None else 0.0) / np.min(lengths)
         weight = np.float64(q) * total**3
+        ratio = weight / np.float64(EI) if EI is not None else np.float64(0.0)
     if not (stiff <= SCALE_LIMIT and weight <= SCALE_LIMIT):
         raise InputError(
             f"lengths, material: the stiffness scale EI/l_min = {stiff:.3g} N m and the weight "
             f"scale q L^3 = {weight:.3g} N m^2 (L = {total:.3g} m) must stay below {SCALE_LIMIT:.0e} "
             "to be computed in float64; give lengths, EI and rhoS in other units")
+    if not ratio <= SCALE_LIMIT:
+        raise InputError(
+            f"material: the weight-to-stiffness ratio q L^3/EI = {ratio:.3g} "
+            f"(q L^3 = {weight:.3g} N m^2, EI = {EI:.3g} N m^2) must stay below {SCALE_LIMIT:.0e}: "
+            "the rest curvatures grow like q L^2/EI and overflow float64")

@@ -351,9 +351,14 @@ class Formulation:
         x0 = self._start(data, start)
         lbx, ubx, lbg, ubg = self._all_bounds(data, start)
         tic = time.perf_counter()
-        out = self._solver(x0=x0, p=self._parameters(data), lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+        try:
+            out = self._solver(x0=x0, p=self._parameters(data), lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+            raw = self._solver.stats()
+        except RuntimeError as exc:     # CasADi's own errors (a failed QP, a NaN): not a result
+            first = str(exc).strip().splitlines()[-1] if str(exc).strip() else type(exc).__name__
+            raise SolverError(f"{self.name}: {self.solver_label} stopped with an error: {first}",
+                              {"method": self.name, "solver": self.solver_label}) from None
         wall = time.perf_counter() - tic
-        raw = self._solver.stats()
         stats = {
             "method": self.name, "solver": self.solver_label, "status": raw["return_status"],
             "iterations": int(raw["iter_count"]), "solve_time": wall,
@@ -621,7 +626,9 @@ SQP_DEFAULTS = {
     "tol_pr": 1e-12,
     "tol_du": 1e-10,
     "min_step_size": 1e-16,
-    "max_iter": 100,
+    # converged solves took 3 to 25 iterations on 81 bounded problems (real sketches,
+    # random rods): fail fast, then `auto` hands over to IPOPT
+    "max_iter": 30,
     "calc_lam_p": False,
     "print_header": False,
     "print_iteration": False,
@@ -730,11 +737,18 @@ class ReducedNLP(Formulation):
     active-set solve, O(N^3): it pays for small ``N`` (``method="auto"`` uses it
     up to :data:`REDUCED_MAX_N` arcs; benchmarks/README.md has the crossover).
 
-    Solved by CasADi's ``sqpmethod`` with qpOASES for the QPs; started from the
-    sketch it takes 3 SQP iterations on the benchmark problem at every N
-    measured (5 to 400). Every equilibrium it returns is exact by construction
-    (residual at rounding level), and a rest curvature may violate its bound by
-    rounding (~1e-14 L^-1; :func:`rodopt.inverse_statics` snaps those).
+    Solved by CasADi's ``sqpmethod`` with qpOASES for the QPs, started from the
+    sketch (clipped to the curvature bounds; an infeasible start, which suits the
+    SQP better than the forward-statics equilibrium the IPOPT formulations start
+    from: 6 against 15 failures on 81 bounded problems). It takes 3 iterations on
+    the benchmark problem at every N measured (3 to 1000) and 3 to 25 on real
+    sketches; the problem is multimodal, so on some sketches it finds a lower or a
+    higher local optimum than ``nlp-angles`` (2 and 3 cases of 81). Every
+    equilibrium it returns is exact by construction (residual at rounding level),
+    and a rest curvature may violate its bound by rounding (~1e-14 L^-1;
+    :func:`rodopt.inverse_statics` snaps those). After a failed solve the next
+    one rebuilds the solver: qpOASES hot-starts every QP from the previous one,
+    across solves, and a failure leaves that state broken.
 
     Decision vector ``theta_1 .. theta_N`` (``N`` entries). Constraints, block
     ``i = 0..N-1``: ``[rest_i, (curvature_i)]`` with ``rest_i = k0_i L`` in
@@ -756,14 +770,21 @@ class ReducedNLP(Formulation):
                 "smoothness with stability='check' and stiffness='given'; use method='nlp-angles'")
         super().__init__(n, flags, options)
 
+    _stale = False
+
     def solve(self, data, start):
+        if self._stale:
+            # qpOASES hot-starts each QP from the last one, across solves too: after a
+            # failure its state is broken and the next solve would stop at once
+            # ("Search_Direction_Becomes_Too_Small" after 1 iteration), so build afresh,
+            # freeing the old solver first (else the new qpOASES objects print errors)
+            self._solver = None
+            self._solver = self._nlpsol(*self._recipe)
+            self._stale = False
         try:
             return super().solve(data, start)
         except (SolverError, InfeasibleError):
-            # qpOASES hot-starts each QP from the last one, across solves too: after
-            # a failure its state is broken and the next solve would stop at once
-            # ("Search_Direction_Becomes_Too_Small" after 1 iteration), so start afresh
-            self._solver = self._nlpsol(*self._recipe)
+            self._stale = True
             raise
 
     def _nlpsol(self, name, problem, opts):

@@ -416,17 +416,19 @@ def _solve_nlp(name, n, flags, data, start, q):
 
 
 def _snap(k0, rest, length):
-    """``k0`` with entries outside ``rest`` by at most ``1e-12 max(1/L, |bound|)`` put on the bound.
+    """``k0`` with entries outside a bound by at most ``1e-12 max(1/L, |bound|)`` put on it.
 
     The polished ``k0`` is evaluated in floating point, and ``nlp-reduced`` meets
     its rows to the QP's tolerance: both leave violations at rounding level.
-    Moving ``k0`` by that much changes the equilibrium residual by ``EI l 1e-12``.
+    Each side has its own allowance (an infinite side none). Moving ``k0`` by
+    that much changes the equilibrium residual by ``EI l 1e-12 max(1/L, |bound|)``.
     """
     lo, hi = rest[0], rest[1]
-    slack = 1e-12 * np.maximum(1.0 / length, np.maximum(np.abs(lo), np.abs(hi)))
-    slack = np.where(np.isfinite(slack), slack, 1e-12 / length)
-    out = np.where((k0 < lo) & (k0 >= lo - slack), lo, k0)
-    return np.where((out > hi) & (out <= hi + slack), hi, out)
+    with np.errstate(invalid="ignore"):
+        slack_lo = 1e-12 * np.maximum(1.0 / length, np.abs(lo))
+        slack_hi = 1e-12 * np.maximum(1.0 / length, np.abs(hi))
+        out = np.where(np.isfinite(lo) & (k0 < lo) & (k0 >= lo - slack_lo), lo, k0)
+        return np.where(np.isfinite(hi) & (out > hi) & (out <= hi + slack_hi), hi, out)
 
 
 def _equilibrium_start(spline, start, q):
