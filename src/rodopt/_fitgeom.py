@@ -45,7 +45,7 @@ def arc_points(start, theta, phi, length, u):
     return start + np.stack((ul * q0, ul * p0), axis=-1)
 
 
-def arc_distance(q, start, theta, phi, length):
+def arc_distance(q, start, theta, phi, length, end=None, cos_sin=None):
     """Distance from points ``q`` to arcs, and the footpoint fraction.
 
     Parameters
@@ -53,6 +53,10 @@ def arc_distance(q, start, theta, phi, length):
     q, start : ndarray, shape (..., 2)
     theta, phi, length : ndarray, shape (...)
         Start angle, turning (|phi| < 2 pi) and length (> 0) of each arc.
+    end : ndarray, shape (..., 2), optional
+        The arcs' end points, when known (else computed from the moments).
+    cos_sin : (ndarray, ndarray), optional
+        ``cos(theta), sin(theta)``, when known.
 
     Returns
     -------
@@ -61,7 +65,7 @@ def arc_distance(q, start, theta, phi, length):
         Fraction of the arc length at the nearest point, in [0, 1].
     """
     d = q - start
-    c, s = np.cos(theta), np.sin(theta)
+    c, s = (np.cos(theta), np.sin(theta)) if cos_sin is None else cos_sin
     x = c * d[..., 0] + s * d[..., 1]
     y = -s * d[..., 0] + c * d[..., 1]
     k = phi / length
@@ -73,7 +77,8 @@ def arc_distance(q, start, theta, phi, length):
         u = np.where(straight, x / length, side / np.where(straight, 1.0, phi))
     on = (u >= 0.0) & (u <= 1.0)
     radial = np.abs(k * (x * x + y * y) - 2.0 * y) / (np.sqrt((k * x) ** 2 + (k * y - 1.0) ** 2) + 1.0)
-    end = arc_points(start, theta, phi, length, np.ones_like(k))
+    if end is None:
+        end = arc_points(start, theta, phi, length, np.ones_like(k))
     d0 = np.hypot(d[..., 0], d[..., 1])
     d1 = np.hypot(q[..., 0] - end[..., 0], q[..., 1] - end[..., 1])
     dist = np.where(on, radial, np.minimum(d0, d1))
@@ -147,9 +152,11 @@ def localized_hausdorff(spline, sketch_points, sketch_s, gate_s, *, per_arc=16, 
     q = sketch_points[idx] * (1.0 - t) + sketch_points[idx + 1] * t
     owner = np.clip(np.searchsorted(gate_s, q_s, side="right") - 1, 0, n - 1)
     best = np.full(q_s.size, np.inf)
+    cos, sin = np.cos(theta[:-1]), np.sin(theta[:-1])     # per arc, not per point
     for shift in range(-reach, reach + 1):
         j = np.clip(owner + shift, 0, n - 1)
-        dist, _ = arc_distance(q, nodes[j], theta[j], phi[j], lengths[j])
+        dist, _ = arc_distance(q, nodes[j], theta[j], phi[j], lengths[j], end=nodes[j + 1],
+                               cos_sin=(cos[j], sin[j]))
         best = np.minimum(best, dist)
     rms_sketch = float(np.sqrt(np.mean(best[:even_s.size] ** 2)))
     to_spline = float(best.max())
