@@ -93,9 +93,33 @@ def test_auto_picks_reduced_for_small_rods_only():
         res = rodopt.inverse_statics(spline, MAT, rest_curvature_bounds=bounds(spline)["rest"])
         assert res.stats["method"] == expect
         assert "fallback" not in res.stats
-    enforce = rodopt.inverse_statics(wave(20), MAT, rest_curvature_bounds=bounds(wave(20))["rest"],
-                                     stability="enforce")
-    assert enforce.stats["method"] == "nlp-angles"
+    softest = rodopt.inverse_statics(wave(), MAT, stiffness="softest", shape_tolerance=0.01,
+                                     rest_curvature_bounds=(-3, 3))
+    assert softest.stats["method"] == "nlp-angles"
+
+
+def test_enforce_uses_the_reduced_optimum_when_it_is_stable_with_the_margin():
+    spline = wave(20)
+    kw = dict(rest_curvature_bounds=bounds(spline)["rest"], stability="enforce")
+    auto = rodopt.inverse_statics(spline, MAT, **kw)
+    assert auto.stats["method"] == "nlp-reduced"
+    assert auto.stats["stability_constraint"].startswith("inactive at the nlp-reduced optimum")
+    assert auto.stable and MAT.EI >= 1.01 * auto.critical_stiffness
+    ref = rodopt.inverse_statics(spline, MAT, method="nlp-angles", **kw)   # the constrained NLP
+    assert np.max(np.abs(auto.equilibrium.nodes() - ref.equilibrium.nodes())) <= 1e-6
+    assert auto.stats["objective"] <= ref.stats["objective"] * (1 + 1e-10)
+
+
+def test_enforce_falls_back_when_the_reduced_optimum_is_not_stable_enough():
+    # no bounds, EI below the sketch's critical stiffness: without the constraint the
+    # optimum is the (unstable) sketch itself, so the constrained NLP must run
+    spline = wave(24)
+    soft = MAT.with_EI(0.08)
+    res = rodopt.inverse_statics(spline, soft, stability="enforce", smoothness=1e-3)
+    assert res.stats["method"] == "nlp-angles"
+    assert "needs EI >=" in res.stats["fallback"] and "solved by nlp-angles with the stability" \
+        in res.stats["fallback"]
+    assert res.stable and soft.EI >= 1.01 * res.critical_stiffness * (1 - 1e-7)
 
 
 def test_auto_falls_back_to_ipopt_and_reports_infeasibility():
