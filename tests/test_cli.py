@@ -235,7 +235,7 @@ def test_bounded_scenes_reuse_the_solver(tmp_path, capsys):
     code, stdout, err = run(["solve", a, b, "--out", out, "--no-plots"], capsys)
     assert code == 0, err
     ra, rb = read_result(out, "a"), read_result(out, "b")
-    assert ra["solver"]["method"] == rb["solver"]["method"] == "nlp-reduced"   # small N
+    assert ra["solver"]["method"] == rb["solver"]["method"] == "nlp-angles"
     assert rb["solver"]["build_time"] == 0.0   # built for "a", reused for "b"
     assert max(abs(k) for k in ra["rest_curvatures"]) <= 0.5 + 1e-8
     assert ra["shape_error"] > 0

@@ -86,61 +86,22 @@ def test_reduced_objective_matches_scipy_at_its_best():
     assert np.max(np.abs(red.equilibrium.nodes() - ref.equilibrium.nodes())) <= 1e-6
 
 
-def test_auto_picks_reduced_for_small_rods_only():
-    small = wave(nlp.REDUCED_MAX_N)
-    big = wave(nlp.REDUCED_MAX_N + 1)
-    for spline, expect in ((small, "nlp-reduced"), (big, "nlp-angles")):
-        res = rodopt.inverse_statics(spline, MAT, rest_curvature_bounds=bounds(spline)["rest"])
-        assert res.stats["method"] == expect
-        assert "fallback" not in res.stats
-    softest = rodopt.inverse_statics(wave(), MAT, stiffness="softest", shape_tolerance=0.01,
-                                     rest_curvature_bounds=(-3, 3))
-    assert softest.stats["method"] == "nlp-angles"
-
-
-def test_enforce_uses_the_reduced_optimum_when_it_is_stable_with_the_margin():
+def test_auto_keeps_nlp_angles():
+    """nlp-reduced is asked for by name only (it can find worse local optima)."""
     spline = wave(20)
-    kw = dict(rest_curvature_bounds=bounds(spline)["rest"], stability="enforce")
-    auto = rodopt.inverse_statics(spline, MAT, **kw)
-    assert auto.stats["method"] == "nlp-reduced"
-    assert auto.stats["stability_constraint"].startswith("inactive at the nlp-reduced optimum")
-    assert auto.stable and MAT.EI >= 1.01 * auto.critical_stiffness
-    ref = rodopt.inverse_statics(spline, MAT, method="nlp-angles", **kw)   # the constrained NLP
-    assert np.max(np.abs(auto.equilibrium.nodes() - ref.equilibrium.nodes())) <= 1e-6
-    assert auto.stats["objective"] <= ref.stats["objective"] * (1 + 1e-10)
+    for extra in ({}, {"stability": "enforce"}):
+        res = rodopt.inverse_statics(spline, MAT, rest_curvature_bounds=bounds(spline)["rest"], **extra)
+        assert res.stats["method"] == "nlp-angles"
 
 
-def test_enforce_falls_back_when_the_reduced_optimum_is_not_stable_enough():
-    # no bounds, EI below the sketch's critical stiffness: without the constraint the
-    # optimum is the (unstable) sketch itself, so the constrained NLP must run
-    spline = wave(24)
-    soft = MAT.with_EI(0.08)
-    res = rodopt.inverse_statics(spline, soft, stability="enforce", smoothness=1e-3)
-    assert res.stats["method"] == "nlp-angles"
-    assert "needs EI >=" in res.stats["fallback"] and "solved by nlp-angles with the stability" \
-        in res.stats["fallback"]
-    assert res.stable and soft.EI >= 1.01 * res.critical_stiffness * (1 - 1e-7)
-
-
-def test_auto_falls_back_to_ipopt_and_reports_infeasibility():
+def test_explicit_reduced_reports_infeasibility_as_a_solver_failure():
     spline = rodopt.ArcSpline(np.full(12, 1 / 12), np.ones(12), theta0=0.3)
     kw = dict(rest_curvature_bounds=(5, 5), curvature_bounds=(-1, 1))
     with pytest.raises(InfeasibleError, match="nlp-angles: ipopt reports Infeasible_Problem_Detected"):
         rodopt.inverse_statics(spline, MAT.with_EI(50.0), **kw)
-    # asked for by name, the SQP's failure is reported as such, never as a result
+    # the SQP has no infeasibility detection: its failure is reported as such, never as a result
     with pytest.raises(SolverError, match="nlp-reduced: sqpmethod/qpoases did not converge"):
         rodopt.inverse_statics(spline, MAT.with_EI(50.0), method="nlp-reduced", **kw)
-
-
-def test_fallback_is_recorded(monkeypatch):
-    def fail(self, data, start):
-        raise SolverError("nlp-reduced: forced failure", {})
-
-    monkeypatch.setattr(nlp.ReducedNLP, "solve", fail)
-    spline = wave(16)
-    res = rodopt.inverse_statics(spline, MAT, rest_curvature_bounds=bounds(spline)["rest"])
-    assert res.stats["method"] == "nlp-angles"
-    assert res.stats["fallback"].startswith("nlp-reduced failed (nlp-reduced: forced failure)")
 
 
 def test_reduced_refuses_stability_and_softest():
@@ -292,7 +253,8 @@ def test_a_failed_solve_does_not_poison_the_next():
     assert np.max(np.abs(again.equilibrium.nodes() - first.equilibrium.nodes())) <= 1e-13
 
 
-def test_results_do_not_depend_on_earlier_solves_beyond_rounding():
+def test_earlier_solves_change_a_single_optimum_only_at_rounding_level():
+    """On the wave problem (one optimum); multimodal problems can land elsewhere (docs)."""
     spline = wave(24)
 
     def solve(EI, frac):

@@ -228,7 +228,7 @@ def test_solver_is_reused():
     first = rodopt.inverse_statics(spline, MAT, rest_curvature_bounds=b["rest"])
     second = rodopt.inverse_statics(spline, MAT.with_EI(0.7), rest_curvature_bounds=b["rest"])
     assert second.stats["build_time"] == 0.0
-    assert first.stats["method"] == second.stats["method"] == "nlp-reduced"   # N <= REDUCED_MAX_N
+    assert first.stats["method"] == second.stats["method"] == "nlp-angles"
 
 
 @pytest.mark.parametrize("flags, expect_angles, expect_curv", [

@@ -142,8 +142,8 @@ class Inverse:
 class Bounded:
     """Rest-curvature bounds: objective against the best found, bound and equilibrium violations.
 
-    ``nlp-reduced`` is what ``method="auto"`` runs up to ``REDUCED_MAX_N`` arcs
-    (dense SQP); its Hessian's graph grows as N^2, so the time cap stops it early.
+    ``nlp-reduced`` (dense SQP, by name: ``auto`` runs ``nlp-angles``) costs
+    O(N^3) per QP, so the time cap stops it early.
 
     ``nlp-angles-tight`` is ``nlp-angles`` with :data:`TIGHT_IPOPT` (same start,
     polish and stability report as :func:`rodopt.inverse_statics`), for the

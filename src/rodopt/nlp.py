@@ -11,7 +11,8 @@ Three transcriptions of one problem share the interface of :class:`Formulation`:
 * :class:`ReducedNLP` (``"nlp-reduced"``): node angles only; the equilibrium is
   solved for ``k0`` in closed form and the bounds become rows of ``k0(theta)``;
   dense, solved by an SQP with the exact Hessian (3 iterations on the benchmark
-  problem): the fastest for small N, without stability constraint or softest EI.
+  problem): the fastest for small N, without stability constraint or softest EI;
+  asked for by name only (``auto`` runs ``nlp-angles``).
 
 The problem (design.md section 5), for a sketch with node positions ``p^``::
 
@@ -83,7 +84,6 @@ __all__ = [
     "get_formulation",
     "IPOPT_DEFAULTS",
     "SQP_DEFAULTS",
-    "REDUCED_MAX_N",
 ]
 
 #: IPOPT options every formulation starts from (copied, never mutated).
@@ -734,8 +734,8 @@ class ReducedNLP(Formulation):
     Gauss-Newton block plus a tridiagonal second-order part), N^2 products
     instead of AD's N sweeps of the whole graph (hess 19k instead of 148k
     instructions at N = 30; build 0.04 s instead of 0.25 s). Each QP is a dense
-    active-set solve, O(N^3): it pays for small ``N`` (``method="auto"`` uses it
-    up to :data:`REDUCED_MAX_N` arcs; benchmarks/README.md has the crossover).
+    active-set solve, O(N^3): it pays for small ``N`` (faster than ``nlp-angles``
+    up to N ~ 200 once built; benchmarks/README.md has the crossover).
 
     Solved by CasADi's ``sqpmethod`` with qpOASES for the QPs, started from the
     sketch (clipped to the curvature bounds; an infeasible start, which suits the
@@ -743,7 +743,9 @@ class ReducedNLP(Formulation):
     from: 6 against 15 failures on 81 bounded problems). It takes 3 iterations on
     the benchmark problem at every N measured (3 to 1000) and 3 to 25 on real
     sketches; the problem is multimodal, so on some sketches it finds a lower or a
-    higher local optimum than ``nlp-angles`` (2 and 3 cases of 81). Every
+    higher local optimum than ``nlp-angles`` (of 201 problems: 6 lower by > 1%,
+    4 higher by > 1%, 3 of those by 3.6x to 12x), which is why ``method="auto"``
+    does not use it. Every
     equilibrium it returns is exact by construction (residual at rounding level),
     and a rest curvature may violate its bound by rounding (~1e-14 L^-1;
     :func:`rodopt.inverse_statics` snaps those). After a failed solve the next
@@ -773,11 +775,16 @@ class ReducedNLP(Formulation):
     _stale = False
 
     def solve(self, data, start):
+        """As :meth:`Formulation.solve`; after a failure the solver is rebuilt first.
+
+        qpOASES hot-starts every QP from the previous one, across NLP solves too:
+        after a failure its state may be broken (the next solve stopped after one
+        iteration), so the next solve builds the solver afresh, freeing the old one
+        first (else the new qpOASES objects print errors). Successful solves leave
+        a state that can steer a later solve of a multimodal problem to another
+        local optimum (docs/statics.md).
+        """
         if self._stale:
-            # qpOASES hot-starts each QP from the last one, across solves too: after a
-            # failure its state is broken and the next solve would stop at once
-            # ("Search_Direction_Becomes_Too_Small" after 1 iteration), so build afresh,
-            # freeing the old solver first (else the new qpOASES objects print errors)
             self._solver = None
             self._solver = self._nlpsol(*self._recipe)
             self._stale = False
@@ -957,10 +964,6 @@ class ReducedNLP(Formulation):
         angles = np.concatenate(([data.theta0], xopt))
         return angles, rest_curvatures_of_angles(data.lengths, angles, data.EI, data.q), float(data.EI)
 
-
-#: Largest N for which ``method="auto"`` picks ``nlp-reduced`` (its dense Hessian
-#: costs O(N^2) to build and evaluate; benchmarks/README.md has the crossover).
-REDUCED_MAX_N = 64
 
 _CLASSES = {Method.NLP_ANGLES: AngleNLP, Method.NLP_CURVATURE: CurvatureNLP,
             Method.NLP_REDUCED: ReducedNLP}

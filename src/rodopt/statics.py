@@ -25,7 +25,7 @@ from .energy import equilibrium_rest_curvatures, gradient
 from .errors import InfeasibleError, InputError, SolverError
 from .geometry import ArcSpline, node_angles
 from .material import Material
-from .nlp import REDUCED_MAX_N, Flags, Method, ProblemData, get_formulation
+from .nlp import Flags, Method, ProblemData, get_formulation
 from .stability import critical_stiffness, stability
 
 __all__ = ["InverseResult", "inverse_statics", "forward_statics"]
@@ -262,12 +262,11 @@ def inverse_statics(spline, material, *, rest_curvature_bounds=None, curvature_b
         to ``rms node error <= shape_tolerance``.
     method : {"auto", "closed-form", "nlp-angles", "nlp-curvature", "nlp-reduced"}
         ``"auto"``: the closed form when it satisfies every bound (and the
-        stability requirement); else, with ``stiffness="given"`` and up to
-        ``rodopt.nlp.REDUCED_MAX_N`` arcs, ``"nlp-reduced"`` (dense SQP, no
-        stability constraint), kept if it converges and, with
-        ``stability="enforce"``, its optimum is stable with the margin (the
-        constraint is then inactive there: ``stats["stability_constraint"]``);
-        otherwise ``"nlp-angles"`` (``stats["fallback"]`` says why).
+        stability requirement), else ``"nlp-angles"``. ``"nlp-reduced"`` (rest
+        curvatures eliminated, dense SQP; ``stability="check"`` and
+        ``stiffness="given"`` only) is the fastest for small N but is not
+        chosen automatically: on some sketches it finds a worse local optimum
+        than ``"nlp-angles"`` (docs/statics.md).
     stiffness_bounds : (float, float), optional
         ``(EI_min, EI_max)`` for ``stiffness="softest"``; default ``(0, inf)``.
     smoothness : float
@@ -378,30 +377,10 @@ def inverse_statics(spline, material, *, rest_curvature_bounds=None, curvature_b
                        EI=data_EI, q=q, rest_bounds=rest[:2], curvature_bounds=curv[:2],
                        stiffness_bounds=ei_bounds, smoothness=w, tangent_weight=wt,
                        margin=margin, shape_tolerance=tol)
-    fallback = sol = None
-    if meth == "auto" and not flags.softest and n <= REDUCED_MAX_N:
-        # with stability enforced, first without the constraint: if the optimum found
-        # is stable with the margin, the constraint is inactive there and it is a local
-        # optimum of the constrained problem too
-        relaxed = Flags(curvature_bounds=flags.curvature_bounds)
-        try:
-            form, built, sol = _solve_nlp(Method.NLP_REDUCED.value, n, relaxed, data, start, q)
-        except SolverError as exc:
-            # the SQP has no infeasibility detection or barrier globalisation: IPOPT decides
-            fallback = f"nlp-reduced failed ({exc}); solved by nlp-angles"
-        if sol is not None and flags.stability:
-            shape = ArcSpline.from_angles(spline.lengths, sol.angles)
-            ec = critical_stiffness(shape, material.rhoS, material.g)
-            if not EI >= (1.0 + margin) * ec:
-                fallback = (f"nlp-reduced's optimum needs EI >= {(1 + margin) * ec:.6g} to be stable "
-                            f"with margin {margin} (EI = {EI:.6g}); solved by nlp-angles with the "
-                            "stability constraint")
-                sol = None
-    if sol is None:
-        form_name = Method.NLP_ANGLES.value if meth == "auto" else meth
-        form, built, sol = _solve_nlp(form_name, n, flags, data, start, q)
-    elif flags.stability:
-        stability_note = "inactive at the nlp-reduced optimum (checked after the solve)"
+    # auto keeps nlp-angles: nlp-reduced is faster at small N but finds worse local
+    # optima on some sketches and depends on earlier solves (docs/statics.md)
+    form_name = Method.NLP_ANGLES.value if meth == "auto" else meth
+    form, built, sol = _solve_nlp(form_name, n, flags, data, start, q)
     mat = material.with_EI(sol.EI)
     equilibrium = ArcSpline.from_angles(spline.lengths, sol.angles, spline.origin)
     nlp_res = moment_residual(spline.lengths, sol.angles, sol.rest_curvatures, sol.EI, q)
@@ -409,10 +388,6 @@ def inverse_statics(spline, material, *, rest_curvature_bounds=None, curvature_b
     # then rounding-level bound violations (<= 1e-12 relative) snapped onto the bound
     k0 = _snap(equilibrium_rest_curvatures(equilibrium, sol.EI, q), rest, equilibrium.length)
     stats = dict(sol.stats)
-    if fallback:
-        stats["fallback"] = fallback
-    if flags.stability and sol.stats["method"] == Method.NLP_REDUCED.value:
-        stats["stability_constraint"] = stability_note
     stats.update(build_time=form.build_time if built else 0.0, bounded=bounded,
                  nlp_moment_residual=nlp_res, polish_change=float(np.max(np.abs(k0 - sol.rest_curvatures))),
                  bound_violation=max(_violation(k0, rest[0], rest[1]),
