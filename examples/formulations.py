@@ -3,8 +3,8 @@
 One bounded problem (the cat's tail of models/tail.toml with |k0| <= 25 1/m) is solved
 by the three NLP transcriptions at several resolutions N; the unbounded closed form is
 the baseline. All NLPs must agree on the shape; the node-angle one has a banded KKT
-matrix and scales best, the reduced one (k0 eliminated, dense SQP) is the fastest at
-small N and is what method="auto" runs there.
+matrix and scales best (it is what method="auto" runs), the reduced one (k0
+eliminated, dense SQP) is the fastest at small N.
 
     python examples/formulations.py          # writes examples/out/formulations.png
 """
