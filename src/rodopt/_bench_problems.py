@@ -18,7 +18,7 @@ from .geometry import ArcSpline
 from .material import Material
 from .nlp import IPOPT_DEFAULTS, AngleNLP, CurvatureNLP, Flags, ProblemData
 from .scipy_nlp import ScipyOptions, fit_lengths_scipy, inverse_statics_scipy, objective_angles
-from .stability import critical_stiffness, elastic_stiffness, gravity_stiffness, min_generalized_eigenvalue
+from .stability import elastic_stiffness, gravity_stiffness, min_generalized_eigenvalue
 from .statics import forward_statics, inverse_statics
 
 __all__ = ["PROBLEMS", "wave", "straight", "bounded_case", "bounded_errors", "TIGHT_IPOPT"]

@@ -65,7 +65,7 @@ from functools import lru_cache
 import numpy as np
 
 from .energy import (gradient_angles, gradient_curvatures_expr, hessian_angles, lever_arms,
-                     rest_curvatures_of_angles, segment_gravity)
+                     rest_curvatures_of_angles)
 from ._newton import moment_residual
 from ._quiet import LineFilter
 from .errors import InfeasibleError, InputError, SolverError
