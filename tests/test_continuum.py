@@ -17,10 +17,10 @@ positions, rest curvatures and the critical stiffness converge at order 2.
 
 import numpy as np
 import pytest
-from scipy.integrate import quad, solve_bvp, solve_ivp
-from scipy.optimize import brentq
+from scipy.integrate import quad, solve_bvp
 
 import rodopt
+from rodopt import ground_truth
 from rodopt.energy import equilibrium_rest_curvatures
 
 L_TOT, Q, EI = 1.0, 1.0, 0.5
@@ -94,26 +94,9 @@ def test_closed_form_rest_curvatures_converge_to_the_continuum():
 
 
 def continuum_critical_stiffness(theta):
-    """Largest lambda with -lambda eta'' = q (L - s) sin(theta) eta, eta(0) = 0 = eta'(L).
-
-    Shooting from eta(0) = 0, eta'(0) = 1: for lambda above the largest
-    eigenvalue eta'(L) > 0 (Sturm comparison); the first sign change met while
-    lowering lambda brackets it.
-    """
-    weight = lambda s: Q * (L_TOT - s) * np.sin(theta(s))  # noqa: E731
-
-    def end_slope(lam):
-        r = solve_ivp(lambda s, y: [y[1], -weight(s) * y[0] / lam], (0, L_TOT), [0.0, 1.0],
-                      rtol=1e-12, atol=1e-14)
-        return r.y[1, -1]
-
-    hi = Q * L_TOT**3
-    while end_slope(hi) <= 0:
-        hi *= 2
-    lo = hi
-    while end_slope(lo) > 0:
-        hi, lo = lo, lo / 1.1
-    return brentq(end_slope, lo, hi, xtol=1e-15, rtol=1e-14)
+    """Largest lambda with -lambda eta'' = q (L - s) sin(theta) eta, eta(0) = 0 = eta'(L),
+    by shooting (:func:`rodopt.ground_truth.continuum_critical_stiffness`, scipy only)."""
+    return ground_truth.continuum_critical_stiffness(theta, Q, L_TOT)
 
 
 def test_greenhill_column():
