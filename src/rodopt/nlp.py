@@ -403,6 +403,16 @@ class Formulation:
                 ubg = np.append(ubg, (data.shape_tolerance / data.length) ** 2)
         return lbx, ubx, lbg, ubg
 
+    def _pack_start(self, data, start, cols):
+        """Per-node start columns of the subclass, then the warm pivots (stability) as
+        the last column and the trailing EI variable (softest), as in :meth:`_all_bounds`."""
+        if self.flags.stability:
+            cols = cols + [self._warm_pivots(data, start["angles"], start["EI"])]
+        x0 = np.column_stack(cols).ravel()
+        if self.flags.softest:
+            x0 = np.append(x0, start["EI"] / data.EI)
+        return x0
+
     def _warm_pivots(self, data, angles, EI):
         diag, off = hessian_angles(data.lengths, angles, EI, data.q)
         inv = 1.0 / data.lengths
@@ -491,12 +501,7 @@ class AngleNLP(Formulation):
         angles = start["angles"]
         nodes = np.cumsum(chords(data.lengths, angles), axis=0) / data.length
         cols = [start["rest_curvatures"] * data.length, angles[1:], nodes[:, 0], nodes[:, 1]]
-        if self.flags.stability:
-            cols.append(self._warm_pivots(data, angles, start["EI"]))
-        x0 = np.column_stack(cols).ravel()
-        if self.flags.softest:
-            x0 = np.append(x0, start["EI"] / data.EI)
-        return x0
+        return self._pack_start(data, start, cols)
 
     def _bounds(self, data, start):
         n, nb = self.n, self._nb
@@ -583,12 +588,7 @@ class CurvatureNLP(Formulation):
         L = data.length
         angles = start["angles"]
         cols = [np.diff(angles) / data.lengths * L, start["rest_curvatures"] * L]
-        if self.flags.stability:
-            cols.append(self._warm_pivots(data, angles, start["EI"]))
-        x0 = np.column_stack(cols).ravel()
-        if self.flags.softest:
-            x0 = np.append(x0, start["EI"] / data.EI)
-        return x0
+        return self._pack_start(data, start, cols)
 
     def _bounds(self, data, start):
         n, nb, L = self.n, self._nb, data.length
