@@ -14,8 +14,8 @@ before timing; its build time is reported separately):
 * ``fit``: :func:`rodopt.fit_arcs` end to end (sketch analysis, gates and
   tangents, the solve, the error measurement): what a user waits for;
 * ``solve``: the formulation alone at fixed gates and tangents
-  (:func:`rodopt.fitting.solve_closed_form`, :func:`rodopt.paper.fit_normal_equations`,
-  :func:`rodopt.fitting_nlp.solve_bounded_linear`, the refinement NLP).
+  (:func:`rodopt.fit.arcs.solve_closed_form`, :func:`rodopt.paper.fit_normal_equations`,
+  :func:`rodopt.fit.nlp.solve_bounded_linear`, the refinement NLP).
 
 Errors: ``max_error`` (localized Hausdorff distance to the sketch polyline)
 and ``rms_distance`` (RMS distance from the sketch to the spline), both
@@ -39,8 +39,8 @@ import numpy as np
 
 import rodopt
 from rodopt import paper
-from rodopt.fitting import arc_directions, solve_closed_form
-from rodopt.fitting_nlp import solve_bounded_linear
+from rodopt.fit.arcs import arc_directions, solve_closed_form
+from rodopt.fit.nlp import solve_bounded_linear
 
 from _timing import best  # benchmarks/_timing.py, beside this script
 

@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 import rodopt
-from rodopt._bench_problems import wave
+from rodopt.bench.problems import wave
 from rodopt.energy import equilibrium_rest_curvatures
 
 from _timing import best  # benchmarks/_timing.py, beside this script

@@ -10,7 +10,7 @@ import csv
 import json
 from pathlib import Path
 
-from rodopt.bench import _plots, slopes
+from rodopt.bench.harness import _plots, slopes
 
 ORDER = ("fit", "inverse", "bounded", "forward", "critical", "ipopt", "stress")
 

@@ -19,7 +19,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 import rodopt
-from rodopt.pipeline import read_sketch
+from rodopt.io.pipeline import read_sketch
 
 HERE = Path(__file__).resolve().parent
 OUT = HERE / "out"

@@ -13,10 +13,11 @@ import numpy as np
 import pytest
 
 import rodopt
-from rodopt import bench, scipy_nlp
+from rodopt.bench import harness as bench
+from rodopt.statics.formulations import scipy as scipy_nlp
 from rodopt.cli import main
 from rodopt.energy import equilibrium_rest_curvatures
-from rodopt.nlp import ProblemData
+from rodopt.statics.formulations import ProblemData
 
 MAT = rodopt.Material(EI=0.5, rhoS=0.1)
 
@@ -97,8 +98,8 @@ def test_slopes_and_timer():
 
 
 def test_core_does_not_import_scipy():
-    code = ("import sys, rodopt, rodopt.bench, rodopt._bench_problems, rodopt.scipy_nlp, "
-            "rodopt.ground_truth, rodopt.fast_stability; "
+    code = ("import sys, rodopt, rodopt.bench.harness, rodopt.bench.problems, rodopt.statics.formulations.scipy, "
+            "rodopt.bench.reference, rodopt.statics.eigen; "
             "sys.exit(1 if 'scipy' in sys.modules else 0)")
     assert subprocess.run([sys.executable, "-c", code]).returncode == 0
 
@@ -174,7 +175,7 @@ def test_scipy_bad_input():
 
 
 def test_scipy_fit_matches_closed_form():
-    from rodopt import ground_truth
+    from rodopt.bench import reference as ground_truth
 
     points, tangents = ground_truth.ellipse_gates(25)
     angles = np.unwrap(np.arctan2(tangents[:, 1], tangents[:, 0]))

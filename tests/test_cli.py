@@ -57,7 +57,7 @@ def test_help_documents_every_option(capsys):
     assert info.value.code == 0
     text = capsys.readouterr().out
     assert "solve" in text and "--version" in text
-    if not (ROOT / "src" / "rodopt" / "bench.py").exists():
+    if not (ROOT / "src" / "rodopt" / "bench").exists():
         assert "bench" not in text
     with pytest.raises(SystemExit):
         main(["solve", "--help"])
@@ -302,14 +302,14 @@ def test_shipped_scene_solves(tmp_path, capsys, path):
 
 
 def test_solver_failure_exits_3(tmp_path, capsys, monkeypatch):
-    import rodopt.statics
+    import rodopt.statics.inverse
     from rodopt.errors import SolverError
 
     def fail(*args, **kwargs):
         raise SolverError("IPOPT stopped with Maximum_Iterations_Exceeded after 3000 iterations",
                           {"status": "Maximum_Iterations_Exceeded"})
 
-    monkeypatch.setattr(rodopt.statics, "inverse_statics", fail)
+    monkeypatch.setattr(rodopt.statics.inverse, "inverse_statics", fail)
     path, out = scene(tmp_path), tmp_path / "out"
     code, _, err = run(["solve", path, "--out", out], capsys)
     assert code == 3

@@ -20,7 +20,7 @@ import pytest
 from scipy.integrate import quad, solve_bvp
 
 import rodopt
-from rodopt import ground_truth
+from rodopt.bench import reference as ground_truth
 from rodopt.energy import equilibrium_rest_curvatures
 
 L_TOT, Q, EI = 1.0, 1.0, 0.5

@@ -158,7 +158,7 @@ def test_node_angle_hessian_is_tridiagonal_and_congruent():
     assert not pattern[~band].any(), "node-angle Hessian must be tridiagonal"
     h_ad = np.array(ca.Function("h", [theta], [h_sym])(spline.angles()[1:]))
     diag, off = energy.hessian_angles(spline.lengths, spline.angles(), MAT.EI, MAT.q)
-    h_tri = energy.tridiagonal_to_dense(diag, off)
+    h_tri = rodopt.tridiagonal.to_dense(diag, off)
     np.testing.assert_allclose(h_ad, h_tri, rtol=0, atol=1e-13 * np.abs(h_tri).max())
     m = energy.curvature_map(spline.lengths)
     h_k = energy.hessian(spline, MAT)

@@ -7,9 +7,11 @@ import pytest
 import scipy.linalg
 
 import rodopt
-from rodopt import energy, fast_stability, ground_truth
+from rodopt import energy
+from rodopt.bench import reference as ground_truth
+from rodopt.statics import eigen as fast_stability
 
-stability_mod = importlib.import_module("rodopt.stability")
+stability_mod = importlib.import_module("rodopt.statics.stability")
 MAT = rodopt.Material(EI=0.5, rhoS=0.1)
 
 
@@ -35,8 +37,8 @@ SHAPES = shapes()
 def test_inertia_of_odd_even_reduction_matches_eigenvalues(n):
     rng = np.random.default_rng(n)
     diag, off = rng.normal(size=n), rng.normal(size=n - 1)
-    dense = energy.tridiagonal_to_dense(diag, off)
-    fac = fast_stability.TridiagonalLDL(diag, off)
+    dense = rodopt.tridiagonal.to_dense(diag, off)
+    fac = rodopt.tridiagonal.OddEvenLDL(diag, off)
     assert fac.negatives == int(np.sum(np.linalg.eigvalsh(dense) < 0))
     rhs = rng.normal(size=n)
     x = fac.solve(rhs)
@@ -47,7 +49,7 @@ def test_inertia_of_odd_even_reduction_matches_eigenvalues(n):
 def test_min_eigenvalue_matches_dense_curvature_eigh(name):
     spline = SHAPES[name]
     g = stability_mod.gravity_stiffness(spline, 1.0)
-    k = stability_mod.elastic_stiffness(spline.lengths)
+    k = rodopt.energy.elastic_stiffness(spline.lengths)
     mu, info = fast_stability.min_generalized_eigenvalue(*g, *k, lengths=spline.lengths,
                                                          full_output=True)
     ref = ground_truth.dense_min_eigenvalue(spline, 1.0)
@@ -62,51 +64,51 @@ def test_min_eigenvalue_matches_dense_curvature_eigh(name):
 def test_min_eigenvalue_agrees_with_bisection(name):
     spline = SHAPES[name]
     g = stability_mod.gravity_stiffness(spline, 1.0)
-    k = stability_mod.elastic_stiffness(spline.lengths)
+    k = rodopt.energy.elastic_stiffness(spline.lengths)
     fast = fast_stability.min_generalized_eigenvalue(*g, *k)
-    slow = stability_mod.min_generalized_eigenvalue(*g, *k)
+    slow = ground_truth.bisection_min_eigenvalue(*g, *k)
     assert fast == pytest.approx(slow, rel=1e-10)
 
 
 def test_lengths_over_decades_fast_is_accurate_where_bisection_drifts():
     spline = SHAPES["decades300"]
     ref = ground_truth.dense_min_eigenvalue(spline, 1.0)
-    assert fast_stability.critical_stiffness(spline, 1.0, 1.0) == pytest.approx(-ref, rel=1e-12)
+    assert rodopt.critical_stiffness(spline, 1.0, 1.0) == pytest.approx(-ref, rel=1e-12)
     # the bisection on the node-angle pencil is limited by its conditioning (see the module)
     assert rodopt.critical_stiffness(spline, 1.0, 1.0) == pytest.approx(-ref, rel=1e-6)
 
 
 def test_closed_form_with_stability_equals_the_separate_calls():
     spline = rodopt.ArcSpline(np.full(200, 1 / 200), 1.5 * np.sin(np.linspace(0, 3, 200)) + 0.5, 0.3)
-    k0, report = fast_stability.closed_form_with_stability(spline, MAT)
+    k0, report = rodopt.statics.stability.closed_form_with_stability(spline, MAT)
     np.testing.assert_allclose(k0, energy.equilibrium_rest_curvatures(spline, MAT.EI, MAT.q),
                                rtol=0, atol=1e-13)
-    ref = stability_mod.stability(spline, MAT)
+    ref = stability_mod.stability_report(spline, MAT)
     assert report.stable == ref.stable
     assert report.min_pivot == pytest.approx(ref.min_pivot, rel=1e-12)
     assert report.critical_stiffness == pytest.approx(ref.critical_stiffness, rel=1e-10)
     assert report.min_eigenvalue == pytest.approx(ref.min_eigenvalue, rel=1e-10)
-    again = fast_stability.stability(spline, MAT)
+    again = rodopt.stability_report(spline, MAT)
     assert again.stable == report.stable
     assert again.min_eigenvalue == pytest.approx(report.min_eigenvalue, rel=1e-12)
 
 
 def test_no_gravity_and_bad_input():
     spline = SHAPES["arch17"]
-    assert fast_stability.critical_stiffness(spline, 0.0) == 0.0
+    assert rodopt.critical_stiffness(spline, 0.0) == 0.0
     horizontal = rodopt.ArcSpline(np.full(5, 0.2), np.zeros(5))      # G = 0 exactly
-    assert fast_stability.critical_stiffness(horizontal, 1.0) == 0.0
-    assert fast_stability.stability(horizontal, MAT).min_eigenvalue == MAT.EI
+    assert rodopt.critical_stiffness(horizontal, 1.0) == 0.0
+    assert rodopt.stability_report(horizontal, MAT).min_eigenvalue == MAT.EI
     with pytest.raises(rodopt.InputError, match="non-finite"):
         fast_stability.min_generalized_eigenvalue(np.array([np.nan, 1.0]), np.array([0.0]),
                                                   np.array([2.0, 1.0]), np.array([-1.0]))
     with pytest.raises(rodopt.InputError, match="material.EI"):
-        fast_stability.stability(spline, rodopt.Material(EI=None, rhoS=1.0))
+        rodopt.stability_report(spline, rodopt.Material(EI=None, rhoS=1.0))
 
 
 def test_dense_node_angle_pencil_is_the_same_problem():
     spline = SHAPES["random17"]
-    g = energy.tridiagonal_to_dense(*stability_mod.gravity_stiffness(spline, 2.0))
-    k = energy.tridiagonal_to_dense(*stability_mod.elastic_stiffness(spline.lengths))
+    g = rodopt.tridiagonal.to_dense(*stability_mod.gravity_stiffness(spline, 2.0))
+    k = rodopt.tridiagonal.to_dense(*rodopt.energy.elastic_stiffness(spline.lengths))
     ref = scipy.linalg.eigh(g, k, eigvals_only=True)[0]
-    assert fast_stability.critical_stiffness(spline, 2.0, 1.0) == pytest.approx(max(0, -ref), rel=1e-11)
+    assert rodopt.critical_stiffness(spline, 2.0, 1.0) == pytest.approx(max(0, -ref), rel=1e-11)

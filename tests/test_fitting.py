@@ -21,8 +21,9 @@ from scipy.special import fresnel
 import rodopt
 from rodopt import paper
 from rodopt.errors import InfeasibleError, InputError, RodoptError
-from rodopt.fitting import FitOptions, arc_directions, fit_arcs, solve_tridiagonal
-from rodopt.fitting_nlp import _linear_solver
+from rodopt.fit.arcs import FitOptions, arc_directions, fit_arcs
+from rodopt.tridiagonal import solve as solve_tridiagonal
+from rodopt.fit.nlp import _linear_solver
 
 DATA = Path(__file__).parent / "data" / "quickdraw-strokes.json"
 

@@ -5,11 +5,14 @@ import pytest
 import scipy.linalg
 
 import rodopt
-from rodopt import energy, fast_stability, nlp
+from rodopt import energy
+from rodopt.statics import eigen as fast_stability
+from rodopt.statics import formulations as nlp
 from rodopt.energy import equilibrium_rest_curvatures
 from rodopt.errors import InfeasibleError, InputError, SolverError
-from rodopt.scipy_nlp import ScipyOptions, inverse_statics_scipy
-from rodopt.stability import elastic_stiffness, gravity_stiffness
+from rodopt.statics.formulations.scipy import ScipyOptions, inverse_statics_scipy
+from rodopt.energy import elastic_stiffness
+from rodopt.statics.stability import gravity_stiffness
 
 MAT = rodopt.Material(EI=0.5, rhoS=0.1)          # q = 0.981 N/m, L = 1 m
 
@@ -157,8 +160,8 @@ def test_dense_eigenvalue_matches_generalized_eigh_and_certified(spline):
     q = 2.0
     g_diag, g_off = gravity_stiffness(spline, q)
     k_diag, k_off = elastic_stiffness(spline.lengths)
-    ref = scipy.linalg.eigh(energy.tridiagonal_to_dense(g_diag, g_off),
-                            energy.tridiagonal_to_dense(k_diag, k_off), eigvals_only=True)
+    ref = scipy.linalg.eigh(rodopt.tridiagonal.to_dense(g_diag, g_off),
+                            rodopt.tridiagonal.to_dense(k_diag, k_off), eigvals_only=True)
     scale = np.max(np.abs(ref))
     dense = fast_stability.dense_min_eigenvalue(g_diag, g_off, spline.lengths)
     certified = fast_stability.min_generalized_eigenvalue(g_diag, g_off, k_diag, k_off,
@@ -332,7 +335,7 @@ def test_failed_solves_in_a_row_print_nothing(capfd):
 
 
 def test_snap_uses_each_bounds_own_allowance():
-    from rodopt.statics import _snap
+    from rodopt.statics.inverse import _snap
 
     n, L = 3, 1.0
     lo, hi = np.full(n, -1e9), np.full(n, 1.0)

@@ -156,7 +156,7 @@ def test_cli_huge_segments_and_sweep_are_refused_at_load(tmp_path):
 
 
 def test_scene_segment_cap_is_the_fitter_default():
-    from rodopt.scene import MAX_SEGMENTS
+    from rodopt.io.scene import MAX_SEGMENTS
 
     assert MAX_SEGMENTS == rodopt.FitOptions().max_segments
 

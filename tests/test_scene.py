@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from rodopt import SceneError, load_scene
-from rodopt.scene import PLOTS, parse_scene
+from rodopt.io.scene import PLOTS, parse_scene
 
 MODELS = Path(__file__).resolve().parents[1] / "models"
 
@@ -169,7 +169,9 @@ def test_parse_scene_from_dict(tmp_path):
 
 
 def test_method_lists_match_the_library():
-    from rodopt import fitting, nlp, scene
+    from rodopt.fit import arcs as fitting
+    from rodopt.io import scene
+    from rodopt.statics import formulations as nlp
 
     assert scene.FIT_METHODS == fitting.METHODS
     assert set(scene.STATICS_METHODS) == {"auto"} | {m.value for m in nlp.Method}

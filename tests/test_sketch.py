@@ -9,8 +9,8 @@ import pytest
 
 import rodopt
 from rodopt.errors import InputError
-from rodopt.polyline import Sketch, clean_polyline, estimate_noise, is_noisy
-from rodopt.sketch import load_csv, load_svg, load_svg_path
+from rodopt.fit.sketch import Sketch, clean_polyline, estimate_noise, is_noisy
+from rodopt.io.loaders import load_csv, load_svg, load_svg_path
 
 DATA = Path(__file__).parent / "data" / "quickdraw-strokes.json"
 

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import rodopt
-from rodopt import nlp
+from rodopt.statics import formulations as nlp
 from rodopt.energy import equilibrium_rest_curvatures, potential
 from rodopt.errors import InfeasibleError, InputError, RodoptError, SolverError
 

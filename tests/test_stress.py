@@ -10,7 +10,7 @@ import pytest
 
 import rodopt
 from rodopt import energy
-from rodopt.stability import critical_stiffness, stability
+from rodopt.statics.stability import critical_stiffness, stability_report as stability
 
 import oracle
 

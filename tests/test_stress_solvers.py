@@ -14,10 +14,11 @@ import numpy as np
 import pytest
 
 import rodopt
-from rodopt import fast_stability, ground_truth
+from rodopt.bench import reference as ground_truth
+from rodopt.statics import eigen as fast_stability
 from rodopt.energy import equilibrium_rest_curvatures
 from rodopt.errors import RodoptError
-from rodopt.scipy_nlp import ScipyOptions, inverse_statics_scipy
+from rodopt.statics.formulations.scipy import ScipyOptions, inverse_statics_scipy
 
 import oracle
 
@@ -88,7 +89,7 @@ def test_straight_rod_with_lengths_over_decades_is_exact():
     lengths = 10.0 ** rng.uniform(-6, 0, 3000)
     rod = rodopt.ArcSpline(lengths / lengths.sum(), np.zeros(3000))
     exact = ground_truth.horizontal_rod_rest_curvatures(rod.lengths, MAT.EI, MAT.q)
-    k0, report = fast_stability.closed_form_with_stability(rod, MAT)
+    k0, report = rodopt.statics.stability.closed_form_with_stability(rod, MAT)
     assert rel(k0, exact) < 1e-12
     assert rel(rodopt.inverse_statics(rod, MAT).rest_curvatures, exact) < 1e-12
     assert np.isfinite(report.critical_stiffness)
@@ -99,7 +100,7 @@ def test_critical_stiffness_with_lengths_over_decades_against_dense():
     lengths = 10.0 ** rng.uniform(-6, 0, 400)
     spline = rodopt.ArcSpline(lengths / lengths.sum(), rng.normal(0, 2, 400), theta0=1.2)
     ref = -ground_truth.dense_min_eigenvalue(spline, MAT.q)
-    assert fast_stability.critical_stiffness(spline, 1.0, 1.0) == pytest.approx(ref, rel=1e-12)
+    assert rodopt.critical_stiffness(spline, 1.0, 1.0) == pytest.approx(ref, rel=1e-12)
     assert rodopt.critical_stiffness(spline, 1.0, 1.0) == pytest.approx(ref, rel=1e-6)
 
 
@@ -177,10 +178,10 @@ def test_bounded_nlp_at_extreme_stiffness_converges_or_raises(scale):
 def test_stiffness_within_1e6_of_critical(offset):
     sketch = rodopt.ArcSpline(np.full(200, 0.005), np.full(200, -1.5), theta0=0.2)
     ec = rodopt.critical_stiffness(sketch, 1.0, 1.0)
-    assert fast_stability.critical_stiffness(sketch, 1.0, 1.0) == pytest.approx(ec, rel=1e-12)
+    assert rodopt.critical_stiffness(sketch, 1.0, 1.0) == pytest.approx(ec, rel=1e-12)
     mat = MAT.with_EI(ec * (1 + offset))
     res = rodopt.inverse_statics(sketch, mat)
-    fast_k0, fast_report = fast_stability.closed_form_with_stability(sketch, mat)
+    fast_k0, fast_report = rodopt.statics.stability.closed_form_with_stability(sketch, mat)
     assert res.stable == fast_report.stable == (offset > 0)
     assert np.sign(res.min_eigenvalue) == np.sign(offset)
     assert res.min_eigenvalue == pytest.approx(offset * ec, rel=1e-6)

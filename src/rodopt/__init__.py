@@ -1,13 +1,22 @@
 """rodopt: stable inverse dynamic curves.
 
-Data flow::
+Data flow, and the subpackage that owns each stage::
 
-    sketch (points / CSV / SVG)
-      -> fitting.fit_arcs        floating-tangents G1 arc fit      -> ArcSpline
-      -> statics.inverse_statics rest curvatures k0 (closed form or NLP with bounds)
-      -> stability               Hessian PD? critical stiffness EI_c
-      -> statics.forward_statics verification: k0 -> equilibrium shape
-      -> scene / plot / cli      TOML scenes, JSON results, pictures
+    sketch (points / CSV / SVG)     rodopt.io.loaders        -> points, tangents
+      -> fit_arcs                   rodopt.fit               -> ArcSpline (G1 arcs)
+      -> inverse_statics            rodopt.statics.inverse   -> rest curvatures k0
+           (closed form, or an NLP of rodopt.statics.formulations with bounds)
+      -> stability_report,          rodopt.statics.stability -> stable? EI_c
+         critical_stiffness
+      -> forward_statics            rodopt.statics.forward   -> verification: k0 -> shape
+      -> scene / pipeline / plot    rodopt.io, rodopt.plot   -> result.json, pictures
+      -> cli                        rodopt.cli               -> ``rodopt solve``, ``rodopt bench``
+
+The model core sits at the top: :mod:`rodopt.geometry` (ArcSpline),
+:mod:`rodopt.moments`, :mod:`rodopt.energy`, :mod:`rodopt.paper`,
+:mod:`rodopt.material`, :mod:`rodopt.tridiagonal`, :mod:`rodopt.options`,
+:mod:`rodopt.errors`. :mod:`rodopt.bench` (benchmarks and reference answers)
+is imported by nothing in the core.
 
 Conventions: y up, gravity (0, -g), angles counter-clockwise from +x,
 curvature positive when turning left, rod clamped at its first node.
@@ -17,35 +26,31 @@ from . import energy, errors, paper
 from .errors import InfeasibleError, InputError, RodoptError, SceneError, SolverError
 from .geometry import ArcSpline
 from .material import Material
-from .fitting import FitOptions, FitResult, fit_arcs
-from .sketch import load_csv, load_svg, load_svg_path
-from .stability import StabilityReport, critical_stiffness
-from .stability import stability as stability_report
-from . import stability  # the module; the function is stability_report
-from .statics import InverseResult, forward_statics, inverse_statics
-from .scene import Scene, load_scene
-from .pipeline import run_scene, solve_scene
+from .options import SolverOptions
+from .fit import FitOptions, FitResult, fit_arcs
+from .io import Scene, load_csv, load_scene, load_svg, load_svg_path, run_scene, solve_scene
+from .statics import (InverseResult, StabilityReport, critical_stiffness, forward_statics,
+                      inverse_statics, stability_report)
 
 
 def clear_solver_caches():
-    """Forget every compiled CasADi solver (statics NLPs, fit NLPs, inertia solvers).
+    """Forget every compiled CasADi solver (statics NLPs and fit NLPs).
 
-    Solvers are built once per problem shape and kept (LRU caches of 8 to 32
-    entries); clearing frees their memory, and the next solve of each shape
-    builds again (``stats["build_time"]`` > 0). Returns the number dropped.
+    Solvers are built once per problem shape and options and kept (LRU caches
+    of 8 to 32 entries); clearing frees their memory, and the next solve of
+    each shape builds again (``stats["build_time"]`` > 0). Returns the number
+    dropped.
     """
-    from . import fitting_nlp, nlp
+    from .fit import nlp as fit_nlp
+    from .statics import formulations
 
-    caches = (nlp._cached, fitting_nlp._linear_solver, fitting_nlp._refine_solver,
-              stability._inertia_solver)
-    dropped = sum(c.cache_info().currsize for c in caches)
-    for c in caches:
-        c.cache_clear()
-    return dropped
+    return fit_nlp.clear_cache() + formulations.clear_cache()
+
 
 __all__ = [
     "ArcSpline",
     "Material",
+    "SolverOptions",
     "energy",
     "paper",
     "errors",
@@ -62,10 +67,9 @@ __all__ = [
     "inverse_statics",
     "forward_statics",
     "critical_stiffness",
+    "stability_report",
     "InverseResult",
     "StabilityReport",
-    "stability",
-    "stability_report",
     "fit_arcs",
     "FitResult",
     "FitOptions",

@@ -82,7 +82,7 @@ def build_parser():
                        help="write result.json only, no pictures")
     solve.set_defaults(func=_cmd_solve)
     if importlib.util.find_spec("rodopt.bench") is not None:
-        from . import bench
+        from .bench import harness as bench
 
         if hasattr(bench, "register"):
             bench.register(sub)
@@ -102,7 +102,7 @@ def _progress_printer(stream):
 
 def _solve_one(source, out, plots, quiet):
     """Worker: solve and write one scene. Returns (summary or None, error line, code)."""
-    from .pipeline import run_scene
+    from .io.pipeline import run_scene
 
     progress = None if quiet else _progress_printer(sys.stderr)
     try:
@@ -159,7 +159,7 @@ def _check_out(out):
 
 
 def _cmd_solve(args):
-    from .scene import load_scene
+    from .io.scene import load_scene
 
     out_error = _check_out(args.out)
     if out_error:

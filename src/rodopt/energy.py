@@ -30,7 +30,9 @@ import numpy as np
 from . import _validate as V
 from .errors import InputError
 from .geometry import ArcSpline, node_angles
+from .material import check_material
 from .moments import rotated_moments
+from .tridiagonal import to_dense
 
 __all__ = [
     "lever_arms",
@@ -43,7 +45,8 @@ __all__ = [
     "potential_angles",
     "gradient_angles",
     "hessian_angles",
-    "tridiagonal_to_dense",
+    "elastic_stiffness",
+    "gravity_hessian_angles",
     "curvature_map",
     "curvatures_from_angles",
     "gradient_to_curvatures",
@@ -181,9 +184,33 @@ def hessian_angles(lengths, angles, EI, q):
     return h_vv + _pad_end(h_uu[1:]), h_uv[1:]
 
 
-def tridiagonal_to_dense(diag, off):
-    """Dense symmetric matrix from its diagonal and first off-diagonal."""
-    return np.diag(diag) + np.diag(off, 1) + np.diag(off, -1)
+def elastic_stiffness(lengths):
+    """Elastic part ``K`` of the node-angle Hessian per unit EI, tridiagonal.
+
+    ``K = D^T diag(1/l) D`` (``D`` the difference operator with ``theta_0``
+    clamped): positive definite, the metric of the stability measures.
+
+    Returns
+    -------
+    diag : ndarray, shape (N,)
+    off : ndarray, shape (N-1,)
+    """
+    inv = 1.0 / np.asarray(lengths, dtype=float)
+    diag = inv.copy()
+    diag[:-1] += inv[1:]
+    return diag, -inv[1:]
+
+
+def gravity_hessian_angles(t, q):
+    """Node-angle gravity Hessian ``(diag, off)`` from :func:`segment_gravity` terms.
+
+    ``t`` holds ``g_tt, g_tp, g_pp`` (order 2) of the arcs; numpy only.
+    """
+    h_uu = q * (t["g_tt"] - 2.0 * t["g_tp"] + t["g_pp"])
+    h_uv = q * (t["g_tp"] - t["g_pp"])
+    diag = q * t["g_pp"]
+    diag[:-1] += h_uu[1:]
+    return diag, h_uv[1:]
 
 
 # ---------------------------------------------------------------------------
@@ -215,7 +242,7 @@ def hessian_to_curvatures(lengths, diag, off):
 
     ``(T^T H T)[j, m] = sum_{r >= j, c >= m} H[r, c]`` is a 2-d suffix sum.
     """
-    dense = tridiagonal_to_dense(diag, off)
+    dense = to_dense(diag, off)
     suffix = np.cumsum(np.cumsum(dense[::-1, ::-1], axis=0), axis=1)[::-1, ::-1]
     return lengths[:, None] * suffix * lengths[None, :]
 
@@ -259,10 +286,7 @@ def _check(spline, rest_curvatures=None, material=None, need_EI=True):
     if rest_curvatures is not None:
         out.append(V.real_array("rest_curvatures", rest_curvatures, shape=(spline.n_segments,)))
     if material is not None:
-        if not hasattr(material, "rhoS") or not hasattr(material, "EI"):
-            raise InputError(f"material: expected a rodopt.Material, got {type(material).__name__}")
-        if need_EI and material.EI is None:
-            raise InputError("material.EI: expected a positive bending stiffness, got None")
+        check_material(material, need_EI=need_EI)
     return out
 
 

@@ -7,7 +7,9 @@ import numpy as np
 
 from . import _validate as V
 
-__all__ = ["Material"]
+from .errors import InputError
+
+__all__ = ["Material", "check_material"]
 
 
 @dataclass(frozen=True)
@@ -67,3 +69,30 @@ class Material:
 
     def to_dict(self):
         return {"EI": self.EI, "rhoS": self.rhoS, "g": self.g}
+
+
+def check_material(material, *, need_EI=True, hint=""):
+    """The one validation of a ``material`` argument at a public entry point.
+
+    Parameters
+    ----------
+    material : object
+        Must be a :class:`Material` (its fields are validated on construction).
+    need_EI : bool
+        Also require ``material.EI`` to be set.
+    hint : str
+        Appended to the missing-EI message (for example how to do without).
+
+    Returns
+    -------
+    Material
+
+    Raises
+    ------
+    InputError
+    """
+    if not isinstance(material, Material):
+        raise InputError(f"material: expected a rodopt.Material, got {type(material).__name__}")
+    if need_EI and material.EI is None:
+        raise InputError(f"material.EI: expected a positive bending stiffness, got None{hint}")
+    return material

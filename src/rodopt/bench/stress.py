@@ -14,16 +14,17 @@ import time
 
 import numpy as np
 
-from . import fast_stability, ground_truth
-from .energy import equilibrium_rest_curvatures
-from .errors import RodoptError
-from .fitting import fit_arcs
-from .geometry import ArcSpline
-from .material import Material
-from .scipy_nlp import ScipyOptions, inverse_statics_scipy
-from ._bench_problems import bisection_critical_stiffness
-from .stability import critical_stiffness, stability
-from .statics import forward_statics, inverse_statics
+from ..statics import stability as stab
+from . import reference as ground_truth
+from ..energy import equilibrium_rest_curvatures
+from ..errors import RodoptError
+from ..fit.arcs import fit_arcs
+from ..geometry import ArcSpline
+from ..material import Material
+from ..statics.formulations.scipy import ScipyOptions, inverse_statics_scipy
+from .problems import bisection_critical_stiffness
+from ..statics.stability import critical_stiffness, stability_report as stability
+from ..statics import forward_statics, inverse_statics
 
 __all__ = ["run_stress"]
 
@@ -104,7 +105,7 @@ def _decades(rows, big):
     l = 10.0 ** rng.uniform(-6, 0, n)
     spline = ArcSpline(l / l.sum(), rng.normal(0, 2, n), theta0=1.2)
     ref_ec = -ground_truth.dense_min_eigenvalue(spline, 1.0)
-    for m, fn in (("bisection", bisection_critical_stiffness), ("fast", fast_stability.critical_stiffness)):
+    for m, fn in (("bisection", bisection_critical_stiffness), ("fast", stab.critical_stiffness)):
         case = _Case(f"decades/critical-{m}", f"dense eigh in curvature coordinates, N = {n}")
         case(n, lambda: fn(spline, 1.0, 1.0), lambda ec: abs(ec - ref_ec) / ref_ec)
         rows.append(case.row)
@@ -116,7 +117,7 @@ def _large_n(rows, n):
     rod = ArcSpline(rod.lengths / rod.length, np.zeros(n))
     exact = ground_truth.horizontal_rod_rest_curvatures(rod.lengths, MAT.EI, MAT.q)
     for m, call in (("inverse_statics", lambda: inverse_statics(rod, MAT).rest_curvatures),
-                    ("closed-form-fast", lambda: fast_stability.closed_form_with_stability(rod, MAT)[0])):
+                    ("closed-form-fast", lambda: stab.closed_form_with_stability(rod, MAT)[0])):
         case = _Case(f"N1e5/{m}", "exact k0 of a straight rod (relative)")
         case(n, call, lambda k0: _rel(k0, exact))
         rows.append(case.row)
@@ -124,7 +125,7 @@ def _large_n(rows, n):
     bent = ArcSpline.from_angles(np.diff(s), np.pi / 2 + 1.2 * s - 0.8 * s**2)
     ref = -ground_truth.lanczos_min_eigenvalue(bent, MAT.q)
     for m, fn in (("critical-bisection", bisection_critical_stiffness),
-                  ("critical-fast", fast_stability.critical_stiffness)):
+                  ("critical-fast", stab.critical_stiffness)):
         case = _Case(f"N1e5/{m}", "ARPACK in curvature coordinates (relative)")
         case(n, lambda: fn(bent, 1.0, 1.0), lambda ec: abs(ec - ref) / ref)
         rows.append(case.row)
@@ -183,7 +184,7 @@ def _near_critical(rows):
             return abs(rep.min_eigenvalue - offset * ec) / ec
 
         sign(2000, lambda: stability(sketch, mat), check)
-        fast(2000, lambda: fast_stability.stability(sketch, mat), check)
+        fast(2000, lambda: stab.stability_report(sketch, mat), check)
         if offset > 0:
             k0 = equilibrium_rest_curvatures(sketch, mat.EI, mat.q)
             fw(2000, lambda: forward_statics(sketch.lengths, k0, mat, sketch.theta0, initial=sketch),

@@ -23,7 +23,7 @@ Localized Hausdorff distance
 
 import numpy as np
 
-from .moments import rotated_moments
+from ..moments import rotated_moments
 
 __all__ = ["arc_distance", "segment_distance", "arc_points", "localized_hausdorff"]
 

@@ -11,15 +11,18 @@ import time
 
 import numpy as np
 
-from . import fast_stability, ground_truth
-from .energy import equilibrium_rest_curvatures, potential_angles, potential_curvatures_expr
-from .errors import RodoptError
-from .geometry import ArcSpline
-from .material import Material
-from .nlp import IPOPT_DEFAULTS, AngleNLP, CurvatureNLP, Flags, ProblemData
-from .scipy_nlp import ScipyOptions, fit_lengths_scipy, inverse_statics_scipy, objective_angles
-from .stability import elastic_stiffness, gravity_stiffness, min_generalized_eigenvalue
-from .statics import forward_statics, inverse_statics
+from ..statics import stability as stab
+from . import reference as ground_truth
+from ..energy import equilibrium_rest_curvatures, potential_angles, potential_curvatures_expr
+from ..errors import RodoptError
+from ..geometry import ArcSpline
+from ..material import Material
+from ..statics.formulations import IPOPT_DEFAULTS, AngleNLP, CurvatureNLP, Flags, ProblemData
+from ..statics.formulations.scipy import ScipyOptions, fit_lengths_scipy, inverse_statics_scipy, objective_angles
+from ..energy import elastic_stiffness
+from ..statics.stability import gravity_stiffness
+from .reference import bisection_min_eigenvalue as min_generalized_eigenvalue
+from ..statics import forward_statics, inverse_statics
 
 __all__ = ["PROBLEMS", "wave", "straight", "bounded_case", "bounded_errors", "TIGHT_IPOPT"]
 
@@ -69,7 +72,7 @@ class Fit:
     methods = ("closed-form", "nlp", "paper", "scipy")
 
     def run(self, method, n, timer):
-        from .fitting import fit_arcs
+        from ..fit.arcs import fit_arcs
 
         points, tangents = ground_truth.ellipse_gates(n)
         if method == "scipy":
@@ -112,7 +115,7 @@ class Inverse:
             res = inverse_statics(spline, MAT)
             return res.rest_curvatures, res.equilibrium, res.stats.get("build_time", 0.0)
         if method == "closed-form-fast":
-            k0, _ = fast_stability.closed_form_with_stability(spline, MAT)
+            k0, _ = stab.closed_form_with_stability(spline, MAT)
             return k0, spline, 0.0
         if method == "scipy":
             res = inverse_statics_scipy(spline, MAT)
@@ -127,7 +130,7 @@ class Inverse:
         k0_rod, _, _ = self._solve(method, rod)
         exact = ground_truth.horizontal_rod_rest_curvatures(rod.lengths, MAT.EI, MAT.q)
         back = forward_statics(sketch.lengths, k0, MAT, sketch.theta0)
-        from ._newton import moment_residual
+        from ..statics.forward import moment_residual
 
         res = moment_residual(eq.lengths, eq.angles(), k0, MAT.EI, MAT.q)
         return _row(method, n, (timing[0], timer.first[2]),
@@ -159,7 +162,7 @@ class Bounded:
         self._forms = {}
 
     def _tight(self, spline, lo, hi):
-        from .stability import stability
+        from ..statics.stability import stability_report as stability
 
         n = spline.n_segments
         if n not in self._forms:
@@ -295,7 +298,7 @@ class Forward:
     def _scipy(self, lengths, k0):
         from scipy.optimize import minimize
 
-        from .energy import gradient, hessian, potential
+        from ..energy import gradient, hessian, potential
 
         def spline(k):
             return ArcSpline(lengths, k, self.theta0)
@@ -357,7 +360,7 @@ class Critical:
     """Critical stiffness of a bent stem: against the continuum and a well-conditioned discrete value.
 
     ``fast`` is what :func:`rodopt.critical_stiffness` runs (dense LAPACK up to
-    ``fast_stability.DENSE_MAX_N`` arcs, certified inverse iteration above);
+    ``eigen.DENSE_MAX_N`` arcs, certified inverse iteration above);
     ``bisection`` the inertia bisection kept as the reference."""
 
     name = "critical"
@@ -390,7 +393,7 @@ class Critical:
         spline = self.spline(n)
         calls = {
             "bisection": lambda: bisection_critical_stiffness(spline, MAT.rhoS, MAT.g),
-            "fast": lambda: fast_stability.critical_stiffness(spline, MAT.rhoS, MAT.g),
+            "fast": lambda: stab.critical_stiffness(spline, MAT.rhoS, MAT.g),
             "dense": lambda: max(0.0, -ground_truth.dense_min_eigenvalue(spline, MAT.q)),
             "scipy": lambda: max(0.0, -ground_truth.lanczos_min_eigenvalue(spline, MAT.q)),
         }
@@ -398,7 +401,7 @@ class Critical:
         timing = (timing[0], 0.0)
         which, ref = self._reference(n, spline)
         if which == method:   # no independent reference: compare with the fast method
-            ref = fast_stability.critical_stiffness(spline, MAT.rhoS, MAT.g)
+            ref = stab.critical_stiffness(spline, MAT.rhoS, MAT.g)
         cont = self._continuum()
         return _row(method, n, timing, error_continuum=abs(ec - cont) / cont,
                     error_discrete=abs(ec - ref) / ref)

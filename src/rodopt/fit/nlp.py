@@ -54,10 +54,10 @@ from functools import lru_cache
 
 import numpy as np
 
-from .errors import SolverError
-from .moments import rotated_moments
+from ..errors import SolverError
+from ..moments import rotated_moments
 
-__all__ = ["DEFAULT_IPOPT", "solve_bounded_linear", "solve_refinement"]
+__all__ = ["DEFAULT_IPOPT", "solve_bounded_linear", "solve_refinement", "clear_cache"]
 
 #: IPOPT options used unless overridden (quiet, tight, exact bounds).
 DEFAULT_IPOPT = {
@@ -292,3 +292,11 @@ def solve_refinement(samples, ends, angles0, lengths0, origin0, footpoints0, low
     lengths = np.maximum(w[n + 1:2 * n + 1], lb)
     xs = w[2 * n + 1:2 * n + 1 + 2 * (n + 1)].reshape((2, n + 1), order="F")
     return angles, lengths * scale, xs[:, 0] * scale + centre, stats
+
+
+def clear_cache():
+    """Drop the compiled fit solvers; returns how many were dropped."""
+    dropped = _linear_solver.cache_info().currsize + _refine_solver.cache_info().currsize
+    _linear_solver.cache_clear()
+    _refine_solver.cache_clear()
+    return dropped

@@ -27,8 +27,8 @@ import math
 
 import numpy as np
 
-from . import _validate as V
-from .errors import InputError
+from .. import _validate as V
+from ..errors import InputError
 
 __all__ = [
     "DEFAULT_CORNER_ANGLE",

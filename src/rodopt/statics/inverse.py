@@ -19,16 +19,16 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import _validate as V
-from ._newton import moment_residual, newton_statics
-from .energy import equilibrium_rest_curvatures, gradient
-from .errors import InfeasibleError, InputError, SolverError
-from .geometry import ArcSpline, node_angles
-from .material import Material
-from .nlp import Flags, Method, ProblemData, get_formulation
-from .stability import critical_stiffness, stability
+from .. import _validate as V
+from .forward import moment_residual, newton_statics
+from ..energy import equilibrium_rest_curvatures, gradient
+from ..errors import InfeasibleError, InputError, SolverError
+from ..geometry import ArcSpline, node_angles
+from ..material import Material
+from .formulations import Flags, Method, ProblemData, get_formulation
+from .stability import critical_stiffness, stability_report
 
-__all__ = ["InverseResult", "inverse_statics", "forward_statics"]
+__all__ = ["InverseResult", "inverse_statics"]
 
 
 @dataclass(frozen=True)
@@ -168,7 +168,7 @@ def _violation(values, lo, hi):
 
 def _result(spline, equilibrium, k0, material, stats, tic):
     q = material.q
-    report = stability(equilibrium, material)
+    report = stability_report(equilibrium, material)
     total = equilibrium.length
     moment = moment_residual(equilibrium.lengths, equilibrium.angles(), k0, material.EI, q)
     dist = np.linalg.norm(equilibrium.nodes() - spline.nodes(), axis=1)
@@ -444,64 +444,3 @@ def _equilibrium_start(spline, start, q):
 def _clipped_angles(spline, curv):
     k = np.clip(spline.curvatures, curv[0], curv[1])
     return node_angles(spline.lengths, k, spline.theta0)
-
-
-# ---------------------------------------------------------------------------
-# forward statics
-
-def forward_statics(lengths, rest_curvatures, material, theta0=0.0, origin=(0.0, 0.0),
-                    initial=None, *, tol=1e-12, max_iter=200, full_output=False):
-    """The stable equilibrium reached from ``initial`` under gravity.
-
-    Parameters
-    ----------
-    lengths : array_like, shape (N,)
-        Arc lengths, positive.
-    rest_curvatures : array_like, shape (N,)
-        Rest curvatures ``k0`` (1/length).
-    material : Material
-        ``EI`` must be set.
-    theta0 : float
-        Clamp angle (radians).
-    origin : array_like, shape (2,)
-        Clamp position.
-    initial : ArcSpline or array_like of shape (N,), optional
-        Starting shape (an ArcSpline with the same lengths, or its curvatures);
-        default the rest shape.
-    tol : float
-        Stop when ``max_j |dE_p/dk_j|/l_j <= tol (q L^2 + EI/L)``.
-    max_iter : int
-    full_output : bool
-        Also return the Newton statistics.
-
-    Returns
-    -------
-    ArcSpline, or (ArcSpline, dict) with ``full_output``.
-
-    Raises
-    ------
-    InputError, SolverError
-    """
-    lengths = V.real_array("lengths", lengths, min_size=1, positive=True)
-    n = lengths.size
-    k0 = V.real_array("rest_curvatures", rest_curvatures, shape=(n,))
-    _check_material(material, need_EI=True)
-    theta0 = V.real_scalar("theta0", theta0)
-    origin = V.point2("origin", origin)
-    tol = V.real_scalar("tol", tol, positive=True)
-    max_iter = V.integer("max_iter", max_iter, minimum=1)
-    V.scales(lengths, material.EI, material.q)
-    if initial is None:
-        start = k0
-    elif isinstance(initial, ArcSpline):
-        if initial.n_segments != n or not np.allclose(initial.lengths, lengths, rtol=1e-12, atol=0):
-            raise InputError(f"initial: expected an ArcSpline with the same {n} lengths, got {initial!r}")
-        start = initial.curvatures
-    else:
-        start = V.real_array("initial", initial, shape=(n,))
-    tic = time.perf_counter()
-    angles, info = newton_statics(lengths, k0, material.EI, material.q,
-                                  node_angles(lengths, start, theta0), tol=tol, max_iter=max_iter)
-    info["wall_time"] = time.perf_counter() - tic
-    out = ArcSpline.from_angles(lengths, angles, origin)
-    return (out, info) if full_output else out

@@ -47,14 +47,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import _validate as V
-from .energy import (equilibrium_rest_curvatures, gradient, hessian, hessian_to_curvatures,
+from ... import _validate as V
+from ...energy import (equilibrium_rest_curvatures, gradient, hessian, hessian_to_curvatures,
                      lever_arms)
-from .errors import InfeasibleError, InputError, SolverError
-from .geometry import ArcSpline, node_angles
-from .material import Material
-from .moments import rotated_moments
-from .nlp import NLPSolution, ProblemData
+from ...errors import InfeasibleError, InputError, SolverError
+from ...geometry import ArcSpline, node_angles
+from ...material import Material
+from ...moments import rotated_moments
+from .base import NLPSolution, ProblemData
 
 __all__ = ["SOLVERS", "ScipyOptions", "ScipyCurvatureNLP", "inverse_statics_scipy",
            "objective_angles", "equilibrium_hessian_contraction", "fit_lengths_scipy"]
@@ -377,7 +377,7 @@ class ScipyCurvatureNLP:
                               f"{iterations} iterations)", stats)
         angles = self._angles(data, z)
         k0 = z[n:] / L
-        from ._newton import moment_residual
+        from ..forward import moment_residual
 
         res_m = moment_residual(data.lengths, angles, k0, data.EI, data.q)
         stats["moment_residual"] = res_m
@@ -426,9 +426,10 @@ def inverse_statics_scipy(spline, material, *, rest_curvature_bounds=None, curva
     ------
     InputError, InfeasibleError, SolverError
     """
-    from .statics import InverseResult, forward_statics
-    from .stability import stability as stability_report
-    from ._newton import moment_residual
+    from ..forward import forward_statics
+    from ..inverse import InverseResult
+    from ..stability import stability_report
+    from ..forward import moment_residual
 
     tic = time.perf_counter()
     if not isinstance(spline, ArcSpline):

@@ -16,63 +16,18 @@ Convergence: the bending-moment imbalance ``max_j |dE_p/dk_j| / l_j`` below
 ``tol * sigma`` with ``sigma = q L^2 + EI / L``, and ``H`` positive definite.
 """
 
-import math
+import time
 
 import numpy as np
 
-from .energy import gradient_angles, hessian_angles, potential_angles
-from .errors import SolverError
+from .. import _validate as V
+from ..energy import elastic_stiffness, gradient_angles, hessian_angles, potential_angles
+from ..tridiagonal import ldl_factor, ldl_solve, negative_direction
+from ..errors import InputError, SolverError
+from ..geometry import ArcSpline, node_angles
+from ..material import check_material
 
-__all__ = ["ldl_factor", "ldl_solve", "newton_statics", "moment_residual"]
-
-
-def ldl_factor(diag, off):
-    """``LDL^T`` of a symmetric tridiagonal matrix.
-
-    Returns
-    -------
-    d : list of float, length N
-        Pivots (a zero pivot stops the factorisation: the rest are ``-inf``).
-    m : list of float, length N-1
-        Sub-diagonal of the unit lower factor ``L``.
-    """
-    diag, off = diag.tolist(), off.tolist()
-    n = len(diag)
-    d, m = [0.0] * n, [0.0] * (n - 1)
-    prev = diag[0]
-    d[0] = prev
-    for j in range(1, n):
-        if prev == 0.0:
-            d[j:] = [-math.inf] * (n - j)
-            break
-        mj = off[j - 1] / prev
-        m[j - 1] = mj
-        prev = diag[j] - mj * off[j - 1]
-        d[j] = prev
-    return d, m
-
-
-def ldl_solve(d, m, rhs):
-    """Solve ``L D L^T x = rhs`` from :func:`ldl_factor`'s output."""
-    b = rhs.tolist()
-    n = len(b)
-    for j in range(1, n):
-        b[j] -= m[j - 1] * b[j - 1]
-    x = [0.0] * n
-    x[-1] = b[-1] / d[-1]
-    for j in range(n - 2, -1, -1):
-        x[j] = b[j] / d[j] - m[j] * x[j + 1]
-    return np.array(x)
-
-
-def _negative_direction(d, m, j):
-    """``v`` with ``L^T v = e_j``; then ``v^T (L D L^T) v = d_j``."""
-    n = len(d)
-    v = np.zeros(n)
-    v[j] = 1.0
-    for i in range(j - 1, -1, -1):
-        v[i] = -m[i] * v[i + 1]
-    return v
+__all__ = ["forward_statics", "newton_statics", "moment_residual"]
 
 
 def moment_residual(lengths, angles, rest_curvatures, EI, q):
@@ -101,10 +56,7 @@ def newton_statics(lengths, rest_curvatures, EI, q, angles, *, tol=1e-12, max_it
     theta = np.array(angles, dtype=float)
     total = float(lengths.sum())
     sigma = q * total**2 + EI / total
-    inv = 1.0 / lengths
-    k_diag = inv.copy()
-    k_diag[:-1] += inv[1:]
-    k_off = -inv[1:]
+    k_diag, k_off = elastic_stiffness(lengths)
     tau_scale = EI + q * total**3
     info = {"iterations": 0, "shifts": 0, "saddle_escapes": 0}
 
@@ -125,7 +77,7 @@ def newton_statics(lengths, rest_curvatures, EI, q, angles, *, tol=1e-12, max_it
         if not pd and res <= 1e-6 * sigma:
             # (near) stationary but not a minimum: leave along negative curvature
             j = next(i for i, v in enumerate(d) if not v > 0.0)
-            v = _negative_direction(d, m, j)
+            v = negative_direction(d, m, j)
             v *= 0.1 / max(np.max(np.abs(v)), 1e-300)
             best = None
             for sign in (1.0, -1.0):
@@ -179,3 +131,61 @@ def newton_statics(lengths, rest_curvatures, EI, q, angles, *, tol=1e-12, max_it
     raise SolverError(f"forward_statics: no convergence in {max_iter} iterations "
                       f"(moment residual {info.get('moment_residual', float('nan')):.3g} N m, "
                       f"tolerance {tol * sigma:.3g})", info)
+
+
+def forward_statics(lengths, rest_curvatures, material, theta0=0.0, origin=(0.0, 0.0),
+                    initial=None, *, tol=1e-12, max_iter=200, full_output=False):
+    """The stable equilibrium reached from ``initial`` under gravity.
+
+    Parameters
+    ----------
+    lengths : array_like, shape (N,)
+        Arc lengths, positive.
+    rest_curvatures : array_like, shape (N,)
+        Rest curvatures ``k0`` (1/length).
+    material : Material
+        ``EI`` must be set.
+    theta0 : float
+        Clamp angle (radians).
+    origin : array_like, shape (2,)
+        Clamp position.
+    initial : ArcSpline or array_like of shape (N,), optional
+        Starting shape (an ArcSpline with the same lengths, or its curvatures);
+        default the rest shape.
+    tol : float
+        Stop when ``max_j |dE_p/dk_j|/l_j <= tol (q L^2 + EI/L)``.
+    max_iter : int
+    full_output : bool
+        Also return the Newton statistics.
+
+    Returns
+    -------
+    ArcSpline, or (ArcSpline, dict) with ``full_output``.
+
+    Raises
+    ------
+    InputError, SolverError
+    """
+    lengths = V.real_array("lengths", lengths, min_size=1, positive=True)
+    n = lengths.size
+    k0 = V.real_array("rest_curvatures", rest_curvatures, shape=(n,))
+    check_material(material)
+    theta0 = V.real_scalar("theta0", theta0)
+    origin = V.point2("origin", origin)
+    tol = V.real_scalar("tol", tol, positive=True)
+    max_iter = V.integer("max_iter", max_iter, minimum=1)
+    V.scales(lengths, material.EI, material.q)
+    if initial is None:
+        start = k0
+    elif isinstance(initial, ArcSpline):
+        if initial.n_segments != n or not np.allclose(initial.lengths, lengths, rtol=1e-12, atol=0):
+            raise InputError(f"initial: expected an ArcSpline with the same {n} lengths, got {initial!r}")
+        start = initial.curvatures
+    else:
+        start = V.real_array("initial", initial, shape=(n,))
+    tic = time.perf_counter()
+    angles, info = newton_statics(lengths, k0, material.EI, material.q,
+                                  node_angles(lengths, start, theta0), tol=tol, max_iter=max_iter)
+    info["wall_time"] = time.perf_counter() - tic
+    out = ArcSpline.from_angles(lengths, angles, origin)
+    return (out, info) if full_output else out

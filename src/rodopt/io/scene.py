@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import SceneError
+from ..errors import SceneError
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -253,7 +253,7 @@ class FitSpec:
         """A :class:`rodopt.fitting.FitOptions`, or None for the defaults."""
         if self.smoothing is None and self.corner_angle is None:
             return None
-        from .fitting import FitOptions
+        from ..fit.arcs import FitOptions
 
         kwargs = {}
         if self.smoothing is not None:
@@ -275,7 +275,7 @@ class MaterialSpec:
     section: dict | None = None
 
     def material(self):
-        from .material import Material
+        from ..material import Material
 
         return Material(EI=self.EI, rhoS=self.rhoS, g=self.g)
 

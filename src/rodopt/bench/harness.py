@@ -40,7 +40,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import InputError, RodoptError
+from ..errors import InputError, RodoptError
 
 __all__ = ["register", "run", "Timer", "limit_blas_threads", "PROBLEM_NAMES"]
 
@@ -121,7 +121,7 @@ def limit_blas_threads(n=1):
 
 def _clear_solver_caches():
     """Forget compiled solvers so that each problem's first call builds (and times) its solver."""
-    from . import clear_solver_caches
+    from .. import clear_solver_caches
 
     clear_solver_caches()
 
@@ -202,7 +202,7 @@ def _sweep(problem, method, mode, max_n, timer, progress, rows):
 
 
 def _bounded_references(problem, rows, progress):
-    from ._bench_problems import tight_reference
+    from .problems import tight_reference
 
     refs = {}
     for n in sorted({r["N"] for r in rows if "objective" in r}):
@@ -218,11 +218,11 @@ def _bounded_references(problem, rows, progress):
 
 def _ipopt_settings(mode, max_n, timer, progress):
     """IPOPT settings on the bounded problem: one row per (formulation/setting, N)."""
-    from ._bench_problems import MAT, TIGHT_IPOPT, _problem_data, bounded_case, bounded_errors
-    from .energy import equilibrium_rest_curvatures
-    from .geometry import ArcSpline
-    from .nlp import IPOPT_DEFAULTS, SQP_DEFAULTS, AngleNLP, CurvatureNLP, Flags, ReducedNLP
-    from .statics import forward_statics
+    from .problems import MAT, TIGHT_IPOPT, _problem_data, bounded_case, bounded_errors
+    from ..energy import equilibrium_rest_curvatures
+    from ..geometry import ArcSpline
+    from ..statics.formulations import IPOPT_DEFAULTS, SQP_DEFAULTS, AngleNLP, CurvatureNLP, Flags, ReducedNLP
+    from ..statics import forward_statics
 
     class AngleSX(AngleNLP):
         symbolic = "SX"
@@ -479,7 +479,7 @@ def run(out="bench-out", *, quick=False, problems=None, max_n=None, repeats=None
     dict
         ``{problem: rows}`` plus ``"targets"`` and ``"machine"``.
     """
-    from ._bench_problems import PROBLEMS
+    from .problems import PROBLEMS
 
     chosen = list(PROBLEM_NAMES if problems is None else problems)
     bad = [p for p in chosen if p not in PROBLEM_NAMES]
@@ -512,7 +512,7 @@ def run(out="bench-out", *, quick=False, problems=None, max_n=None, repeats=None
         if name == "ipopt":
             rows = _ipopt_settings(mode, max_n, timer, progress)
         elif name == "stress":
-            from ._bench_stress import run_stress
+            from .stress import run_stress
 
             rows = run_stress(mode, progress)
         else:

@@ -16,9 +16,9 @@ from pathlib import Path
 
 import numpy as np
 
-from . import _validate as V
-from .errors import InputError
-from .polyline import Sketch
+from .. import _validate as V
+from ..errors import InputError
+from ..fit.sketch import Sketch
 
 __all__ = ["Sketch", "load_csv", "load_svg", "load_svg_path"]
 

@@ -1,9 +1,9 @@
-r"""Fast exact stability test and critical stiffness, vectorised in numpy.
+r"""The smallest generalised eigenvalue ``mu_min`` of the pencil ``(G, K)``.
 
-A proposed replacement for the inner loop of :mod:`rodopt.stability`, with the
-same inputs, outputs and conventions (``H = EI K + G`` in node angles, both
-tridiagonal; ``mu_min`` the smallest generalised eigenvalue of ``(G, K)``).
-Two changes make it about ten times faster at large N:
+``G`` is the gravity Hessian and ``K`` the elastic stiffness in node angles
+(both tridiagonal, :mod:`rodopt.energy`); ``mu_min`` decides stability and the
+critical stiffness (:mod:`rodopt.statics.stability`). Two ideas make the
+large-N path about ten times faster than a bisection:
 
 1. **Inertia by odd-even reduction.** Eliminating the odd-numbered unknowns of
    a symmetric tridiagonal matrix leaves a tridiagonal Schur complement on the
@@ -44,101 +44,15 @@ returns the floor as ``delta`` (``full_output=True``) and stops there.
 
 import numpy as np
 
-from .energy import hessian_angles, lever_arms, segment_gravity
-from .errors import InputError
-from .stability import (StabilityReport, _spline_and_q, elastic_stiffness, ldl_pivots)
+from ..energy import elastic_stiffness
+from ..errors import InputError
+from ..tridiagonal import OddEvenLDL, matvec
 
-__all__ = [
-    "TridiagonalLDL",
-    "inertia",
-    "min_generalized_eigenvalue",
-    "dense_min_eigenvalue",
-    "smallest_eigenvalue",
-    "DENSE_MAX_N",
-    "critical_stiffness",
-    "stability",
-    "closed_form_with_stability",
-]
+__all__ = ["min_generalized_eigenvalue", "dense_min_eigenvalue", "smallest_eigenvalue",
+           "DENSE_MAX_N"]
 
 _EPS = np.finfo(float).eps
 _TINY = np.finfo(float).tiny
-
-
-def _matvec(diag, off, x):
-    y = diag * x
-    if off.size:
-        y[:-1] += off * x[1:]
-        y[1:] += off * x[:-1]
-    return y
-
-
-class TridiagonalLDL:
-    """Block ``LDL^T`` of a symmetric tridiagonal matrix by odd-even reduction.
-
-    Parameters
-    ----------
-    diag : ndarray, shape (n,)
-    off : ndarray, shape (n-1,)
-    pivmin : float
-        Pivots with ``|d| < pivmin`` are replaced by ``-pivmin``.
-
-    Attributes
-    ----------
-    negatives : int
-        Number of negative pivots = number of negative eigenvalues.
-    """
-
-    def __init__(self, diag, off, pivmin=_TINY):
-        a = np.array(diag, dtype=float)
-        b = np.array(off, dtype=float)
-        self._levels = []
-        neg = 0
-        while a.size > 1:
-            p = a[1::2].copy()                       # pivots: the odd unknowns
-            small = np.abs(p) < pivmin
-            if small.any():
-                p[small] = -pivmin
-            neg += int(np.count_nonzero(p < 0))
-            left = b[0::2]                           # couples even 2j to odd 2j+1
-            right = b[1::2]                          # couples odd 2j+1 to even 2j+2
-            ml = left / p
-            mr = right / p[:right.size]
-            even = a[0::2].copy()
-            even[:ml.size] -= left * ml
-            even[1:1 + mr.size] -= right * mr
-            self._levels.append((p, left, right, ml, mr))
-            a, b = even, -mr * left[:mr.size]
-        last = float(a[0])
-        if abs(last) < pivmin:
-            last = -pivmin
-        self._last = last
-        self.negatives = neg + int(last < 0)
-
-    def solve(self, rhs):
-        """Solve ``A x = rhs`` with the stored factors, O(n)."""
-        r = np.array(rhs, dtype=float)
-        odd_parts = []
-        for p, left, right, ml, mr in self._levels:
-            ro = r[1::2]
-            re = r[0::2].copy()
-            re[:ml.size] -= ml * ro
-            re[1:1 + mr.size] -= mr * ro[:mr.size]
-            odd_parts.append(ro)
-            r = re
-        x = r / self._last
-        for (p, left, right, _, _), ro in zip(reversed(self._levels), reversed(odd_parts)):
-            xo = ro - left * x[:ro.size]
-            xo[:right.size] -= right * x[1:1 + right.size]
-            xo /= p
-            out = np.empty(x.size + xo.size)
-            out[0::2], out[1::2] = x, xo
-            x = out
-        return x
-
-
-def inertia(diag, off):
-    """Number of negative eigenvalues of a symmetric tridiagonal matrix."""
-    return TridiagonalLDL(diag, off).negatives
 
 
 class _Pencil:
@@ -155,7 +69,7 @@ class _Pencil:
 
     def factor(self, mu):
         self.factorizations += 1
-        return TridiagonalLDL(self.g[0] - mu * self.k[0], self.g[1] - mu * self.k[1])
+        return OddEvenLDL(self.g[0] - mu * self.k[0], self.g[1] - mu * self.k[1])
 
     def k_times(self, x):
         """``K x = D^T (diag(1/l) D x)`` through differences (no large entries cancel)."""
@@ -167,7 +81,7 @@ class _Pencil:
     def rayleigh(self, x):
         """Rayleigh quotient, residual bound ``eta`` and rounding floor of ``x``."""
         kx, z = self.k_times(x)
-        gx = _matvec(*self.g, x)
+        gx = matvec(*self.g, x)
         xkx = float(np.sum(z * z * self.lengths))      # sum (x_i - x_{i-1})^2 / l_i
         xgx = x * gx
         rho = float(np.sum(xgx)) / xkx
@@ -197,8 +111,7 @@ def min_generalized_eigenvalue(g_diag, g_off, k_diag, k_off, rtol=1e-14, *, leng
                                max_rounds=40, full_output=False):
     """Smallest ``mu`` with ``G - mu K`` singular, for ``K = D^T diag(1/l) D``.
 
-    Same contract as :func:`rodopt.stability.min_generalized_eigenvalue`, for
-    the elastic stiffness ``K`` of :func:`rodopt.stability.elastic_stiffness`
+    For the elastic stiffness ``K`` of :func:`rodopt.energy.elastic_stiffness`
     (its structure is used to apply ``K^{-1}`` in O(N)).
 
     Parameters
@@ -223,7 +136,6 @@ def min_generalized_eigenvalue(g_diag, g_off, k_diag, k_off, rtol=1e-14, *, leng
     k_diag, k_off = np.asarray(k_diag, float), np.asarray(k_off, float)
     if not (np.all(np.isfinite(g_diag)) and np.all(np.isfinite(g_off))):
         raise InputError("stability: the gravity Hessian has non-finite entries")
-    n = g_diag.size
     if not (g_diag.any() or g_off.any()):      # G = 0 (a horizontal straight rod): exactly 0
         info = {"method": "exact", "rounds": 0, "lower": 0.0, "upper": 0.0, "delta": 0.0,
                 "factorizations": 0, "solves": 0, "certificate_failures": 0}
@@ -353,86 +265,3 @@ def smallest_eigenvalue(g_diag, g_off, lengths):
         return dense_min_eigenvalue(g_diag, g_off, lengths)
     k_diag, k_off = elastic_stiffness(lengths)
     return min_generalized_eigenvalue(g_diag, g_off, k_diag, k_off, lengths=lengths)
-
-
-def _gravity_tridiagonal(t, q):
-    """Node-angle gravity Hessian (diag, off) from :func:`segment_gravity` terms."""
-    h_uu = q * (t["g_tt"] - 2.0 * t["g_tp"] + t["g_pp"])
-    h_uv = q * (t["g_tp"] - t["g_pp"])
-    h_vv = q * t["g_pp"]
-    diag = h_vv.copy()
-    diag[:-1] += h_uu[1:]
-    return diag, h_uv[1:]
-
-
-def _out_of_range(lengths, EI, q):
-    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
-        total = np.sum(lengths, dtype=np.float64)
-        stiff, weight = np.float64(EI) / np.min(lengths), np.float64(q) * total**3
-    return InputError(
-        "stability: the stiffness and weight scales overflow float64 "
-        f"(EI/l_min = {stiff:.3g} N m, q L^3 = {weight:.3g} N m^2, L = {total:.3g} m); "
-        "give lengths, EI and rhoS in units that keep them within about 1e-150 .. 1e150")
-
-
-def _report(lengths, g_diag, g_off, EI, q):
-    k_diag, k_off = elastic_stiffness(lengths)
-    with np.errstate(over="ignore", invalid="ignore"):
-        diag, off = EI * k_diag + g_diag, EI * k_off + g_off
-        # the pivots square the off-diagonal: it must stay finite too
-        if not (np.all(np.isfinite(diag)) and np.all(np.isfinite(off * off))):
-            raise _out_of_range(lengths, EI, q)
-        pivots = ldl_pivots(diag, off)
-    if np.any(np.isnan(pivots)) or np.any(pivots == np.inf):
-        raise _out_of_range(lengths, EI, q)
-    try:
-        mu = smallest_eigenvalue(g_diag, g_off, lengths) if q > 0 else 0.0
-    except InputError:
-        raise _out_of_range(lengths, EI, q) from None
-    return StabilityReport(stable=bool(np.all(pivots > 0)), min_eigenvalue=float(EI + mu),
-                           critical_stiffness=float(max(0.0, -mu)),
-                           min_pivot=float(np.min(pivots)))
-
-
-def critical_stiffness(spline, rhoS, g=9.81):
-    """Same as :func:`rodopt.stability.critical_stiffness`, by :func:`min_generalized_eigenvalue`."""
-    q = _spline_and_q(spline, rhoS, g)
-    if q == 0.0:
-        return 0.0
-    g_diag, g_off = hessian_angles(spline.lengths, spline.angles(), 0.0, q)
-    return float(max(0.0, -smallest_eigenvalue(g_diag, g_off, spline.lengths)))
-
-
-def stability(spline, material):
-    """Same as :func:`rodopt.stability.stability`, by :func:`min_generalized_eigenvalue`."""
-    if not hasattr(material, "EI") or not hasattr(material, "rhoS"):
-        raise InputError(f"material: expected a rodopt.Material, got {type(material).__name__}")
-    q = _spline_and_q(spline, material.rhoS, material.g)
-    if material.EI is None:
-        raise InputError("material.EI: expected a positive bending stiffness, got None")
-    g_diag, g_off = hessian_angles(spline.lengths, spline.angles(), 0.0, q)
-    return _report(spline.lengths, g_diag, g_off, material.EI, q)
-
-
-def closed_form_with_stability(spline, material):
-    """Closed-form rest curvatures and the stability report from one moment evaluation.
-
-    ``k0`` equals :func:`rodopt.energy.equilibrium_rest_curvatures` and the
-    report equals :func:`rodopt.stability.stability` (to the rounding floor of
-    ``mu_min``); the per-arc moments are computed once for both.
-
-    Returns
-    -------
-    k0 : ndarray, shape (N,)
-    report : StabilityReport
-    """
-    if not hasattr(material, "EI") or material.EI is None:
-        raise InputError("material.EI: expected a positive bending stiffness, got None")
-    q = _spline_and_q(spline, material.rhoS, material.g)
-    lengths = spline.lengths
-    t = segment_gravity(spline.angles()[:-1], spline.turning, lengths, lever_arms(lengths), order=2)
-    after = np.zeros(lengths.size)
-    after[:-1] = np.cumsum(t["g_t"][::-1])[::-1][1:]
-    k0 = spline.curvatures + (q / material.EI) * (t["g_p"] + after)
-    g_diag, g_off = _gravity_tridiagonal(t, q)
-    return k0, _report(lengths, g_diag, g_off, material.EI, q)

@@ -47,14 +47,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import _validate as V
-from . import paper
-from ._fitgeom import arc_distance, localized_hausdorff
-from .errors import InfeasibleError, InputError
-from .fitting_nlp import solve_bounded_linear, solve_refinement
-from .geometry import ArcSpline
-from .moments import rotated_moments
-from .polyline import DEFAULT_CORNER_ANGLE, Sketch
+from .. import _validate as V
+from .. import paper, tridiagonal
+from .distances import arc_distance, localized_hausdorff
+from ..errors import InfeasibleError, InputError
+from .nlp import solve_bounded_linear, solve_refinement
+from ..geometry import ArcSpline
+from ..moments import rotated_moments
+from .sketch import DEFAULT_CORNER_ANGLE, Sketch
 
 __all__ = [
     "METHODS",
@@ -63,7 +63,6 @@ __all__ = [
     "fit_arcs",
     "arc_directions",
     "solve_closed_form",
-    "solve_tridiagonal",
 ]
 
 #: Accepted values of ``method``.
@@ -172,51 +171,6 @@ def _integer(name, value, minimum):
 # closed form
 
 
-def solve_tridiagonal(sub, diag, sup, rhs):
-    """Solve a tridiagonal system by cyclic reduction (O(n) work, O(log n) steps).
-
-    Stable for symmetric positive definite or diagonally dominant matrices
-    (it is Gaussian elimination without pivoting in odd-even order).
-
-    Parameters
-    ----------
-    sub, diag, sup, rhs : ndarray, shape (n,)
-        Row ``i`` reads ``sub[i] x[i-1] + diag[i] x[i] + sup[i] x[i+1] = rhs[i]``;
-        ``sub[0]`` and ``sup[-1]`` are ignored.
-
-    Returns
-    -------
-    ndarray, shape (n,)
-    """
-    n = diag.size
-    if n == 1:
-        return rhs / diag
-    a = np.array(sub, dtype=float)
-    c = np.array(sup, dtype=float)
-    b = np.array(diag, dtype=float)
-    d = np.array(rhs, dtype=float)
-    a[0] = 0.0
-    c[-1] = 0.0
-    if n % 2:
-        a, b, c, d = (np.append(a, 0.0), np.append(b, 1.0), np.append(c, 0.0), np.append(d, 0.0))
-    ae, be, ce, de = a[0::2], b[0::2], c[0::2], d[0::2]
-    ao, bo, co, do = a[1::2], b[1::2], c[1::2], d[1::2]
-    alpha = np.zeros_like(be)
-    alpha[1:] = -ae[1:] / bo[:-1]
-    gamma = -ce / bo
-    nb = be + gamma * ao
-    nb[1:] += alpha[1:] * co[:-1]
-    na = np.zeros_like(be)
-    na[1:] = alpha[1:] * ao[:-1]
-    nd = de + gamma * do
-    nd[1:] += alpha[1:] * do[:-1]
-    xe = solve_tridiagonal(na, nb, gamma * co, nd)
-    xo = (do - ao * xe - co * np.append(xe[1:], 0.0)) / bo
-    x = np.empty(b.size)
-    x[0::2], x[1::2] = xe, xo
-    return x[:n]
-
-
 def arc_directions(angles):
     """Chord per unit length of each arc, ``c_i = R(theta_i) E1(Delta_i)``.
 
@@ -258,7 +212,7 @@ def solve_closed_form(gates, angles):
     dp = np.diff(gates, axis=0)
     b = -np.einsum("ij,ij->i", nrm, dp)
     off = -np.einsum("ij,ij->i", nrm[:-1], nrm[1:])
-    lam = solve_tridiagonal(np.concatenate(([0.0], off)), np.full(b.size, 2.0),
+    lam = tridiagonal.solve(np.concatenate(([0.0], off)), np.full(b.size, 2.0),
                             np.concatenate((off, [0.0])), b)
     r = np.zeros_like(gates)
     r[:-1] -= lam[:, None] * nrm
@@ -421,7 +375,6 @@ def _fit_gates(gates, sketch, *, min_length, max_curvature, method, options, ref
 
 
 def _refine(gates, sketch, angles, lengths, origin, lower, max_curvature, options):
-    n = lengths.size
     m = options.refine_samples
     frac = (np.arange(m) + 0.5) / m
     s = gates.s[:-1, None] + frac[None, :] * np.diff(gates.s)[:, None]

@@ -20,14 +20,20 @@ different discretisation, or exact):
 * :func:`ellipse_gates`, :func:`ellipse_distance`: exact points, tangents and
   point-to-curve distances of an ellipse, for the fitting benchmarks.
 * :func:`richardson`: extrapolation of a sequence converging at a known order.
+* :func:`bisection_min_eigenvalue`: ``mu_min`` of the node-angle pencil by
+  bisection on CasADi's sparse ``ldl`` inertia (about 50 factorisations).
 
 scipy is imported inside the functions that need it (extra ``rodopt[bench]``).
 """
 
+from functools import lru_cache
+
 import numpy as np
 
-from .energy import gravity_hessian, hessian_angles
-from .errors import InputError, SolverError
+from .._quiet import LineFilter
+from ..energy import gravity_hessian, hessian_angles
+from ..errors import InputError, SolverError
+from ..tridiagonal import ldl_pivots
 
 __all__ = [
     "horizontal_rod_rest_curvatures",
@@ -39,6 +45,7 @@ __all__ = [
     "ellipse_gates",
     "ellipse_distance",
     "richardson",
+    "bisection_min_eigenvalue",
 ]
 
 
@@ -299,3 +306,110 @@ def richardson(ns, values, order=2):
     (n1, v1), (n2, v2) = sorted(zip(ns, values))[-2:]
     r = (n2 / n1) ** order
     return float((r * v2 - v1) / (r - 1.0))
+
+
+# ---------------------------------------------------------------------------
+# the bisection reference of mu_min
+
+@lru_cache(maxsize=16)
+def _inertia_solver(n):
+    import casadi
+
+    sparsity = casadi.Sparsity.banded(n, 1)
+    return sparsity, casadi.Linsol(f"tridiag_{n}", "ldl", sparsity)
+
+
+def _tridiagonal_nonzeros(diag, off):
+    """Nonzeros of a symmetric tridiagonal matrix in CasADi's column-major order."""
+    n = diag.size
+    nz = np.empty(3 * n - 2)
+    # column j holds rows j-1, j, j+1 (first and last column: two entries)
+    nz[0] = diag[0]
+    if n > 1:
+        nz[1] = off[0]
+        body = np.column_stack((off[:-1], diag[1:-1], off[1:])).ravel() if n > 2 else np.empty(0)
+        nz[2:2 + body.size] = body
+        nz[-2:] = (off[-1], diag[-1])
+    return nz
+
+
+#: CasADi's ``ldl`` warns when a trial matrix of the bisection, which factorises
+#: ``G - mu K`` arbitrarily close to ``mu_min``, is exactly singular; harmless
+#: (only the inertia is used).
+_LDL_NOISE = ("LDL factorization has zeros in D", "linsol_ldl.cpp")
+
+
+class _Pencil:
+    """``G - mu K`` for tridiagonal G, K, with a positive-definiteness test.
+
+    The matrices are converted to CasADi once; each test forms ``G - mu K``
+    in C++ and counts negative pivots of its sparse LDL^T (O(N)).
+    """
+
+    def __init__(self, g_diag, g_off, k_diag, k_off):
+        import casadi
+
+        self.n = g_diag.size
+        self._dense = None
+        if self.n <= 2:
+            self._dense = (g_diag, g_off, k_diag, k_off)
+            return
+        sparsity, self._solver = _inertia_solver(self.n)
+        self._g = casadi.DM(sparsity, _tridiagonal_nonzeros(g_diag, g_off))
+        self._k = casadi.DM(sparsity, _tridiagonal_nonzeros(k_diag, k_off))
+        self._solver.sfact(self._g)
+
+    def positive_definite(self, mu):
+        if self._dense is not None:
+            g_diag, g_off, k_diag, k_off = self._dense
+            return bool(np.all(ldl_pivots(g_diag - mu * k_diag, g_off - mu * k_off) > 0))
+        matrix = self._g - mu * self._k
+        self._solver.nfact(matrix)
+        return int(self._solver.neig(matrix)) == 0
+
+
+def bisection_min_eigenvalue(g_diag, g_off, k_diag, k_off, rtol=1e-14):
+    """Smallest ``mu`` with ``G - mu K`` singular (``K`` positive definite).
+
+    The reference for :func:`rodopt.statics.eigen.min_generalized_eigenvalue`:
+    bisection on "``G - mu K`` is positive definite" (CasADi's sparse ``ldl``), bracketed above by
+    Rayleigh quotients (which bound ``mu_min`` from above) and below by
+    stepping down until the test passes. It stops at a relative width
+    ``rtol``: 1e-14 is well inside the accuracy of the matrices themselves and
+    keeps the trial matrices away from exact singularity (where CasADi's
+    ``ldl`` would warn about zero pivots).
+
+    Returns
+    -------
+    float
+    """
+    g_diag, g_off = np.asarray(g_diag, float), np.asarray(g_off, float)
+    k_diag, k_off = np.asarray(k_diag, float), np.asarray(k_off, float)
+    if not (np.all(np.isfinite(g_diag)) and np.all(np.isfinite(g_off))):
+        raise InputError("stability: the gravity Hessian has non-finite entries")
+    if not (g_diag.any() or g_off.any()):
+        return 0.0  # G = 0 (a horizontal straight rod): exactly 0, not a bisection's -5e-324
+    with LineFilter("stderr", _LDL_NOISE):
+        return _bisect(_Pencil(g_diag, g_off, k_diag, k_off), g_diag, g_off, k_diag, k_off, rtol)
+
+
+def _bisect(pencil, g_diag, g_off, k_diag, k_off, rtol):
+    ones_g = g_diag.sum() + 2.0 * g_off.sum()
+    ones_k = k_diag.sum() + 2.0 * k_off.sum()
+    hi = min(float(np.min(g_diag / k_diag)), ones_g / ones_k)
+    step = max(float(np.max(np.abs(g_diag) / k_diag)), abs(hi), np.finfo(float).tiny)
+    lo = hi - step
+    while not pencil.positive_definite(lo):
+        hi, step = lo, 2.0 * step
+        lo = hi - step
+    # absolute floor: mu_min within ~1e-15 of the scale of G/K counts as found
+    atol = 1e-15 * max(float(np.max(np.abs(g_diag) / k_diag)), np.finfo(float).tiny)
+    while hi - lo > rtol * max(abs(lo), abs(hi)) + atol:
+        mid = 0.5 * (lo + hi)
+        if mid in (lo, hi):
+            break
+        if pencil.positive_definite(mid):
+            lo = mid
+        else:
+            hi = mid
+    return float(0.5 * (lo + hi))

@@ -30,8 +30,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import InputError, RodoptError, SceneError, SolverError
-from .geometry import ArcSpline
+from ..errors import InputError, RodoptError, SceneError, SolverError
+from ..geometry import ArcSpline
 from .scene import Scene, load_scene
 
 __all__ = ["SceneRun", "solve_scene", "write_outputs", "run_scene", "to_json_value",
@@ -100,7 +100,7 @@ def _rewrap(exc, prefix):
 
 def read_context(spec, source="scene"):
     """Polylines of the ``[sketch].context`` paths (m, y up), for the overview picture."""
-    from . import sketch as loaders
+    from . import loaders as loaders
 
     out = []
     for path_id in spec.context:
@@ -122,7 +122,7 @@ def read_sketch(spec, source="scene"):
     SceneError
         Naming the scene, the field and the file.
     """
-    from . import sketch as loaders
+    from . import loaders as loaders
 
     tangents = spec.tangents
     try:
@@ -198,7 +198,7 @@ def _spline_dict(spline):
 
 
 def _fit_stage(scene, points, tangents):
-    from .fitting import fit_arcs
+    from ..fit.arcs import fit_arcs
 
     f = scene.fit
     try:
@@ -211,7 +211,7 @@ def _fit_stage(scene, points, tangents):
 
 def _closed_form_only(spline, material):
     """k0 by the O(N) closed form, no stability analysis (``stability = "none"``)."""
-    from .energy import equilibrium_rest_curvatures, gradient
+    from ..energy import equilibrium_rest_curvatures, gradient
 
     t0 = time.perf_counter()
     k0 = equilibrium_rest_curvatures(spline, material.EI, material.q)
@@ -238,7 +238,7 @@ class _Inverse:
 
 
 def _inverse_stage(scene, spline, material):
-    from .statics import inverse_statics
+    from ..statics.inverse import inverse_statics
 
     s = scene.statics
     try:
@@ -260,7 +260,7 @@ def _used_EI(inverse, material):
 
 def _sweep(spline, material, EI, EI_c, count):
     """Stability of ``spline`` (its rest curvatures re-solved) for a range of EI."""
-    from .stability import stability
+    from ..statics.stability import stability_report as stability
 
     # an EI_c far below EI (gravity nearly neutral) is drawn as 0, not over 300 decades
     has_c = EI_c > 1e-6 * EI
@@ -278,7 +278,7 @@ def _sweep(spline, material, EI, EI_c, count):
 
 
 def _verify_stage(scene, spline, rest, material):
-    from .statics import forward_statics
+    from ..statics import forward_statics
 
     initial = spline if scene.verify.start == "equilibrium" else None
     try:
@@ -332,7 +332,7 @@ def solve_scene(scene, *, progress=None):
     SceneError, InputError, InfeasibleError, SolverError
         Messages start with the scene file and the table concerned.
     """
-    from . import __version__
+    from .. import __version__
 
     if not isinstance(scene, Scene):
         scene = load_scene(scene)
@@ -446,7 +446,7 @@ def write_outputs(run, out_dir, *, plots=True, progress=None):
         result = dict(run.result)
         files = []
         if plots and run.scene.output.plots:
-            from . import plot
+            from .. import plot
 
             t0 = time.perf_counter()
             files = plot.draw(result, tmp, run.scene.output.plots, run.scene.output.formats,

@@ -1,0 +1,113 @@
+"""Solver options: one frozen object passed to :func:`rodopt.inverse_statics` and
+:func:`rodopt.fit_arcs`, and part of the key under which compiled solvers are cached.
+
+Each field holds overrides only; the defaults stay with the formulations that
+chose them (:data:`rodopt.statics.formulations.IPOPT_DEFAULTS`,
+:data:`rodopt.statics.formulations.SQP_DEFAULTS`,
+:data:`rodopt.fit.nlp.DEFAULT_IPOPT`). Two solves with equal options share one
+compiled solver; different options build (and cache) their own.
+
+Example::
+
+    opts = rodopt.SolverOptions(ipopt={"tol": 1e-9, "max_iter": 1000})
+    rodopt.inverse_statics(spline, mat, rest_curvature_bounds=(-2, 2), options=opts)
+"""
+
+from dataclasses import dataclass, field
+from types import MappingProxyType
+
+from .errors import InputError
+
+__all__ = ["SolverOptions", "SCIPY_SOLVERS"]
+
+#: ``scipy.optimize.minimize`` methods of the ``scipy`` formulation.
+SCIPY_SOLVERS = ("SLSQP", "trust-constr")
+
+_SCALARS = (str, int, float, bool)
+
+
+def _frozen(name, value):
+    """A read-only copy of an options mapping; values scalars or nested mappings."""
+    if not isinstance(value, (dict, MappingProxyType)):
+        raise InputError(f"{name}: expected a dict of options, got {value!r}")
+    out = {}
+    for key, item in value.items():
+        if not isinstance(key, str) or not key:
+            raise InputError(f"{name}: expected option names as non-empty strings, got {key!r}")
+        if isinstance(item, (dict, MappingProxyType)):
+            item = _frozen(f"{name}[{key!r}]", item)
+        elif not isinstance(item, _SCALARS):
+            raise InputError(f"{name}[{key!r}]: expected a string, number or boolean, "
+                             f"got {type(item).__name__} {item!r}")
+        out[key] = item
+    return MappingProxyType(out)
+
+
+def _key(mapping):
+    return tuple(sorted((k, _key(v) if isinstance(v, MappingProxyType) else v)
+                        for k, v in mapping.items()))
+
+
+def thaw(mapping):
+    """A plain (mutable) ``dict`` copy of a frozen options mapping, nested ones too."""
+    return {k: thaw(v) if isinstance(v, MappingProxyType) else v for k, v in mapping.items()}
+
+
+@dataclass(frozen=True)
+class SolverOptions:
+    """Overrides of the solvers' options.
+
+    Attributes
+    ----------
+    ipopt : dict
+        IPOPT options by IPOPT's own names (``{"tol": 1e-9, "linear_solver":
+        "mumps"}``), applied over the formulation's defaults: the statics NLPs
+        ``nlp-angles`` and ``nlp-curvature`` and the fits ``nlp`` and ``refine``.
+    sqp : dict
+        CasADi ``sqpmethod`` options for ``nlp-reduced`` (``{"max_iter": 50}``;
+        ``qpsol_options`` as a nested dict).
+    scipy_solver : {"SLSQP", "trust-constr"}
+        ``scipy.optimize.minimize`` method of the ``scipy`` formulation.
+    scipy_tol : float
+        Its tolerance: SLSQP ``ftol``, trust-constr ``gtol`` (and ``xtol``/100).
+    scipy_max_iter : int
+    """
+
+    ipopt: dict = field(default_factory=dict)
+    sqp: dict = field(default_factory=dict)
+    scipy_solver: str = "SLSQP"
+    scipy_tol: float = 1e-12
+    scipy_max_iter: int = 1000
+
+    def __post_init__(self):
+        object.__setattr__(self, "ipopt", _frozen("ipopt", self.ipopt))
+        object.__setattr__(self, "sqp", _frozen("sqp", self.sqp))
+        if self.scipy_solver not in SCIPY_SOLVERS:
+            raise InputError(f"scipy_solver: expected one of {', '.join(map(repr, SCIPY_SOLVERS))}, "
+                             f"got {self.scipy_solver!r}")
+        tol = self.scipy_tol
+        if isinstance(tol, bool) or not isinstance(tol, (int, float)) or not tol > 0 or tol == float("inf"):
+            raise InputError(f"scipy_tol: expected a positive finite number, got {tol!r}")
+        it = self.scipy_max_iter
+        if isinstance(it, bool) or not isinstance(it, int) or it < 1:
+            raise InputError(f"scipy_max_iter: expected a positive integer, got {it!r}")
+
+    def key(self):
+        """Hashable identity of these options (part of every solver cache key)."""
+        return (_key(self.ipopt), _key(self.sqp), self.scipy_solver, float(self.scipy_tol),
+                self.scipy_max_iter)
+
+    def __hash__(self):
+        return hash(self.key())
+
+    def __eq__(self, other):
+        return isinstance(other, SolverOptions) and self.key() == other.key()
+
+    def to_dict(self):
+        """JSON-ready plain-Python representation."""
+        return {"ipopt": thaw(self.ipopt), "sqp": thaw(self.sqp), "scipy_solver": self.scipy_solver,
+                "scipy_tol": self.scipy_tol, "scipy_max_iter": self.scipy_max_iter}
+
+
+#: The options used when none are given.
+DEFAULT = SolverOptions()
