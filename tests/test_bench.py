@@ -14,6 +14,7 @@ import pytest
 
 import rodopt
 from rodopt.bench import harness as bench
+from rodopt.bench.problems import fit_lengths_scipy
 from rodopt.statics.formulations import scipy as scipy_nlp
 from rodopt.cli import main
 from rodopt.energy import equilibrium_rest_curvatures
@@ -146,7 +147,7 @@ def test_scipy_agrees_with_nlp_curvature_on_a_bounded_problem(solver):
     k0 = equilibrium_rest_curvatures(spline, MAT.EI, MAT.q)
     kw = dict(rest_curvature_bounds=(k0.min() + 0.3, k0.max() - 0.3))
     ref = rodopt.inverse_statics(spline, MAT, method="nlp-curvature", **kw)
-    res = scipy_nlp.inverse_statics_scipy(spline, MAT, options=scipy_nlp.ScipyOptions(solver=solver), **kw)
+    res = rodopt.inverse_statics(spline, MAT, method="scipy", options=rodopt.SolverOptions(scipy_solver=solver), **kw)
     assert res.stats["method"] == "scipy" and res.stats["solver"] == f"scipy-{solver}"
     tol = 1e-6 if solver == "SLSQP" else 1e-3     # trust-constr stops early in the barrier
     assert res.stats["objective"] == pytest.approx(ref.stats["objective"], rel=tol)
@@ -158,7 +159,7 @@ def test_scipy_agrees_with_nlp_curvature_on_a_bounded_problem(solver):
 
 def test_scipy_without_bounds_returns_the_closed_form():
     spline = wave(9)
-    res = scipy_nlp.inverse_statics_scipy(spline, MAT)
+    res = rodopt.inverse_statics(spline, MAT, method="scipy")
     np.testing.assert_allclose(res.rest_curvatures, equilibrium_rest_curvatures(spline, MAT.EI, MAT.q),
                                atol=1e-8)
     assert res.shape_error < 1e-8
@@ -167,11 +168,11 @@ def test_scipy_without_bounds_returns_the_closed_form():
 def test_scipy_bad_input():
     spline = wave(5)
     with pytest.raises(rodopt.InfeasibleError, match="exceeds"):
-        scipy_nlp.inverse_statics_scipy(spline, MAT, rest_curvature_bounds=(2.0, 1.0))
+        rodopt.inverse_statics(spline, MAT, method="scipy", rest_curvature_bounds=(2.0, 1.0))
     with pytest.raises(rodopt.InputError, match="solver"):
-        scipy_nlp.ScipyOptions(solver="nelder-mead")
+        rodopt.SolverOptions(scipy_solver="nelder-mead")
     with pytest.raises(rodopt.InputError, match="EI"):
-        scipy_nlp.inverse_statics_scipy(spline, rodopt.Material(EI=None, rhoS=1.0))
+        rodopt.inverse_statics(spline, rodopt.Material(EI=None, rhoS=1.0), method="scipy")
 
 
 def test_scipy_fit_matches_closed_form():
@@ -179,7 +180,7 @@ def test_scipy_fit_matches_closed_form():
 
     points, tangents = ground_truth.ellipse_gates(25)
     angles = np.unwrap(np.arctan2(tangents[:, 1], tangents[:, 0]))
-    origin, lengths, stats = scipy_nlp.fit_lengths_scipy(points, angles, np.full(25, 1e-8))
+    origin, lengths, stats = fit_lengths_scipy(points, angles, np.full(25, 1e-8))
     ref = rodopt.fit_arcs(points, tangents, method="closed-form").spline
     np.testing.assert_allclose(lengths, ref.lengths, rtol=1e-9)
     np.testing.assert_allclose(origin, ref.origin, atol=1e-10)

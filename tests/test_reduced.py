@@ -10,7 +10,6 @@ from rodopt.statics import eigen as fast_stability
 from rodopt.statics import formulations as nlp
 from rodopt.energy import equilibrium_rest_curvatures
 from rodopt.errors import InfeasibleError, InputError, SolverError
-from rodopt.statics.formulations.scipy import ScipyOptions, inverse_statics_scipy
 from rodopt.energy import elastic_stiffness
 from rodopt.statics.stability import gravity_stiffness
 
@@ -84,7 +83,7 @@ def test_reduced_objective_matches_scipy_at_its_best():
     spline = wave(12)
     kw = dict(rest_curvature_bounds=bounds(spline)["rest"])
     red = rodopt.inverse_statics(spline, MAT, method="nlp-reduced", **kw)
-    ref = inverse_statics_scipy(spline, MAT, options=ScipyOptions(solver="SLSQP"), **kw)
+    ref = rodopt.inverse_statics(spline, MAT, method="scipy", **kw)
     assert red.stats["objective"] <= ref.stats["objective"] * (1 + 1e-11)
     assert np.max(np.abs(red.equilibrium.nodes() - ref.equilibrium.nodes())) <= 1e-6
 

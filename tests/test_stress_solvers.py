@@ -18,7 +18,6 @@ from rodopt.bench import reference as ground_truth
 from rodopt.statics import eigen as fast_stability
 from rodopt.energy import equilibrium_rest_curvatures
 from rodopt.errors import RodoptError
-from rodopt.statics.formulations.scipy import ScipyOptions, inverse_statics_scipy
 
 import oracle
 
@@ -56,7 +55,7 @@ def test_inverse_statics_at_extreme_turning_against_oracle(phi):
     back = rodopt.forward_statics(lengths, closed.rest_curvatures, mat, spline.theta0)
     assert np.max(np.abs(back.nodes() - spline.nodes())) < 1e-12
     for res in (rodopt.inverse_statics(spline, mat, method="nlp-angles"),
-                inverse_statics_scipy(spline, mat)):
+                rodopt.inverse_statics(spline, mat, method="scipy")):
         finite_result(res)
         assert rel(res.rest_curvatures, ref) < 1e-12
         assert res.shape_error < 1e-12
@@ -81,7 +80,7 @@ def test_lengths_over_six_decades():
     assert res.shape_error < 1e-9 * spline.length
     # SLSQP does not converge here (the rows scale with 1/l_j): it must say so
     with pytest.raises(rodopt.SolverError, match="SLSQP did not converge"):
-        inverse_statics_scipy(spline, mat, options=ScipyOptions(max_iter=200))
+        rodopt.inverse_statics(spline, mat, method="scipy", options=rodopt.SolverOptions(scipy_max_iter=200))
 
 
 def test_straight_rod_with_lengths_over_decades_is_exact():

@@ -23,6 +23,7 @@ curvature positive when turning left, rod clamped at its first node.
 """
 
 from . import energy, errors, paper
+from ._version import __version__
 from .errors import InfeasibleError, InputError, RodoptError, SceneError, SolverError
 from .geometry import ArcSpline
 from .material import Material
@@ -48,6 +49,7 @@ def clear_solver_caches():
 
 
 __all__ = [
+    "__version__",
     "ArcSpline",
     "Material",
     "SolverOptions",
@@ -77,5 +79,3 @@ __all__ = [
     "load_svg",
     "load_svg_path",
 ]
-
-__version__ = "0.1.0"

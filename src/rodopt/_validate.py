@@ -11,12 +11,22 @@ import numpy as np
 
 from .errors import InputError
 
-__all__ = ["real_array", "real_scalar", "integer", "has_bool", "point2", "choice"]
+__all__ = ["real_array", "real_scalar", "integer", "has_bool", "point2", "choice", "short",
+           "did_you_mean", "scales"]
 
 
-def _short(value):
+def short(value, width=80):
+    """``repr(value)``, cut to ``width`` characters."""
     text = repr(value)
-    return text if len(text) <= 80 else text[:77] + "..."
+    return text if len(text) <= width else text[:width - 3] + "..."
+
+
+def did_you_mean(word, options):
+    """``"; did you mean 'x'?"`` for the option closest to ``word``, else ``""``."""
+    import difflib
+
+    close = difflib.get_close_matches(str(word), [str(o) for o in options], n=1, cutoff=0.6)
+    return f"; did you mean {close[0]!r}?" if close else ""
 
 
 def real_array(name, value, *, ndim=1, shape=None, min_size=0, positive=False,
@@ -25,9 +35,9 @@ def real_array(name, value, *, ndim=1, shape=None, min_size=0, positive=False,
     try:
         arr = np.array(value, dtype=float)
     except (TypeError, ValueError):
-        raise InputError(f"{name}: expected an array of real numbers, got {_short(value)}") from None
+        raise InputError(f"{name}: expected an array of real numbers, got {short(value)}") from None
     if has_bool(value):
-        raise InputError(f"{name}: expected an array of real numbers, got booleans {_short(value)}")
+        raise InputError(f"{name}: expected an array of real numbers, got booleans {short(value)}")
     if arr.ndim != ndim:
         raise InputError(f"{name}: expected a {ndim}-d array, got shape {arr.shape}")
     if shape is not None:
@@ -63,7 +73,7 @@ def has_bool(value):
 def integer(name, value, *, minimum=1, maximum=None):
     """Return ``value`` as an int within ``[minimum, maximum]``, or raise InputError."""
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
-        raise InputError(f"{name}: expected an integer >= {minimum}, got {_short(value)}")
+        raise InputError(f"{name}: expected an integer >= {minimum}, got {short(value)}")
     if maximum is not None and value > maximum:
         raise InputError(f"{name}: expected an integer <= {maximum}, got {value}")
     return int(value)
@@ -77,7 +87,7 @@ def real_scalar(name, value, *, positive=False, nonnegative=False, allow_none=Fa
         if isinstance(value, np.ndarray) and value.shape == () and np.isrealobj(value):
             value = value.item()
         else:
-            raise InputError(f"{name}: expected a real number, got {_short(value)}")
+            raise InputError(f"{name}: expected a real number, got {short(value)}")
     value = float(value)
     if not math.isfinite(value):
         raise InputError(f"{name}: expected a finite number, got {value}")
@@ -97,11 +107,8 @@ def choice(name, value, options):
     """Return ``value`` if it is one of ``options``, else raise with a hint."""
     if value in options:
         return value
-    import difflib
-
-    hint = difflib.get_close_matches(str(value), [str(o) for o in options], n=1)
-    extra = f"; did you mean {hint[0]!r}?" if hint else ""
-    raise InputError(f"{name}: expected one of {', '.join(repr(o) for o in options)}, got {value!r}{extra}")
+    raise InputError(f"{name}: expected one of {', '.join(repr(o) for o in options)}, "
+                     f"got {value!r}{did_you_mean(value, options)}")
 
 
 #: Largest stiffness (EI / l_min, N m) and weight (q L^3, N m^2) scale rodopt

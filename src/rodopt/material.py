@@ -71,7 +71,7 @@ class Material:
         return {"EI": self.EI, "rhoS": self.rhoS, "g": self.g}
 
 
-def check_material(material, *, need_EI=True, hint=""):
+def check_material(material, *, need_EI=True, context="", hint=""):
     """The one validation of a ``material`` argument at a public entry point.
 
     Parameters
@@ -80,6 +80,8 @@ def check_material(material, *, need_EI=True, hint=""):
         Must be a :class:`Material` (its fields are validated on construction).
     need_EI : bool
         Also require ``material.EI`` to be set.
+    context : str
+        Inserted after "stiffness" in the missing-EI message (" with stiffness='given'").
     hint : str
         Appended to the missing-EI message (for example how to do without).
 
@@ -94,5 +96,6 @@ def check_material(material, *, need_EI=True, hint=""):
     if not isinstance(material, Material):
         raise InputError(f"material: expected a rodopt.Material, got {type(material).__name__}")
     if need_EI and material.EI is None:
-        raise InputError(f"material.EI: expected a positive bending stiffness, got None{hint}")
+        raise InputError(f"material.EI: expected a positive bending stiffness{context}, "
+                         f"got None{hint}")
     return material

@@ -18,12 +18,14 @@ from types import MappingProxyType
 
 from .errors import InputError
 
-__all__ = ["SolverOptions", "SCIPY_SOLVERS"]
+__all__ = ["SolverOptions", "SCIPY_SOLVERS", "DEFAULT", "thaw"]
 
 #: ``scipy.optimize.minimize`` methods of the ``scipy`` formulation.
 SCIPY_SOLVERS = ("SLSQP", "trust-constr")
 
 _SCALARS = (str, int, float, bool)
+_SYMBOLIC = ("SX", "MX")
+_NLP_SOLVERS = ("ipopt", "sqpmethod")
 
 
 def _frozen(name, value):
@@ -36,6 +38,8 @@ def _frozen(name, value):
             raise InputError(f"{name}: expected option names as non-empty strings, got {key!r}")
         if isinstance(item, (dict, MappingProxyType)):
             item = _frozen(f"{name}[{key!r}]", item)
+        elif isinstance(item, (list, tuple)) and all(isinstance(v, _SCALARS) for v in item):
+            item = tuple(item)
         elif not isinstance(item, _SCALARS):
             raise InputError(f"{name}[{key!r}]: expected a string, number or boolean, "
                              f"got {type(item).__name__} {item!r}")
@@ -50,7 +54,8 @@ def _key(mapping):
 
 def thaw(mapping):
     """A plain (mutable) ``dict`` copy of a frozen options mapping, nested ones too."""
-    return {k: thaw(v) if isinstance(v, MappingProxyType) else v for k, v in mapping.items()}
+    return {k: thaw(v) if isinstance(v, MappingProxyType) else list(v) if isinstance(v, tuple) else v
+            for k, v in mapping.items()}
 
 
 @dataclass(frozen=True)
@@ -71,6 +76,14 @@ class SolverOptions:
     scipy_tol : float
         Its tolerance: SLSQP ``ftol``, trust-constr ``gtol`` (and ``xtol``/100).
     scipy_max_iter : int
+    nlp_solver : {None, "ipopt", "sqpmethod"}
+        Solve a CasADi formulation with another ``nlpsol`` plugin than its own
+        (``nlp-reduced`` uses ``sqpmethod``, the others ``ipopt``); for
+        comparisons of solvers on one transcription.
+    symbolic : {None, "SX", "MX"}
+        Build a CasADi formulation with another symbol class than its own.
+    casadi : dict
+        Options of CasADi's ``nlpsol`` itself (``{"jit": True}``).
     """
 
     ipopt: dict = field(default_factory=dict)
@@ -78,10 +91,19 @@ class SolverOptions:
     scipy_solver: str = "SLSQP"
     scipy_tol: float = 1e-12
     scipy_max_iter: int = 1000
+    nlp_solver: str | None = None
+    symbolic: str | None = None
+    casadi: dict = field(default_factory=dict)
 
     def __post_init__(self):
         object.__setattr__(self, "ipopt", _frozen("ipopt", self.ipopt))
         object.__setattr__(self, "sqp", _frozen("sqp", self.sqp))
+        object.__setattr__(self, "casadi", _frozen("casadi", self.casadi))
+        if self.nlp_solver not in (None,) + _NLP_SOLVERS:
+            raise InputError(f"nlp_solver: expected None or one of {', '.join(map(repr, _NLP_SOLVERS))}, "
+                             f"got {self.nlp_solver!r}")
+        if self.symbolic not in (None,) + _SYMBOLIC:
+            raise InputError(f"symbolic: expected None, 'SX' or 'MX', got {self.symbolic!r}")
         if self.scipy_solver not in SCIPY_SOLVERS:
             raise InputError(f"scipy_solver: expected one of {', '.join(map(repr, SCIPY_SOLVERS))}, "
                              f"got {self.scipy_solver!r}")
@@ -95,7 +117,7 @@ class SolverOptions:
     def key(self):
         """Hashable identity of these options (part of every solver cache key)."""
         return (_key(self.ipopt), _key(self.sqp), self.scipy_solver, float(self.scipy_tol),
-                self.scipy_max_iter)
+                self.scipy_max_iter, self.nlp_solver, self.symbolic, _key(self.casadi))
 
     def __hash__(self):
         return hash(self.key())
@@ -106,7 +128,19 @@ class SolverOptions:
     def to_dict(self):
         """JSON-ready plain-Python representation."""
         return {"ipopt": thaw(self.ipopt), "sqp": thaw(self.sqp), "scipy_solver": self.scipy_solver,
-                "scipy_tol": self.scipy_tol, "scipy_max_iter": self.scipy_max_iter}
+                "scipy_tol": self.scipy_tol, "scipy_max_iter": self.scipy_max_iter,
+                "nlp_solver": self.nlp_solver, "symbolic": self.symbolic,
+                "casadi": thaw(self.casadi)}
+
+    def casadi_options(self, plugin, defaults):
+        """The ``nlpsol`` options dict for ``plugin``: ``defaults``, then these overrides."""
+        opts = thaw(defaults) if isinstance(defaults, MappingProxyType) else dict(defaults)
+        if plugin == "ipopt":
+            opts.update({f"ipopt.{k}": v for k, v in thaw(self.ipopt).items()})
+        else:
+            opts.update(thaw(self.sqp))
+        opts.update(thaw(self.casadi))
+        return opts
 
 
 #: The options used when none are given.

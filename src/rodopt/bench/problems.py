@@ -18,7 +18,10 @@ from ..errors import RodoptError
 from ..geometry import ArcSpline
 from ..material import Material
 from ..statics.formulations import IPOPT_DEFAULTS, AngleNLP, CurvatureNLP, Flags, ProblemData
-from ..statics.formulations.scipy import ScipyOptions, fit_lengths_scipy, inverse_statics_scipy, objective_angles
+from ..moments import rotated_moments
+from ..options import SolverOptions
+from ..errors import SolverError
+from ..statics.formulations.scipy import objective_angles
 from ..energy import elastic_stiffness
 from ..statics.stability import gravity_stiffness
 from .reference import bisection_min_eigenvalue as min_generalized_eigenvalue
@@ -32,7 +35,7 @@ MAT = Material(EI=0.5, rhoS=0.1)        # q = 0.981 N/m, L = 1 m: EI = 0.51 q L^
 #: default ``compl_inf_tol`` (1e-4, unscaled) lets it stop with the bound
 #: multipliers' complementarity ~1e-10, 7e-8 (relative) above the optimum; exact
 #: bounds (``bound_relax_factor`` 0) keep the answer feasible. One extra iteration.
-TIGHT_IPOPT = {"ipopt.compl_inf_tol": 1e-16, "ipopt.bound_relax_factor": 0.0}
+TIGHT_IPOPT = SolverOptions(ipopt={"compl_inf_tol": 1e-16, "bound_relax_factor": 0.0})
 
 
 def wave(n, theta0=0.3):
@@ -118,7 +121,7 @@ class Inverse:
             k0, _ = stab.closed_form_with_stability(spline, MAT)
             return k0, spline, 0.0
         if method == "scipy":
-            res = inverse_statics_scipy(spline, MAT)
+            res = inverse_statics(spline, MAT, method="scipy")
             return res.rest_curvatures, res.equilibrium, 0.0
         res = inverse_statics(spline, MAT, method=method)
         return res.rest_curvatures, res.equilibrium, res.stats.get("build_time", 0.0)
@@ -187,8 +190,9 @@ class Bounded:
         else:
             if method.startswith("scipy"):
                 solver = "trust-constr" if method.endswith("trust-constr") else "SLSQP"
-                opts = ScipyOptions(solver=solver)
-                timing, res = timer(lambda: inverse_statics_scipy(spline, MAT, options=opts, **kw))
+                opts = SolverOptions(scipy_solver=solver)
+                timing, res = timer(lambda: inverse_statics(spline, MAT, method="scipy", options=opts,
+                                                            **kw))
             else:
                 timing, res = timer(lambda: inverse_statics(spline, MAT, method=method, **kw))
             eq, k0, stats = res.equilibrium, res.rest_curvatures, res.stats
@@ -408,3 +412,51 @@ class Critical:
 
 
 PROBLEMS = {cls.name: cls for cls in (Fit, Inverse, Bounded, Forward, Critical)}
+
+
+# ---------------------------------------------------------------------------
+# the scipy fit baseline
+
+def fit_lengths_scipy(gates, angles, lower):
+    """Floating-tangents fit with fixed gate tangents by ``scipy.optimize.lsq_linear``.
+
+    The baseline of :func:`rodopt.fit_arcs` (``closed-form`` / ``nlp``): the
+    node positions ``x_i = x_0 + sum_{j<i} l_j c_j`` are linear in
+    ``z = (x_0, l)``, so the fit is the bounded linear least-squares problem
+    ``min |A z - p|^2``, ``l >= lower``, with the dense ``2(N+1) x (N+2)``
+    matrix ``A``, solved by BVLS.
+
+    Parameters
+    ----------
+    gates : ndarray, shape (N+1, 2)
+    angles : ndarray, shape (N+1,)
+        Gate tangent angles (unwrapped).
+    lower : ndarray, shape (N,)
+        Lower bounds of the lengths (positive).
+
+    Returns
+    -------
+    origin : ndarray, shape (2,)
+    lengths : ndarray, shape (N,)
+    stats : dict
+    """
+    from scipy import optimize as opt
+
+    n = gates.shape[0] - 1
+    (p0, q0), = rotated_moments(angles[:-1], np.diff(angles), 0)
+    a = np.zeros((2 * (n + 1), n + 2))
+    a[0::2, 0] = 1.0
+    a[1::2, 1] = 1.0
+    below = np.tril(np.ones((n + 1, n)), -1)
+    a[0::2, 2:] = below * q0[None, :]
+    a[1::2, 2:] = below * p0[None, :]
+    lo = np.concatenate(([-np.inf, -np.inf], lower))
+    tic = time.perf_counter()
+    res = opt.lsq_linear(a, gates.ravel(), bounds=(lo, np.full(n + 2, np.inf)), method="bvls",
+                         tol=1e-14, lsq_solver="exact")
+    stats = {"solver": "scipy-lsq_linear-bvls", "status": str(res.message),
+             "success": bool(res.success), "iterations": int(res.nit),
+             "solve_time": time.perf_counter() - tic}
+    if not res.success:
+        raise SolverError(f"scipy fit: lsq_linear did not converge ({res.message})", stats)
+    return res.x[:2], np.maximum(res.x[2:], lower), stats

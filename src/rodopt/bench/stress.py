@@ -21,7 +21,7 @@ from ..errors import RodoptError
 from ..fit.arcs import fit_arcs
 from ..geometry import ArcSpline
 from ..material import Material
-from ..statics.formulations.scipy import ScipyOptions, inverse_statics_scipy
+from ..options import SolverOptions
 from .problems import bisection_critical_stiffness
 from ..statics.stability import critical_stiffness, stability_report as stability
 from ..statics import forward_statics, inverse_statics
@@ -80,7 +80,7 @@ def _turning(rows):
         for m in ("nlp-angles", "nlp-reduced"):
             cases[m](5, lambda: inverse_statics(sp, mat, method=m),
                      lambda r: _rel(r.rest_curvatures, ref))
-        cases["scipy"](5, lambda: inverse_statics_scipy(sp, mat), lambda r: _rel(r.rest_curvatures, ref))
+        cases["scipy"](5, lambda: inverse_statics(sp, mat, method="scipy"), lambda r: _rel(r.rest_curvatures, ref))
         if cf is not None:
             trip(5, lambda: forward_statics(lengths, cf.rest_curvatures, mat, sp.theta0),
                  lambda e: np.max(np.abs(e.nodes() - sp.nodes())))
@@ -97,7 +97,7 @@ def _decades(rows, big):
     for m, call in (("closed-form", lambda: inverse_statics(sp, mat)),
                     ("nlp-angles", lambda: inverse_statics(sp, mat, method="nlp-angles")),
                     ("nlp-reduced", lambda: inverse_statics(sp, mat, method="nlp-reduced")),
-                    ("scipy", lambda: inverse_statics_scipy(sp, mat, options=ScipyOptions(max_iter=300)))):
+                    ("scipy", lambda: inverse_statics(sp, mat, method="scipy", options=SolverOptions(scipy_max_iter=300)))):
         case = _Case(f"decades/{m}", "mpmath k0, entry-wise / (abs(k_j) + q L^2/EI)")
         case(7, call, lambda r: np.max(np.abs(r.rest_curvatures - ref) / scale))
         rows.append(case.row)

@@ -67,6 +67,8 @@ __all__ = [
 
 #: Accepted values of ``method``.
 METHODS = ("auto", "closed-form", "paper", "nlp", "refine")
+#: Largest number of arcs (the bounded fit NLP needs gigabytes beyond it).
+MAX_SEGMENTS = 1 << 14
 # largest N for the supplement's dense normal equations (0.13 GB)
 _PAPER_MAX = 4096
 
@@ -107,7 +109,7 @@ class FitOptions:
     corners: str = "split"
     refine_samples: int = 6
     length_floor: float = 1e-6
-    max_segments: int = 1 << 14
+    max_segments: int = MAX_SEGMENTS
     error_samples: int = 16
     ipopt: dict = field(default_factory=dict)
 

@@ -209,43 +209,11 @@ def _fit_stage(scene, points, tangents):
         raise _rewrap(exc, f"{scene.source}: [fit]") from None
 
 
-def _closed_form_only(spline, material):
-    """k0 by the O(N) closed form, no stability analysis (``stability = "none"``)."""
-    from ..energy import equilibrium_rest_curvatures, gradient
-
-    t0 = time.perf_counter()
-    k0 = equilibrium_rest_curvatures(spline, material.EI, material.q)
-    residual = float(np.max(np.abs(gradient(spline, k0, material))))
-    stats = {"method": "closed-form", "solver": "closed-form", "status": "closed form, "
-             "no stability analysis", "iterations": 0, "build_time": 0.0,
-             "wall_time": time.perf_counter() - t0}
-    return _Inverse(rest_curvatures=k0, equilibrium=spline, residual=residual, stable=None,
-                    min_eigenvalue=None, critical_stiffness=None, shape_error=0.0,
-                    material=material, stats=stats)
-
-
-@dataclass(frozen=True)
-class _Inverse:
-    rest_curvatures: np.ndarray
-    equilibrium: ArcSpline
-    residual: float
-    stable: object
-    min_eigenvalue: object
-    critical_stiffness: object
-    shape_error: float
-    material: object
-    stats: dict
-
-
 def _inverse_stage(scene, spline, material):
     from ..statics.inverse import inverse_statics
 
-    s = scene.statics
     try:
-        if s.stability == "none" and not s.bounded and s.stiffness == "given" \
-                and s.method in ("auto", "closed-form"):
-            return _closed_form_only(spline, material)
-        return inverse_statics(spline, material, **s.options())
+        return inverse_statics(spline, material, **scene.statics.options())
     except RodoptError as exc:
         raise _rewrap(exc, f"{scene.source}: [statics]") from None
 
@@ -332,7 +300,7 @@ def solve_scene(scene, *, progress=None):
     SceneError, InputError, InfeasibleError, SolverError
         Messages start with the scene file and the table concerned.
     """
-    from .. import __version__
+    from .._version import __version__
 
     if not isinstance(scene, Scene):
         scene = load_scene(scene)

@@ -15,9 +15,7 @@ in a scene are relative to the scene file. Loading checks that the files a
 scene names exist; their content is read by the pipeline's sketch stage.
 """
 
-import difflib
 import math
-import numbers
 import re
 import sys
 from dataclasses import dataclass, field, fields
@@ -25,7 +23,13 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import _validate as V
 from ..errors import SceneError
+from .toml_table import Table as _Table
+from ..fit.arcs import MAX_SEGMENTS
+from ..fit.arcs import METHODS as FIT_METHOD_NAMES
+from ..statics.problem import METHODS as STATICS_METHOD_NAMES
+from ..statics.problem import STABILITY
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -50,157 +54,15 @@ __all__ = [
 PLOTS = ("overview", "curvature", "stability")
 #: Picture formats (``[output].formats``).
 FORMATS = ("png", "svg", "pdf")
-#: Fitting methods accepted by ``[fit].method`` (``rodopt.fitting.METHODS``).
-FIT_METHODS = ("auto", "closed-form", "paper", "nlp", "refine")
-#: Statics methods accepted by ``[statics].method`` (``rodopt.nlp.Method`` and "auto").
-STATICS_METHODS = ("auto", "closed-form", "nlp-angles", "nlp-curvature", "nlp-reduced")
-STABILITY = ("check", "enforce", "none")
-#: Largest ``[fit].segments``: ``rodopt.FitOptions().max_segments`` (the bounded
-#: fit NLP needs gigabytes beyond it).
-MAX_SEGMENTS = 1 << 14
+#: ``[fit].method``, ``[statics].method`` and ``[statics].stability`` accept the
+#: library's own lists; ``[fit].segments`` is capped by the fit's own limit.
+FIT_METHODS = FIT_METHOD_NAMES
+STATICS_METHODS = STATICS_METHOD_NAMES
 #: Largest ``[output].sweep`` (one stability analysis per value).
 MAX_SWEEP = 1000
 STIFFNESS = ("given", "softest")
 
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
-
-
-def _short(value):
-    text = repr(value)
-    return text if len(text) <= 60 else text[:57] + "..."
-
-
-def _hint(word, options):
-    close = difflib.get_close_matches(str(word), [str(o) for o in options], n=1, cutoff=0.6)
-    return f"; did you mean {close[0]!r}?" if close else ""
-
-
-class _Table:
-    """One TOML table of a scene, with typed getters that name file and field."""
-
-    def __init__(self, source, name, data, allowed):
-        self.source, self.name, self.data = source, name, dict(data)
-        for key in self.data:
-            if key not in allowed:
-                raise self.error(key, f"unknown key{_hint(key, allowed)} "
-                                      f"(expected one of {', '.join(allowed)})")
-
-    def where(self, key=None):
-        return f"[{self.name}]" + (f".{key}" if key is not None else "")
-
-    def error(self, key, text):
-        return SceneError(f"{self.source}: {self.where(key)}: {text}")
-
-    def expected(self, key, what, value):
-        return self.error(key, f"expected {what}, got {_short(value)}")
-
-    def has(self, key):
-        return key in self.data
-
-    def real(self, key, default=None, *, positive=False, nonnegative=False):
-        if key not in self.data:
-            return default
-        value = self.data[key]
-        if isinstance(value, bool) or not isinstance(value, numbers.Real):
-            raise self.expected(key, "a number", value)
-        value = float(value)
-        if not math.isfinite(value):
-            raise self.expected(key, "a finite number", value)
-        if positive and value <= 0:
-            raise self.expected(key, "a positive number", value)
-        if nonnegative and value < 0:
-            raise self.expected(key, "a non-negative number", value)
-        return value
-
-    def integer(self, key, default=None, *, minimum=1, maximum=None):
-        if key not in self.data:
-            return default
-        value = self.data[key]
-        if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
-            raise self.expected(key, f"an integer >= {minimum}", value)
-        if maximum is not None and value > maximum:
-            raise self.expected(key, f"an integer <= {maximum}", value)
-        return int(value)
-
-    def boolean(self, key, default):
-        if key not in self.data:
-            return default
-        value = self.data[key]
-        if not isinstance(value, bool):
-            raise self.expected(key, "true or false", value)
-        return value
-
-    def string(self, key, default=None, *, options=None):
-        if key not in self.data:
-            return default
-        value = self.data[key]
-        if not isinstance(value, str):
-            raise self.expected(key, "a string", value)
-        if options is not None and value not in options:
-            raise self.error(key, f"expected one of {', '.join(repr(o) for o in options)}, "
-                                  f"got {value!r}{_hint(value, options)}")
-        return value
-
-    def strings(self, key, default, *, options):
-        if key not in self.data:
-            return default
-        value = self.data[key]
-        if isinstance(value, str):
-            value = [value]
-        if not isinstance(value, list) or not all(isinstance(v, str) for v in value):
-            raise self.expected(key, "a list of strings", value)
-        for v in value:
-            if v not in options:
-                raise self.error(key, f"expected entries among {', '.join(repr(o) for o in options)}, "
-                                      f"got {v!r}{_hint(v, options)}")
-        return tuple(dict.fromkeys(value))
-
-    def bounds(self, key, unit):
-        """``[lower, upper]`` with ``lower < upper``; infinities allowed, NaN not."""
-        if key not in self.data:
-            return None
-        value = self.data[key]
-        if (not isinstance(value, list) or len(value) != 2
-                or any(isinstance(v, bool) or not isinstance(v, numbers.Real) for v in value)):
-            raise self.expected(key, f"[lower, upper] in {unit}", value)
-        lo, hi = float(value[0]), float(value[1])
-        if math.isnan(lo) or math.isnan(hi):
-            raise self.expected(key, "bounds that are not NaN", value)
-        if not lo < hi:
-            raise self.expected(key, "lower < upper", [lo, hi])
-        return (lo, hi)
-
-    def points(self, key, *, min_points):
-        """An ``(n, 2)`` array of finite reals."""
-        if key not in self.data:
-            return None
-        value = self.data[key]
-        if (not isinstance(value, list)
-                or not all(isinstance(p, list) and len(p) == 2 for p in value)
-                or any(isinstance(c, bool) or not isinstance(c, numbers.Real)
-                       for p in value for c in p)):
-            raise self.expected(key, "a list of [x, y] pairs of numbers", value)
-        arr = np.array(value, dtype=float).reshape(-1, 2)
-        bad = np.argwhere(~np.isfinite(arr))
-        if bad.size:
-            i, j = bad[0]
-            raise self.error(key, f"expected finite coordinates, got {arr[i, j]} "
-                                  f"in point {i} ({'xy'[j]})")
-        if arr.shape[0] < min_points:
-            raise self.error(key, f"expected at least {min_points} points, got {arr.shape[0]}")
-        return arr
-
-    def file(self, key, base):
-        """A path relative to the scene file's folder, which must exist."""
-        if key not in self.data:
-            return None
-        value = self.data[key]
-        if not isinstance(value, str) or not value:
-            raise self.expected(key, "a file name", value)
-        path = (base / value)
-        if not path.is_file():
-            raise self.error(key, f"no such file {value!r} (looked for {path})")
-        return path
 
 
 # ---------------------------------------------------------------------------
@@ -303,10 +165,17 @@ class StaticsSpec:
     shape_tolerance: float | None = None
 
     def options(self):
-        """Keyword arguments for :func:`rodopt.inverse_statics` (stability "none" -> "check")."""
+        """Keyword arguments for :func:`rodopt.inverse_statics`.
+
+        ``stability = "none"`` skips the analysis where only the closed form runs
+        (no bounds, given EI); where an NLP runs it is "check".
+        """
+        closed = (not self.bounded and self.stiffness == "given"
+                  and self.method in ("auto", "closed-form"))
+        stability = self.stability if self.stability != "none" or closed else "check"
         out = {"rest_curvature_bounds": self.rest_curvature_bounds,
                "curvature_bounds": self.curvature_bounds,
-               "stability": "check" if self.stability == "none" else self.stability,
+               "stability": stability,
                "stiffness": self.stiffness, "method": self.method}
         for key in ("stability_margin", "smoothness", "stiffness_bounds", "shape_tolerance"):
             if getattr(self, key) is not None:
@@ -513,7 +382,7 @@ def _output(t, statics):
 def _sub(source, data, name, allowed):
     value = data.get(name, {})
     if not isinstance(value, dict):
-        raise SceneError(f"{source}: [{name}]: expected a table, got {_short(value)}")
+        raise SceneError(f"{source}: [{name}]: expected a table, got {V.short(value, 60)}")
     return _Table(source, name, value, allowed)
 
 
@@ -545,7 +414,7 @@ def parse_scene(data, source, folder=None):
     for key in data:
         if key not in _TOP:
             kind = "table" if isinstance(data[key], dict) else "key"
-            hint = _hint(key, _TABLES if kind == "table" else _TOP)
+            hint = V.did_you_mean(key, _TABLES if kind == "table" else _TOP)
             raise SceneError(f"{source}: [{key}]: unknown {kind}{hint} "
                              f"(expected tables {', '.join(_TABLES)} and keys name, description)")
     for required in ("sketch", "material"):

@@ -27,13 +27,40 @@ from ..errors import InputError, SolverError
 from ..geometry import ArcSpline, node_angles
 from ..material import check_material
 
-__all__ = ["forward_statics", "newton_statics", "moment_residual"]
+__all__ = ["forward_statics", "newton_statics", "moment_residual", "moment_scale",
+           "check_equilibrium", "RESIDUAL_TOL"]
 
 
 def moment_residual(lengths, angles, rest_curvatures, EI, q):
     """``max_j |dE_p/dk_j| / l_j``: the largest bending-moment imbalance (N m)."""
     grad = gradient_angles(lengths, angles, rest_curvatures, EI, q)
     return float(np.max(np.abs(np.cumsum(grad[::-1])[::-1])))
+
+
+#: An equilibrium is accepted when ``max_j |dE_p/dk_j| / l_j <= RESIDUAL_TOL * sigma``,
+#: ``sigma = q L^2 + EI/L`` the moment scale (N m).
+RESIDUAL_TOL = 1e-8
+
+
+def moment_scale(lengths, EI, q):
+    """``sigma = q L^2 + EI / L`` (N m): the scale of bending moments."""
+    total = float(np.sum(lengths))
+    return q * total**2 + EI / total
+
+
+def check_equilibrium(label, status, lengths, angles, rest_curvatures, EI, q, stats=None):
+    """The one acceptance test of an equilibrium returned by a solver.
+
+    Returns the moment residual (N m) when it is at most
+    :data:`RESIDUAL_TOL` times the moment scale; else raises SolverError
+    naming ``label`` and the solver's ``status``.
+    """
+    res = moment_residual(lengths, angles, rest_curvatures, EI, q)
+    if not res <= RESIDUAL_TOL * moment_scale(lengths, EI, q):
+        raise SolverError(f"{label} reports {status} but the equilibrium residual max |dE_p/dk|/l "
+                          f"is {res:.3g} N m (> {RESIDUAL_TOL:g} (q L^2 + EI/L))",
+                          dict(stats or {}, moment_residual=res))
+    return res
 
 
 def newton_statics(lengths, rest_curvatures, EI, q, angles, *, tol=1e-12, max_iter=200):

@@ -1,13 +1,14 @@
-r"""Inverse and forward statics of a super-circle under gravity.
+r"""Inverse statics: rest curvatures whose (stable) equilibrium is the sketch.
 
-* :func:`inverse_statics`: rest curvatures ``k0`` that make a sketch a (stable)
-  equilibrium. Without bounds this is the O(N) closed form
-  ``k0_j = k_j + (1/(EI l_j)) dE_g/dk_j`` and the equilibrium is the sketch;
-  with bounds, the stable equilibrium closest to the sketch, a CasADi/IPOPT
-  NLP (:mod:`rodopt.nlp`). ``stiffness="softest"`` looks for the least
-  stiffness instead.
-* :func:`forward_statics`: the stable equilibrium reached from a starting
-  shape, by globalised Newton with tridiagonal systems (:mod:`rodopt._newton`).
+Without bounds the answer is the O(N) closed form
+``k0_j = k_j + (1/(EI l_j)) dE_g/dk_j`` and the equilibrium is the sketch; with
+bounds, the stable equilibrium closest to the sketch, an NLP of
+:mod:`rodopt.statics.formulations`. ``stiffness="softest"`` looks for the least
+stiffness instead.
+
+:func:`inverse_statics` is a straight line: validate once into an
+:class:`~rodopt.statics.problem.InverseProblem`, choose the strategy (closed
+form, exact softest stiffness, or an NLP), solve, verify once, build the result.
 
 Stability margin ``m`` (keyword ``stability_margin``): an equilibrium is
 "stable with margin m" when ``EI >= (1 + m) EI_c``, ``EI_c`` its critical
@@ -19,16 +20,20 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .. import _validate as V
-from .forward import moment_residual, newton_statics
-from ..energy import equilibrium_rest_curvatures, gradient
+from ..energy import equilibrium_rest_curvatures, gradient_angles
 from ..errors import InfeasibleError, InputError, SolverError
 from ..geometry import ArcSpline, node_angles
 from ..material import Material
-from .formulations import Flags, Method, ProblemData, get_formulation
-from .stability import critical_stiffness, stability_report
+from .forward import moment_scale, newton_statics
+from .formulations.base import Flags, Method
+from .problem import InverseProblem, violation
+from .stability import closed_form_with_stability, critical_stiffness, stability_report
 
 __all__ = ["InverseResult", "inverse_statics"]
+
+#: The stats keys every result of rodopt carries.
+STATS_KEYS = ("method", "solver", "status", "success", "iterations", "build_time",
+              "solve_time", "wall_time")
 
 
 @dataclass(frozen=True)
@@ -43,22 +48,26 @@ class InverseResult:
         The equilibrium shape (the sketch itself when no bound is active).
     residual : float
         ``max_j |dE_p/dk_j|`` at ``(equilibrium, rest_curvatures)`` (N m^2).
-    stable : bool
-        Hessian of ``E_p`` positive definite at the equilibrium.
-    min_eigenvalue : float
+    stable : bool or None
+        Hessian of ``E_p`` positive definite at the equilibrium (None with
+        ``stability="none"``: not analysed).
+    min_eigenvalue : float or None
         Smallest eigenvalue of the curvature Hessian in the elastic metric
-        (N m^2, see :mod:`rodopt.stability`); ``EI - critical_stiffness``.
-    critical_stiffness : float
+        (N m^2, see :mod:`rodopt.statics.stability`); ``EI - critical_stiffness``.
+    critical_stiffness : float or None
         Least EI for which the equilibrium shape is stable (N m^2).
     shape_error : float
         Largest node distance between equilibrium and sketch (length).
     material : Material
         The material used (its ``EI`` is the result when ``stiffness="softest"``).
     stats : dict
-        ``method``, ``solver``, ``status``, ``iterations``, ``wall_time``,
-        ``build_time`` (s), ``shape_rms``, ``moment_residual`` (N m, ``max |dE/dk_j|/l_j``),
-        and for NLPs ``nlp_moment_residual`` (before the closed-form polish of
-        ``k0``), ``bound_violation`` and IPOPT's numbers.
+        The keys every rodopt result has: ``method``, ``solver``, ``status``,
+        ``success``, ``iterations``, ``build_time``, ``solve_time``,
+        ``wall_time`` (s); then ``shape_rms``, ``moment_residual`` (N m,
+        ``max |dE/dk_j|/l_j``), ``relative_moment_residual``, ``min_pivot``,
+        ``bounded``, and for NLPs ``nlp_moment_residual`` (before the
+        closed-form polish of ``k0``), ``polish_change``, ``bound_violation``,
+        ``objective`` and the solver's numbers.
     """
 
     rest_curvatures: np.ndarray
@@ -91,102 +100,43 @@ class InverseResult:
 
 
 # ---------------------------------------------------------------------------
-# validation
+# the result, verified once
 
-def _is_pair(value):
-    """A list, tuple or array of two entries (not a dict, set or string)."""
-    if isinstance(value, np.ndarray):
-        return value.ndim >= 1 and len(value) == 2
-    return isinstance(value, (list, tuple)) and len(value) == 2
+def _finish(problem, equilibrium, k0, material, stats, tic, report=None):
+    """Verify ``(equilibrium, k0)`` once and build the result.
 
-
-def _bound_side(name, value, n, default):
-    if value is None:
-        return np.full(n, default)
-    if V.has_bool(value):
-        raise InputError(f"{name}: expected a number or an array of {n} numbers, "
-                         f"got booleans {value!r}")
-    try:
-        arr = np.array(value, dtype=float)
-    except (TypeError, ValueError):
-        raise InputError(f"{name}: expected a number or an array of {n} numbers, "
-                         f"got {value!r}") from None
-    if arr.ndim == 0:
-        arr = np.full(n, float(arr))
-    if arr.shape != (n,):
-        raise InputError(f"{name}: expected a scalar or shape ({n},), got shape {arr.shape}")
-    if np.isnan(arr).any():
-        raise InputError(f"{name}: expected numbers or +-inf, got nan at index {int(np.argmax(np.isnan(arr)))}")
-    return arr
-
-
-def _bounds(name, value, n):
-    """``(lo, hi)`` arrays from None or a pair of scalars/arrays/None."""
-    if value is None:
-        return np.full(n, -np.inf), np.full(n, np.inf), False
-    if not _is_pair(value):
-        raise InputError(f"{name}: expected a (lower, upper) pair, got {value!r}")
-    lo = _bound_side(f"{name}[0]", value[0], n, -np.inf)
-    hi = _bound_side(f"{name}[1]", value[1], n, np.inf)
-    if (lo == np.inf).any() or (hi == -np.inf).any():
-        raise InputError(f"{name}: a lower bound of +inf or an upper bound of -inf admits nothing")
-    bad = np.flatnonzero(lo > hi)
-    if bad.size:
-        j = int(bad[0])
-        raise InfeasibleError(f"{name}: lower bound {lo[j]} exceeds upper bound {hi[j]} "
-                              f"at index {j} (inverted bounds)")
-    return lo, hi, bool(np.isfinite(lo).any() or np.isfinite(hi).any())
-
-
-def _stiffness_bounds(value):
-    if value is None:
-        return 0.0, np.inf
-    if not _is_pair(value):
-        raise InputError(f"stiffness_bounds: expected a (lower, upper) pair, got {value!r}")
-    lo = 0.0 if value[0] is None else V.real_scalar("stiffness_bounds[0]", value[0], nonnegative=True)
-    hi = np.inf if value[1] is None or value[1] == np.inf else V.real_scalar(
-        "stiffness_bounds[1]", value[1], positive=True)
-    if lo > hi:
-        raise InfeasibleError(f"stiffness_bounds: lower bound {lo} exceeds upper bound {hi}")
-    return lo, hi
-
-
-def _check_material(material, need_EI):
-    if not isinstance(material, Material):
-        raise InputError(f"material: expected a rodopt.Material, got {type(material).__name__}")
-    if need_EI and material.EI is None:
-        raise InputError("material.EI: expected a positive bending stiffness with "
-                         "stiffness='given', got None (or use stiffness='softest')")
-
-
-def _violation(values, lo, hi):
-    return float(np.max(np.concatenate((lo - values, values - hi, [0.0]))))
-
-
-# ---------------------------------------------------------------------------
-# results
-
-def _result(spline, equilibrium, k0, material, stats, tic):
-    q = material.q
-    report = stability_report(equilibrium, material)
-    total = equilibrium.length
-    moment = moment_residual(equilibrium.lengths, equilibrium.angles(), k0, material.EI, q)
+    One node-angle gradient gives both the curvature residual and the moment
+    residual; the stability report is reused when the strategy already has it.
+    """
+    spline = problem.spline
+    lengths = equilibrium.lengths
+    grad = gradient_angles(lengths, equilibrium.angles(), k0, material.EI, material.q)
+    moments = np.cumsum(grad[::-1])[::-1]          # dE_p/dk_j / l_j
+    moment = float(np.max(np.abs(moments)))
+    if problem.stability == "none":
+        report = None
+    elif report is None:
+        report = stability_report(equilibrium, material)
     dist = np.linalg.norm(equilibrium.nodes() - spline.nodes(), axis=1)
-    stats = dict(stats)
-    stats.update(shape_rms=float(np.sqrt(np.mean(dist**2))), moment_residual=moment,
-                 relative_moment_residual=moment / (q * total**2 + material.EI / total),
-                 min_pivot=report.min_pivot, wall_time=time.perf_counter() - tic)
+    out = {"success": True, "solve_time": 0.0}
+    out.update(stats)
+    out.update(shape_rms=float(np.sqrt(np.mean(dist**2))), moment_residual=moment,
+               relative_moment_residual=moment / moment_scale(lengths, material.EI, material.q),
+               bounded=problem.bounded, wall_time=time.perf_counter() - tic)
+    if report is not None:
+        out["min_pivot"] = report.min_pivot
     return InverseResult(
         rest_curvatures=k0, equilibrium=equilibrium,
-        residual=float(np.max(np.abs(gradient(equilibrium, k0, material)))),
-        stable=report.stable, min_eigenvalue=report.min_eigenvalue,
-        critical_stiffness=report.critical_stiffness, shape_error=float(dist.max()),
-        material=material, stats=stats)
+        residual=float(np.max(np.abs(lengths * moments))),
+        stable=None if report is None else report.stable,
+        min_eigenvalue=None if report is None else report.min_eigenvalue,
+        critical_stiffness=None if report is None else report.critical_stiffness,
+        shape_error=float(dist.max()), material=material, stats=out)
 
 
 def _closed_stats(status="closed form"):
     return {"method": Method.CLOSED_FORM.value, "solver": "closed-form", "status": status,
-            "iterations": 0, "build_time": 0.0}
+            "success": True, "iterations": 0, "build_time": 0.0, "solve_time": 0.0}
 
 
 _NO_SOFTEST = ("stiffness='softest': {what} is a stable equilibrium for every EI > 0 within "
@@ -240,7 +190,7 @@ def _softest_exact(spline, q, rest, curv, ei_bounds, margin):
 def inverse_statics(spline, material, *, rest_curvature_bounds=None, curvature_bounds=None,
                     stability="check", stiffness="given", method="auto",
                     stiffness_bounds=None, smoothness=0.0, tangent_weight=1.0,
-                    stability_margin=0.01, shape_tolerance=0.0):
+                    stability_margin=0.01, shape_tolerance=0.0, options=None):
     """Rest curvatures whose stable equilibrium is (closest to) the sketch.
 
     Parameters
@@ -252,21 +202,25 @@ def inverse_statics(spline, material, *, rest_curvature_bounds=None, curvature_b
     rest_curvature_bounds, curvature_bounds : (lo, hi), optional
         Bounds on ``k0`` and on the equilibrium's curvatures ``k`` (1/length):
         scalars or shape (N,) arrays, None or +-inf for open sides.
-    stability : {"check", "enforce"}
-        Report stability, or constrain the NLP to ``EI >= (1+m) EI_c``.
+    stability : {"check", "enforce", "none"}
+        Report stability, or constrain the NLP to ``EI >= (1+m) EI_c``;
+        ``"none"``: the closed form without any stability analysis (no
+        bounds, ``stiffness="given"``; ``stable`` and the eigenvalues are None).
     stiffness : {"given", "softest"}
         ``"softest"``: the least EI in ``stiffness_bounds`` whose equilibrium is
         stable with margin ``m`` (always enforced). With ``shape_tolerance = 0``
         the sketch must stay the equilibrium (O(N) closed form: ``(1+m) EI_c``
         without bounds); with ``shape_tolerance > 0`` an NLP minimises EI subject
         to ``rms node error <= shape_tolerance``.
-    method : {"auto", "closed-form", "nlp-angles", "nlp-curvature", "nlp-reduced"}
+    method : {"auto", "closed-form", "nlp-angles", "nlp-curvature", "nlp-reduced", "scipy"}
         ``"auto"``: the closed form when it satisfies every bound (and the
         stability requirement), else ``"nlp-angles"``. ``"nlp-reduced"`` (rest
         curvatures eliminated, dense SQP; ``stability="check"`` and
         ``stiffness="given"`` only) is the fastest for small N but is not
         chosen automatically: on some sketches it finds a worse local optimum
-        than ``"nlp-angles"`` (docs/statics.md).
+        than ``"nlp-angles"`` (docs/statics.md). ``"scipy"``: the problem of
+        ``"nlp-curvature"`` solved by scipy.optimize (the baseline; same
+        restrictions as ``"nlp-reduced"``; needs scipy).
     stiffness_bounds : (float, float), optional
         ``(EI_min, EI_max)`` for ``stiffness="softest"``; default ``(0, inf)``.
     smoothness : float
@@ -280,6 +234,8 @@ def inverse_statics(spline, material, *, rest_curvature_bounds=None, curvature_b
         ``m >= 0``: see the module docstring.
     shape_tolerance : float
         rms node error allowed with ``stiffness="softest"`` (length units).
+    options : SolverOptions, optional
+        Overrides of the solvers' options (part of the solver cache key).
 
     Returns
     -------
@@ -295,117 +251,124 @@ def inverse_statics(spline, material, *, rest_curvature_bounds=None, curvature_b
         The solver did not converge.
     """
     tic = time.perf_counter()
-    if not isinstance(spline, ArcSpline):
-        raise InputError(f"spline: expected an ArcSpline, got {type(spline).__name__}")
-    stab = V.choice("stability", stability, ("check", "enforce"))
-    stiff = V.choice("stiffness", stiffness, ("given", "softest"))
-    meth = V.choice("method", method, ("auto",) + tuple(m.value for m in Method))
-    _check_material(material, need_EI=stiff == "given")
-    V.scales(spline.lengths, material.EI if stiff == "given" else None, material.q)
-    n = spline.n_segments
-    rest = _bounds("rest_curvature_bounds", rest_curvature_bounds, n)
-    curv = _bounds("curvature_bounds", curvature_bounds, n)
-    w = V.real_scalar("smoothness", smoothness, nonnegative=True)
-    wt = V.real_scalar("tangent_weight", tangent_weight, nonnegative=True)
-    margin = V.real_scalar("stability_margin", stability_margin, nonnegative=True)
-    tol = V.real_scalar("shape_tolerance", shape_tolerance, nonnegative=True)
-    if stiff == "given" and stiffness_bounds is not None:
-        raise InputError("stiffness_bounds: only meaningful with stiffness='softest'")
-    ei_bounds = _stiffness_bounds(stiffness_bounds)
-    q = material.q
-    k = spline.curvatures
-    bounded = rest[2] or curv[2]
-
-    if stiff == "given":
-        EI = material.EI
-        k0 = equilibrium_rest_curvatures(spline, EI, q)
-        violations = []
-        if _violation(k0, rest[0], rest[1]) > 0:
-            violations.append("the closed-form rest curvatures violate rest_curvature_bounds")
-        if _violation(k, curv[0], curv[1]) > 0:
-            violations.append("the sketch's curvatures violate curvature_bounds")
-        if stab == "enforce":
-            ec = critical_stiffness(spline, material.rhoS, material.g)
-            if not EI >= (1.0 + margin) * ec or ec == np.inf:
-                violations.append(f"the sketch is not stable with margin {margin} "
-                                  f"(EI = {EI:.6g} < (1+m) EI_c = {(1 + margin) * ec:.6g})")
-        if meth == Method.CLOSED_FORM.value and violations:
-            raise InfeasibleError(f"method='closed-form': {'; '.join(violations)}; "
-                                  "use method='auto' or an NLP formulation")
-        if meth in ("auto", Method.CLOSED_FORM.value) and not violations:
-            return _result(spline, spline, k0, material, _closed_stats(), tic)
-        flags = Flags(stability=stab == "enforce", curvature_bounds=curv[2])
-        start = {"angles": _clipped_angles(spline, curv), "EI": EI,
-                 "rest_curvatures": np.clip(k0, rest[0], rest[1])}
-        data_EI = EI
+    problem = InverseProblem.from_arguments(
+        spline, material, rest_curvature_bounds=rest_curvature_bounds,
+        curvature_bounds=curvature_bounds, stability=stability, stiffness=stiffness,
+        method=method, stiffness_bounds=stiffness_bounds, smoothness=smoothness,
+        tangent_weight=tangent_weight, stability_margin=stability_margin,
+        shape_tolerance=shape_tolerance, options=options)
+    if problem.stiffness == "given":
+        direct, nlp = _given(problem)
     else:
-        if tol == 0.0:
-            EI, _ = _softest_exact(spline, q, rest, curv, ei_bounds, margin)
-            if meth in ("auto", Method.CLOSED_FORM.value):
-                k0 = equilibrium_rest_curvatures(spline, EI, q)
-                return _result(spline, spline, k0, material.with_EI(EI),
-                               _closed_stats("softest, sketch kept"), tic)
-            # NLP with the shape fixed: start from the plain critical stiffness
+        direct, nlp = _softest(problem)
+    if direct is not None:
+        k0, mat, stats, report = direct
+        return _finish(problem, problem.spline, k0, mat, stats, tic, report)
+    return _solve_nlp(problem, *nlp, tic)
+
+
+def _given(problem):
+    """The closed form when it meets every requirement, else the NLP to solve."""
+    spline, material, meth = problem.spline, problem.material, problem.method
+    rest, curv = problem.rest, problem.curvature
+    if problem.stability == "none":
+        k0, report = equilibrium_rest_curvatures(spline, material.EI, material.q), None
+    else:
+        # k0 and the stability report from one evaluation of the moments
+        k0, report = closed_form_with_stability(spline, material)
+    violations = []
+    if violation(k0, *rest) > 0:
+        violations.append("the closed-form rest curvatures violate rest_curvature_bounds")
+    if violation(spline.curvatures, *curv) > 0:
+        violations.append("the sketch's curvatures violate curvature_bounds")
+    if problem.stability == "enforce":
+        ec, m = report.critical_stiffness, problem.margin
+        if not material.EI >= (1.0 + m) * ec or ec == np.inf:
+            violations.append(f"the sketch is not stable with margin {m} "
+                              f"(EI = {material.EI:.6g} < (1+m) EI_c = {(1 + m) * ec:.6g})")
+    if meth == Method.CLOSED_FORM.value and violations:
+        raise InfeasibleError(f"method='closed-form': {'; '.join(violations)}; "
+                              "use method='auto' or an NLP formulation")
+    if meth in ("auto", Method.CLOSED_FORM.value) and not violations:
+        return (k0, material, _closed_stats(), report), None
+    flags = Flags(stability=problem.stability == "enforce",
+                  curvature_bounds=problem.curvature_bounded)
+    start = {"angles": _clipped_angles(spline, curv), "EI": material.EI,
+             "rest_curvatures": np.clip(k0, *rest)}
+    return None, (flags, start, material.EI)
+
+
+def _softest(problem):
+    """The least stiffness: closed form when the sketch is kept, else the NLP."""
+    spline, material, meth = problem.spline, problem.material, problem.method
+    rest, curv, tol, ei_bounds = (problem.rest, problem.curvature, problem.shape_tolerance,
+                                  problem.stiffness_bounds)
+    q, margin = problem.q, problem.margin
+    if tol == 0.0:
+        EI, _ = _softest_exact(spline, q, rest, curv, ei_bounds, margin)
+        if meth in ("auto", Method.CLOSED_FORM.value):
+            mat = material.with_EI(EI)
+            k0, report = closed_form_with_stability(spline, mat)
+            return (k0, mat, _closed_stats("softest, sketch kept"), report), None
+        # NLP with the shape fixed: start from the plain critical stiffness
+        ec = critical_stiffness(spline, material.rhoS, material.g)
+        guess = min(max((1.0 + margin) * ec, ei_bounds[0], 1e-300), ei_bounds[1])
+    else:
+        if meth == Method.CLOSED_FORM.value:
+            raise InputError("method='closed-form': shape_tolerance > 0 needs an NLP "
+                             f"formulation, got shape_tolerance={tol}")
+        try:
+            guess, _ = _softest_exact(spline, q, rest, curv, ei_bounds, margin)
+        except (InfeasibleError, InputError):
             ec = critical_stiffness(spline, material.rhoS, material.g)
-            guess = min(max((1.0 + margin) * ec, ei_bounds[0], 1e-300), ei_bounds[1])
-        else:
-            if meth == Method.CLOSED_FORM.value:
-                raise InputError("method='closed-form': shape_tolerance > 0 needs an NLP "
-                                 f"formulation, got shape_tolerance={tol}")
-            try:
-                guess, _ = _softest_exact(spline, q, rest, curv, ei_bounds, margin)
-            except (InfeasibleError, InputError):
-                ec = critical_stiffness(spline, material.rhoS, material.g)
-                guess = (1.0 + margin) * ec if ec > 0 else max(ei_bounds[0], 1.0)
-                guess = min(max(guess, ei_bounds[0]), ei_bounds[1])
-        if not guess > 0:
-            raise InputError("stiffness='softest': no positive reference stiffness; give "
-                             "stiffness_bounds=(EI_min, EI_max) with EI_min > 0")
-        data_EI = EI = guess
-        flags = Flags(stability=True, softest=True, shape_constraint=tol > 0,
-                      curvature_bounds=curv[2] and tol > 0)
-        start = {"angles": spline.angles() if tol == 0 else _clipped_angles(spline, curv),
-                 "EI": EI, "rest_curvatures": np.clip(
-                     equilibrium_rest_curvatures(spline, EI, q), rest[0], rest[1])}
-    reducible = not (flags.stability or flags.softest)
-    if meth == Method.NLP_REDUCED.value and not reducible:
-        raise InputError("method='nlp-reduced': supports stability='check' and stiffness='given' "
-                         f"only, got stability={stab!r}, stiffness={stiff!r}; use "
-                         "method='nlp-angles'")
-    data = ProblemData(lengths=spline.lengths, target=spline.nodes(),
-                       target_angles=spline.angles(), theta0=spline.theta0,
-                       EI=data_EI, q=q, rest_bounds=rest[:2], curvature_bounds=curv[:2],
-                       stiffness_bounds=ei_bounds, smoothness=w, tangent_weight=wt,
-                       margin=margin, shape_tolerance=tol)
+            guess = (1.0 + margin) * ec if ec > 0 else max(ei_bounds[0], 1.0)
+            guess = min(max(guess, ei_bounds[0]), ei_bounds[1])
+    if not guess > 0:
+        raise InputError("stiffness='softest': no positive reference stiffness; give "
+                         "stiffness_bounds=(EI_min, EI_max) with EI_min > 0")
+    flags = Flags(stability=True, softest=True, shape_constraint=tol > 0,
+                  curvature_bounds=problem.curvature_bounded and tol > 0)
+    start = {"angles": spline.angles() if tol == 0 else _clipped_angles(spline, curv),
+             "EI": guess, "rest_curvatures": np.clip(
+                 equilibrium_rest_curvatures(spline, guess, q), *rest)}
+    return None, (flags, start, guess)
+
+
+def _solve_nlp(problem, flags, start, data_EI, tic):
+    """Build (or reuse) the formulation, solve, polish ``k0``, verify, build the result."""
+    from .formulations import get_formulation
+
+    meth = problem.method
     # auto keeps nlp-angles: nlp-reduced is faster at small N but finds worse local
     # optima on some sketches and depends on earlier solves (docs/statics.md)
-    form_name = Method.NLP_ANGLES.value if meth == "auto" else meth
-    form, built, sol = _solve_nlp(form_name, n, flags, data, start, q)
-    mat = material.with_EI(sol.EI)
+    name = Method.NLP_ANGLES.value if meth == "auto" else meth
+    if name in (Method.NLP_REDUCED.value, Method.SCIPY.value) and (flags.stability or flags.softest):
+        raise InputError(f"method={name!r}: supports stability='check' and stiffness='given' "
+                         f"only, got stability={problem.stability!r}, "
+                         f"stiffness={problem.stiffness!r}; use method='nlp-angles'")
+    q, spline, rest, curv = problem.q, problem.spline, problem.rest, problem.curvature
+    data = problem.data(data_EI)
+    form, built = get_formulation(name, problem.n, flags, problem.options)
+    if name != Method.NLP_REDUCED.value and not flags.softest:
+        start = _equilibrium_start(spline, start, q)
+    sol = form.solve(data, start)
+    mat = problem.material.with_EI(sol.EI)
     equilibrium = ArcSpline.from_angles(spline.lengths, sol.angles, spline.origin)
-    nlp_res = moment_residual(spline.lengths, sol.angles, sol.rest_curvatures, sol.EI, q)
     # polish: the rest curvatures that make the NLP's shape an exact equilibrium,
     # then rounding-level bound violations (<= 1e-12 relative) snapped onto the bound
     k0 = _snap(equilibrium_rest_curvatures(equilibrium, sol.EI, q), rest, equilibrium.length)
     stats = dict(sol.stats)
-    stats.update(build_time=form.build_time if built else 0.0, bounded=bounded,
-                 nlp_moment_residual=nlp_res, polish_change=float(np.max(np.abs(k0 - sol.rest_curvatures))),
-                 bound_violation=max(_violation(k0, rest[0], rest[1]),
-                                     _violation(equilibrium.curvatures, curv[0], curv[1])),
+    stats.update(build_time=form.build_time if built else 0.0,
+                 nlp_moment_residual=sol.stats["moment_residual"],
+                 polish_change=float(np.max(np.abs(k0 - sol.rest_curvatures))),
+                 bound_violation=max(violation(k0, *rest),
+                                     violation(equilibrium.curvatures, *curv)),
                  objective=sol.objective)
-    result = _result(spline, equilibrium, k0, mat, stats, tic)
-    if flags.softest and ei_bounds[0] == 0.0 and result.critical_stiffness == 0.0:
+    result = _finish(problem, equilibrium, k0, mat, stats, tic)
+    if flags.softest and problem.stiffness_bounds[0] == 0.0 and result.critical_stiffness == 0.0:
         # the NLP only drove EI towards 0: no least EI exists (as with shape_tolerance = 0)
         raise InputError(_NO_SOFTEST.format(what="a shape within shape_tolerance of the sketch"))
     return result
-
-
-def _solve_nlp(name, n, flags, data, start, q):
-    """Build (or reuse) formulation ``name`` and solve; the start as it needs it."""
-    form, built = get_formulation(name, n, flags)
-    if name != Method.NLP_REDUCED.value and not flags.softest:
-        start = _equilibrium_start(data, start, q)
-    return form, built, form.solve(data, start)
 
 
 def _snap(k0, rest, length):

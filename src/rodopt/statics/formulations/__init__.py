@@ -11,27 +11,33 @@
 from functools import lru_cache
 
 from ...errors import InputError
+from ...options import DEFAULT as DEFAULT_OPTIONS
 from .angles import AngleNLP
-from .base import IPOPT_DEFAULTS, Flags, Formulation, Method, NLPSolution, ProblemData
+from .base import (IPOPT_DEFAULTS, SQP_DEFAULTS, Flags, Formulation, Method, NLPSolution,
+                   ProblemData)
 from .curvature import CurvatureNLP
-from .reduced import SQP_DEFAULTS, ReducedNLP
+from .reduced import ReducedNLP
+from .scipy import ScipyCurvatureNLP
 
 __all__ = [
     "Method", "Flags", "ProblemData", "NLPSolution", "Formulation", "CurvatureNLP",
-    "AngleNLP", "ReducedNLP", "get_formulation", "clear_cache", "IPOPT_DEFAULTS", "SQP_DEFAULTS",
+    "AngleNLP", "ReducedNLP", "ScipyCurvatureNLP", "get_formulation", "clear_cache", "IPOPT_DEFAULTS", "SQP_DEFAULTS",
 ]
 
 _CLASSES = {Method.NLP_ANGLES: AngleNLP, Method.NLP_CURVATURE: CurvatureNLP,
-            Method.NLP_REDUCED: ReducedNLP}
+            Method.NLP_REDUCED: ReducedNLP, Method.SCIPY: ScipyCurvatureNLP}
 
 
 @lru_cache(maxsize=32)
-def _cached(method, n, flags):
-    return _CLASSES[method](n, flags)
+def _cached(method, n, flags, options):
+    return _CLASSES[method](n, flags, options)
 
 
-def get_formulation(method, n, flags):
-    """The compiled formulation for ``(method, N, flags)``, built on first use.
+def get_formulation(method, n, flags, options=None):
+    """The compiled formulation for ``(method, N, flags, options)``, built on first use.
+
+    ``options`` is a :class:`rodopt.SolverOptions` (default: none overridden);
+    it is part of the cache key, so different options get their own solver.
 
     Returns
     -------
@@ -41,12 +47,13 @@ def get_formulation(method, n, flags):
     method = Method(method)
     if method not in _CLASSES:
         raise InputError(f"method: {method.value!r} is not an NLP formulation")
-    if method is Method.NLP_CURVATURE and flags.curvature_bounds:
+    options = DEFAULT_OPTIONS if options is None else options
+    if method in (Method.NLP_CURVATURE, Method.SCIPY) and flags.curvature_bounds:
         # curvatures are variables there: their bounds need no rows (one cache entry)
         flags = Flags(stability=flags.stability, softest=flags.softest,
                       shape_constraint=flags.shape_constraint)
     before = _cached.cache_info().misses
-    form = _cached(method, int(n), flags)
+    form = _cached(method, int(n), flags, options)
     return form, _cached.cache_info().misses > before
 
 

@@ -64,8 +64,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from ...energy import (gradient_angles, hessian_angles)
-from ..forward import moment_residual
-from ...errors import InfeasibleError, SolverError
+from ..forward import check_equilibrium
+from ...errors import InfeasibleError, InputError, SolverError
+from ...options import DEFAULT as DEFAULT_OPTIONS
+from ...options import SolverOptions
 
 __all__ = [
     "Method",
@@ -74,6 +76,7 @@ __all__ = [
     "NLPSolution",
     "Formulation",
     "IPOPT_DEFAULTS",
+    "SQP_DEFAULTS",
 ]
 
 #: IPOPT options every formulation starts from (copied, never mutated).
@@ -102,6 +105,33 @@ IPOPT_DEFAULTS = {
     "calc_lam_p": False,
 }
 
+#: Options of the SQP behind ``nlp-reduced``: exact Hessian, qpOASES dense active
+#: set for the QPs. The rows and the objective are O(1) (dimensionless rest
+#: curvatures ``k0 L``, positions in units of L): it stops at primal infeasibility
+#: 1e-12 and Lagrangian gradient 1e-10, the floor the dense QPs reach (one more
+#: digit stalls with steps ~1e-11; the objective is then exact to ~1e-20).
+#: ``min_step_size`` 1e-16 lets those last steps through instead of stopping
+#: with "Search_Direction_Becomes_Too_Small".
+SQP_DEFAULTS = {
+    "qpsol": "qpoases",
+    "qpsol_options": {"printLevel": "none", "sparse": False, "error_on_fail": False},
+    "tol_pr": 1e-12,
+    "tol_du": 1e-10,
+    "min_step_size": 1e-16,
+    # converged solves took 3 to 25 iterations on 81 bounded problems (real sketches,
+    # random rods): fail fast, then `auto` hands over to IPOPT
+    "max_iter": 30,
+    "calc_lam_p": False,
+    "print_header": False,
+    "print_iteration": False,
+    "print_status": False,
+    "print_time": False,
+}
+
+
+#: Default options of each plugin when a formulation is solved by another one.
+_DEFAULTS_OF = {"ipopt": lambda: IPOPT_DEFAULTS, "sqpmethod": lambda: SQP_DEFAULTS}
+
 _SUCCESS = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 _INFEASIBLE = ("Infeasible_Problem_Detected",)
 
@@ -113,6 +143,7 @@ class Method(str, enum.Enum):
     NLP_CURVATURE = "nlp-curvature"
     NLP_ANGLES = "nlp-angles"
     NLP_REDUCED = "nlp-reduced"
+    SCIPY = "scipy"
 
 
 @dataclass(frozen=True)
@@ -237,16 +268,26 @@ class Formulation:
     plugin = "ipopt"
     defaults = IPOPT_DEFAULTS
 
-    def __init__(self, n, flags, ipopt_options=None):
+    def __init__(self, n, flags, options=None):
         ca = _sx()
         self.n = int(n)
         self.flags = flags
+        self.options = DEFAULT_OPTIONS if options is None else options
+        if not isinstance(self.options, SolverOptions):
+            raise InputError(f"options: expected a rodopt.SolverOptions, got {type(self.options).__name__}")
+        own_plugin = self.plugin
+        self.plugin = self.options.nlp_solver or own_plugin
+        self.symbolic = self.options.symbolic or self.symbolic
+        defaults = self.defaults if self.plugin == own_plugin else _DEFAULTS_OF[self.plugin]()
+        opts = self.options.casadi_options(self.plugin, defaults)
+        if self.plugin == "sqpmethod":
+            self.solver_label = f"sqpmethod/{opts.get('qpsol', 'qpoases')}"
+        elif self.plugin != own_plugin:
+            self.solver_label = self.plugin
         start = time.perf_counter()
         self._S = getattr(ca, self.symbolic)
         self._p = self._S.sym("p", 4 * self.n + 9)
         x, f, g = self._build()
-        opts = dict(self.defaults)
-        opts.update(ipopt_options or {})
         self._recipe = (f"{self.name.replace('-', '_')}_{self.n}",
                         {"x": x, "p": self._p, "f": f, "g": g}, opts)
         self._solver = self._nlpsol(*self._recipe)
@@ -371,12 +412,9 @@ class Formulation:
         stats["violation_by_row"] = dict(zip(self.constraint_layout, rows.tolist()))
         angles, k0, EI = self._extract(data, xopt)
         # IPOPT's row scaling hides the physical residual: check it in N m
-        res = moment_residual(data.lengths, angles, k0, EI, data.q)
-        stats["moment_residual"] = res
-        if not res <= 1e-8 * (data.q * data.length**2 + EI / data.length):
-            raise SolverError(
-                f"{self.name}: {self.solver_label} reports {raw['return_status']} but the equilibrium "
-                f"residual max |dE_p/dk|/l is {res:.3g} N m (> 1e-8 (q L^2 + EI/L))", stats)
+        stats["moment_residual"] = check_equilibrium(
+            f"{self.name}: {self.solver_label}", raw["return_status"], data.lengths, angles, k0,
+            EI, data.q, stats)
         return NLPSolution(angles=angles, rest_curvatures=k0, EI=EI,
                            objective=float(out["f"]), stats=stats)
 

@@ -7,33 +7,9 @@ from ...moments import rotated_moments
 from ..._quiet import LineFilter
 from .base import Formulation, _column, _sx
 from ...errors import InfeasibleError, InputError, SolverError
-from .base import Method, _stack_blocks
+from .base import SQP_DEFAULTS, Method, _stack_blocks
 
-__all__ = ["ReducedNLP", "SQP_DEFAULTS"]
-
-
-#: Options of the SQP behind ``nlp-reduced``: exact Hessian, qpOASES dense active
-#: set for the QPs. The rows and the objective are O(1) (dimensionless rest
-#: curvatures ``k0 L``, positions in units of L): it stops at primal infeasibility
-#: 1e-12 and Lagrangian gradient 1e-10, the floor the dense QPs reach (one more
-#: digit stalls with steps ~1e-11; the objective is then exact to ~1e-20).
-#: ``min_step_size`` 1e-16 lets those last steps through instead of stopping
-#: with "Search_Direction_Becomes_Too_Small".
-SQP_DEFAULTS = {
-    "qpsol": "qpoases",
-    "qpsol_options": {"printLevel": "none", "sparse": False, "error_on_fail": False},
-    "tol_pr": 1e-12,
-    "tol_du": 1e-10,
-    "min_step_size": 1e-16,
-    # converged solves took 3 to 25 iterations on 81 bounded problems (real sketches,
-    # random rods): fail fast, then `auto` hands over to IPOPT
-    "max_iter": 30,
-    "calc_lam_p": False,
-    "print_header": False,
-    "print_iteration": False,
-    "print_status": False,
-    "print_time": False,
-}
+__all__ = ["ReducedNLP"]
 
 
 #: qpOASES prints its licence banner (through ``sys.stdout``) when it is built.

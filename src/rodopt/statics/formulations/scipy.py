@@ -2,7 +2,7 @@ r"""The ``scipy`` formulation: constrained inverse statics with scipy.optimize.
 
 What a careful user would write without CasADi/IPOPT: the variables,
 objective, constraints and scaling of ``nlp-curvature``
-(:class:`rodopt.nlp.CurvatureNLP`), handed to ``scipy.optimize.minimize``
+(:class:`rodopt.statics.formulations.curvature.CurvatureNLP`), handed to ``scipy.optimize.minimize``
 (``SLSQP`` or ``trust-constr``) with *exact* first and second derivatives from
 rodopt's own formulas, so that a comparison with the IPOPT formulations is one
 of formulations and solvers, not of derivative quality.
@@ -43,25 +43,21 @@ scipy is imported when a solve runs; it is the optional extra ``rodopt[bench]``.
 """
 
 import time
-from dataclasses import dataclass, field
 
 import numpy as np
 
-from ... import _validate as V
-from ...energy import (equilibrium_rest_curvatures, gradient, hessian, hessian_to_curvatures,
+from ...energy import (gradient, hessian, hessian_to_curvatures,
                      lever_arms)
-from ...errors import InfeasibleError, InputError, SolverError
+from ...errors import InputError, SolverError
 from ...geometry import ArcSpline, node_angles
 from ...material import Material
 from ...moments import rotated_moments
-from .base import NLPSolution, ProblemData
+from ...options import DEFAULT as DEFAULT_OPTIONS
+from ...options import SolverOptions
+from ..forward import check_equilibrium
+from .base import Flags, Method, NLPSolution
 
-__all__ = ["SOLVERS", "ScipyOptions", "ScipyCurvatureNLP", "inverse_statics_scipy",
-           "objective_angles", "equilibrium_hessian_contraction", "fit_lengths_scipy"]
-
-#: scipy.optimize.minimize methods supported.
-SOLVERS = ("SLSQP", "trust-constr")
-
+__all__ = ["ScipyCurvatureNLP", "objective_angles", "equilibrium_hessian_contraction"]
 
 def _scipy_optimize():
     try:
@@ -72,36 +68,12 @@ def _scipy_optimize():
     return optimize
 
 
-@dataclass(frozen=True)
-class ScipyOptions:
-    """Settings of the scipy formulation.
+class _Settings:
+    """The scipy fields of a :class:`SolverOptions`, by short names."""
 
-    Attributes
-    ----------
-    solver : {"SLSQP", "trust-constr"}
-        ``scipy.optimize.minimize`` method. SLSQP takes exact gradients and
-        Jacobians and builds its own quasi-Newton Hessian; trust-constr also
-        takes the exact Hessians of the objective and the constraints.
-    tol : float
-        SLSQP ``ftol`` / trust-constr ``gtol`` (and ``xtol`` / 100).
-    max_iter : int
-    options : dict
-        Extra ``options`` for ``minimize`` (copied).
-    """
-
-    solver: str = "SLSQP"
-    tol: float = 1e-12
-    max_iter: int = 1000
-    options: dict = field(default_factory=dict)
-
-    def __post_init__(self):
-        V.choice("solver", self.solver, SOLVERS)
-        V.real_scalar("tol", self.tol, positive=True)
-        if isinstance(self.max_iter, bool) or not isinstance(self.max_iter, int) or self.max_iter < 1:
-            raise InputError(f"max_iter: expected a positive integer, got {self.max_iter!r}")
-        if not isinstance(self.options, dict):
-            raise InputError(f"options: expected a dict, got {self.options!r}")
-        object.__setattr__(self, "options", dict(self.options))
+    def __init__(self, options):
+        self.solver, self.tol, self.max_iter = (options.scipy_solver, options.scipy_tol,
+                                                options.scipy_max_iter)
 
 
 # ---------------------------------------------------------------------------
@@ -227,26 +199,36 @@ def _suffix2(matrix):
 # the formulation
 
 class ScipyCurvatureNLP:
-    """``scipy``: :class:`rodopt.nlp.CurvatureNLP`'s problem solved by scipy.optimize.
+    """``scipy``: :class:`CurvatureNLP`'s problem solved by scipy.optimize.
 
-    Same interface as :class:`rodopt.nlp.Formulation` (``solve(data, start)``
-    returns an :class:`rodopt.nlp.NLPSolution`; ``build_time`` is 0: nothing
-    is compiled). See the module docstring for the decision vector.
+    Same constructor and interface as
+    :class:`rodopt.statics.formulations.base.Formulation` (``solve(data,
+    start)`` returns an ``NLPSolution``; ``build_time`` is 0: nothing is
+    compiled). See the module docstring for the decision vector.
 
     Parameters
     ----------
     n : int
         Number of arcs N.
-    options : ScipyOptions, optional
+    flags : Flags
+        Only curvature bounds are offered (no stability rows, no softest EI).
+    options : SolverOptions, optional
+        ``scipy_solver``, ``scipy_tol`` and ``scipy_max_iter`` are used.
     """
 
-    name = "scipy"
+    name = Method.SCIPY.value
 
-    def __init__(self, n, options=None):
+    def __init__(self, n, flags=None, options=None):
         self.n = int(n)
-        self.options = ScipyOptions() if options is None else options
-        if not isinstance(self.options, ScipyOptions):
-            raise InputError(f"options: expected a ScipyOptions, got {type(self.options).__name__}")
+        self.flags = Flags() if flags is None else flags
+        if self.flags.stability or self.flags.softest:
+            raise InputError("method='scipy': supports rest_curvature_bounds, curvature_bounds and "
+                             "smoothness with stability='check' and stiffness='given'; use "
+                             "method='nlp-angles'")
+        self.options = DEFAULT_OPTIONS if options is None else options
+        if not isinstance(self.options, SolverOptions):
+            raise InputError(f"options: expected a rodopt.SolverOptions, got {type(self.options).__name__}")
+        self.solver_label = f"scipy-{self.options.scipy_solver}"
         self.build_time = 0.0
         self.nx, self.ng = 2 * self.n, self.n
 
@@ -349,13 +331,13 @@ class ScipyCurvatureNLP:
         lo = np.concatenate((data.curvature_bounds[0] * L, data.rest_bounds[0] * L))
         hi = np.concatenate((data.curvature_bounds[1] * L, data.rest_bounds[1] * L))
         z0 = np.clip(z0, lo, hi)
-        o = self.options
+        o = _Settings(self.options)
         tic = time.perf_counter()
         if o.solver == "SLSQP":
             bounds = list(zip(np.where(np.isfinite(lo), lo, None), np.where(np.isfinite(hi), hi, None)))
             res = opt.minimize(fun, z0, jac=True, method="SLSQP", bounds=bounds,
                                constraints=[{"type": "eq", "fun": cons, "jac": cons_jac}],
-                               options={"ftol": o.tol, "maxiter": o.max_iter, **o.options})
+                               options={"ftol": o.tol, "maxiter": o.max_iter})
             iterations = int(res.nit)
             ok = bool(res.success)
         else:
@@ -363,7 +345,7 @@ class ScipyCurvatureNLP:
             res = opt.minimize(fun, z0, jac=True, hess=hess, method="trust-constr",
                                bounds=opt.Bounds(lo, hi, keep_feasible=False), constraints=[con],
                                options={"gtol": o.tol, "xtol": o.tol * 1e-2,
-                                        "maxiter": o.max_iter, **o.options})
+                                        "maxiter": o.max_iter})
             iterations = int(res.nit)
             ok = bool(res.success) or res.status in (1, 2)
         wall = time.perf_counter() - tic
@@ -377,145 +359,7 @@ class ScipyCurvatureNLP:
                               f"{iterations} iterations)", stats)
         angles = self._angles(data, z)
         k0 = z[n:] / L
-        from ..forward import moment_residual
-
-        res_m = moment_residual(data.lengths, angles, k0, data.EI, data.q)
-        stats["moment_residual"] = res_m
-        if not res_m <= 1e-8 * (data.q * L**2 + data.EI / L):
-            raise SolverError(f"scipy: {o.solver} reports success but the equilibrium residual "
-                              f"max |dE_p/dk|/l is {res_m:.3g} N m (> 1e-8 (q L^2 + EI/L))", stats)
+        stats["moment_residual"] = check_equilibrium(f"scipy: {o.solver}", str(res.message),
+                                                     data.lengths, angles, k0, data.EI, data.q, stats)
         return NLPSolution(angles=angles, rest_curvatures=k0, EI=float(data.EI),
                            objective=float(res.fun), stats=stats)
-
-
-def _bounds(name, value, n):
-    if value is None:
-        return np.full(n, -np.inf), np.full(n, np.inf)
-    if isinstance(value, (str, bytes)) or not hasattr(value, "__len__") or len(value) != 2:
-        raise InputError(f"{name}: expected a (lower, upper) pair, got {value!r}")
-    out = []
-    for side, default in zip(value, (-np.inf, np.inf)):
-        arr = np.full(n, default) if side is None else np.array(side, dtype=float)
-        if arr.ndim == 0:
-            arr = np.full(n, float(arr))
-        if arr.shape != (n,) or np.isnan(arr).any():
-            raise InputError(f"{name}: expected scalars or shape ({n},) arrays without nan, "
-                             f"got {side!r}")
-        out.append(arr)
-    if (out[0] > out[1]).any():
-        j = int(np.argmax(out[0] > out[1]))
-        raise InfeasibleError(f"{name}: lower bound {out[0][j]} exceeds upper bound "
-                              f"{out[1][j]} at index {j}")
-    return out[0], out[1]
-
-
-def inverse_statics_scipy(spline, material, *, rest_curvature_bounds=None, curvature_bounds=None,
-                          smoothness=0.0, tangent_weight=1.0, options=None):
-    """Bounded inverse statics by the ``scipy`` formulation (stability is reported).
-
-    Same arguments and result as :func:`rodopt.inverse_statics` with
-    ``stability="check"``, ``stiffness="given"`` and an NLP method; starts
-    where the IPOPT formulations start (the forward-statics equilibrium of
-    the clipped closed-form rest curvatures, from the clipped sketch).
-
-    Returns
-    -------
-    InverseResult
-
-    Raises
-    ------
-    InputError, InfeasibleError, SolverError
-    """
-    from ..forward import forward_statics
-    from ..inverse import InverseResult
-    from ..stability import stability_report
-    from ..forward import moment_residual
-
-    tic = time.perf_counter()
-    if not isinstance(spline, ArcSpline):
-        raise InputError(f"spline: expected an ArcSpline, got {type(spline).__name__}")
-    if not isinstance(material, Material) or material.EI is None:
-        raise InputError(f"material: expected a rodopt.Material with EI set, got {material!r}")
-    n = spline.n_segments
-    rest = _bounds("rest_curvature_bounds", rest_curvature_bounds, n)
-    curv = _bounds("curvature_bounds", curvature_bounds, n)
-    w = V.real_scalar("smoothness", smoothness, nonnegative=True)
-    wt = V.real_scalar("tangent_weight", tangent_weight, nonnegative=True)
-    EI, q = material.EI, material.q
-    k0 = np.clip(equilibrium_rest_curvatures(spline, EI, q), *rest)
-    k = np.clip(spline.curvatures, *curv)
-    start_shape = ArcSpline(spline.lengths, k, spline.theta0, spline.origin)
-    try:
-        start_shape = forward_statics(spline.lengths, k0, material, spline.theta0, spline.origin,
-                                      initial=start_shape)
-    except SolverError:
-        pass
-    data = ProblemData(lengths=spline.lengths, target=spline.nodes(), target_angles=spline.angles(),
-                       theta0=spline.theta0, EI=EI, q=q, rest_bounds=rest, curvature_bounds=curv,
-                       smoothness=w, tangent_weight=wt)
-    form = ScipyCurvatureNLP(n, options)
-    sol = form.solve(data, {"angles": start_shape.angles(), "rest_curvatures": k0, "EI": EI})
-    equilibrium = ArcSpline.from_angles(spline.lengths, sol.angles, spline.origin)
-    polished = equilibrium_rest_curvatures(equilibrium, EI, q)
-    report = stability_report(equilibrium, material)
-    dist = np.linalg.norm(equilibrium.nodes() - spline.nodes(), axis=1)
-    viol = max(float(np.max(np.concatenate((rest[0] - polished, polished - rest[1], [0.0])))),
-               float(np.max(np.concatenate((curv[0] - equilibrium.curvatures,
-                                            equilibrium.curvatures - curv[1], [0.0])))))
-    moment = moment_residual(spline.lengths, equilibrium.angles(), polished, EI, q)
-    stats = dict(sol.stats)
-    stats.update(build_time=0.0, bounded=bool(np.isfinite(np.concatenate(rest + curv)).any()),
-                 nlp_moment_residual=sol.stats["moment_residual"], moment_residual=moment,
-                 polish_change=float(np.max(np.abs(polished - sol.rest_curvatures))),
-                 bound_violation=viol, objective=sol.objective,
-                 shape_rms=float(np.sqrt(np.mean(dist**2))), min_pivot=report.min_pivot,
-                 wall_time=time.perf_counter() - tic)
-    return InverseResult(rest_curvatures=polished, equilibrium=equilibrium,
-                         residual=float(np.max(np.abs(gradient(equilibrium, polished, material)))),
-                         stable=report.stable, min_eigenvalue=report.min_eigenvalue,
-                         critical_stiffness=report.critical_stiffness,
-                         shape_error=float(dist.max()), material=material, stats=stats)
-
-
-def fit_lengths_scipy(gates, angles, lower):
-    """Floating-tangents fit with fixed gate tangents by ``scipy.optimize.lsq_linear``.
-
-    The baseline of :func:`rodopt.fit_arcs` (``closed-form`` / ``nlp``): the
-    node positions ``x_i = x_0 + sum_{j<i} l_j c_j`` are linear in
-    ``z = (x_0, l)``, so the fit is the bounded linear least-squares problem
-    ``min |A z - p|^2``, ``l >= lower``, with the dense ``2(N+1) x (N+2)``
-    matrix ``A``, solved by BVLS.
-
-    Parameters
-    ----------
-    gates : ndarray, shape (N+1, 2)
-    angles : ndarray, shape (N+1,)
-        Gate tangent angles (unwrapped).
-    lower : ndarray, shape (N,)
-        Lower bounds of the lengths (positive).
-
-    Returns
-    -------
-    origin : ndarray, shape (2,)
-    lengths : ndarray, shape (N,)
-    stats : dict
-    """
-    opt = _scipy_optimize()
-    n = gates.shape[0] - 1
-    (p0, q0), = rotated_moments(angles[:-1], np.diff(angles), 0)
-    a = np.zeros((2 * (n + 1), n + 2))
-    a[0::2, 0] = 1.0
-    a[1::2, 1] = 1.0
-    below = np.tril(np.ones((n + 1, n)), -1)
-    a[0::2, 2:] = below * q0[None, :]
-    a[1::2, 2:] = below * p0[None, :]
-    lo = np.concatenate(([-np.inf, -np.inf], lower))
-    tic = time.perf_counter()
-    res = opt.lsq_linear(a, gates.ravel(), bounds=(lo, np.full(n + 2, np.inf)), method="bvls",
-                         tol=1e-14, lsq_solver="exact")
-    stats = {"solver": "scipy-lsq_linear-bvls", "status": str(res.message),
-             "success": bool(res.success), "iterations": int(res.nit),
-             "solve_time": time.perf_counter() - tic}
-    if not res.success:
-        raise SolverError(f"scipy fit: lsq_linear did not converge ({res.message})", stats)
-    return res.x[:2], np.maximum(res.x[2:], lower), stats
