@@ -47,8 +47,9 @@ def bench_forward(sizes, repeat):
     for n in sizes:
         s = wave(n)
         k0 = equilibrium_rest_curvatures(s, MAT.EI, MAT.q)
-        t, (out, info) = best(lambda: rodopt.forward_statics(s.lengths, k0, MAT, s.theta0,
-                                                             full_output=True), repeat)
+        t, fw = best(lambda: rodopt.forward_statics(s.lengths, k0, MAT, s.theta0,
+                                                    full_output=True), repeat)
+        out, info = fw.equilibrium, fw.stats
         err = float(np.max(np.linalg.norm(out.nodes() - s.nodes(), axis=1)))
         rows.append({"N": n, "forward_s": t, "newton_iterations": info["iterations"],
                      "round_trip_error": err, "relative_residual": info["relative_residual"]})

@@ -524,7 +524,7 @@ def test_result_is_frozen_and_stats_are_complete():
     fit = fit_arcs(ellipse(1.0, 0.5, 2.0).polyline(300), segments=8)
     with pytest.raises(AttributeError):
         fit.max_error = 0.0
-    for key in ("method", "segments", "time", "timings", "solver", "status", "iterations",
+    for key in ("method", "segments", "wall_time", "timings", "solver", "status", "iterations",
                 "gates", "tangents", "angles", "corners", "warnings", "rms_distance"):
         assert key in fit.stats
     assert fit.stats["gates"].shape == (9, 2) and not fit.stats["gates"].flags.writeable

@@ -90,8 +90,9 @@ def test_forward_statics_leaves_a_saddle():
     up = rodopt.ArcSpline(np.full(n, 1.0 / n), np.zeros(n), theta0=np.pi / 2)
     ec = rodopt.critical_stiffness(up, 1.0, 1.0)
     mat = rodopt.Material(EI=0.5 * ec, rhoS=1.0, g=1.0)
-    out, info = rodopt.forward_statics(up.lengths, np.zeros(n), mat, np.pi / 2, initial=up,
-                                       full_output=True)
+    fw = rodopt.forward_statics(up.lengths, np.zeros(n), mat, np.pi / 2, initial=up,
+                                full_output=True)
+    out, info = fw.equilibrium, fw.stats
     assert info["saddle_escapes"] >= 1
     assert rodopt.stability_report(out, mat).stable
     assert out.nodes()[-1, 1] < 0.9          # it buckled
@@ -104,7 +105,8 @@ def test_forward_statics_leaves_a_saddle():
 def test_forward_statics_soft_heavy_spring():
     n = 30
     mat = rodopt.Material(EI=0.01, rhoS=1.0)
-    out, info = rodopt.forward_statics(np.full(n, 1.0 / n), np.full(n, 6.0), mat, full_output=True)
+    fw = rodopt.forward_statics(np.full(n, 1.0 / n), np.full(n, 6.0), mat, full_output=True)
+    out, info = fw.equilibrium, fw.stats
     assert info["shifts"] > 0 and info["relative_residual"] <= 1e-12
     assert rodopt.stability_report(out, mat).stable
 

@@ -15,7 +15,6 @@ import pytest
 
 import rodopt
 from rodopt.bench import reference as ground_truth
-from rodopt.statics import eigen as fast_stability
 from rodopt.energy import equilibrium_rest_curvatures
 from rodopt.errors import RodoptError
 
@@ -184,8 +183,8 @@ def test_stiffness_within_1e6_of_critical(offset):
     assert res.stable == fast_report.stable == (offset > 0)
     assert np.sign(res.min_eigenvalue) == np.sign(offset)
     assert res.min_eigenvalue == pytest.approx(offset * ec, rel=1e-6)
-    eq, info = rodopt.forward_statics(sketch.lengths, res.rest_curvatures, mat, sketch.theta0,
-                                      initial=sketch, full_output=True)
+    eq = rodopt.forward_statics(sketch.lengths, res.rest_curvatures, mat, sketch.theta0,
+                                initial=sketch, full_output=True).equilibrium
     dist = np.max(np.abs(eq.nodes() - sketch.nodes()))
     if offset > 0:
         assert dist == 0.0            # the sketch is a (barely) stable equilibrium: Newton stays

@@ -221,43 +221,30 @@ def _ipopt_settings(mode, max_n, timer, progress):
     from .problems import MAT, TIGHT_IPOPT, _problem_data, bounded_case, bounded_errors
     from ..energy import equilibrium_rest_curvatures
     from ..geometry import ArcSpline
-    from ..statics.formulations import IPOPT_DEFAULTS, SQP_DEFAULTS, AngleNLP, CurvatureNLP, Flags, ReducedNLP
+    from ..options import SolverOptions
     from ..statics import forward_statics
+    from ..statics.formulations import Flags, get_formulation
 
-    class AngleSX(AngleNLP):
-        symbolic = "SX"
-
-    class CurvatureSX(CurvatureNLP):
-        symbolic = "SX"
-
-    class ReducedIpopt(ReducedNLP):
-        """``nlp-reduced``'s problem (and derivatives) solved by IPOPT instead of the SQP."""
-
-        plugin, defaults, solver_label = "ipopt", IPOPT_DEFAULTS, "ipopt"
-
-    class AngleSQP(AngleSX):
-        """``nlp-angles`` (banded, lifted) solved by the SQP with CasADi's sparse qrqp."""
-
-        plugin, solver_label = "sqpmethod", "sqpmethod/qrqp"
-        defaults = dict(SQP_DEFAULTS, qpsol="qrqp", qpsol_options={
-            "print_iter": False, "print_header": False, "print_info": False,
-            "error_on_fail": False})
-
-    # other solvers for the same problem (small N: dense SQP, QR-based QPs)
-    solvers = [("nlp-reduced/SX/sqp-qpoases", ReducedNLP), ("nlp-reduced/SX/ipopt", ReducedIpopt),
-               ("nlp-angles/SX/sqp-qrqp", AngleSQP)]
+    # other solvers for the same problem, by options (small N: dense SQP, QR-based QPs)
+    qrqp = {"qpsol": "qrqp", "qpsol_options": {"print_iter": False, "print_header": False,
+                                               "print_info": False, "error_on_fail": False}}
+    solvers = [("nlp-reduced/SX/sqp-qpoases", "nlp-reduced", SolverOptions()),
+               ("nlp-reduced/SX/ipopt", "nlp-reduced", SolverOptions(nlp_solver="ipopt")),
+               ("nlp-angles/SX/sqp-qrqp", "nlp-angles",
+                SolverOptions(nlp_solver="sqpmethod", symbolic="SX", sqp=qrqp))]
 
     settings = [
-        ("default", {}), ("limited-memory", {"ipopt.hessian_approximation": "limited-memory"}),
-        ("tight", TIGHT_IPOPT), ("monotone-mu", {"ipopt.mu_strategy": "monotone"}),
-        ("mumps-pivtol-1e-4", {"ipopt.mumps_pivtol": 1e-4}),
-        ("mumps-no-scaling", {"ipopt.mumps_scaling": 0, "ipopt.mumps_permuting_scaling": 0}),
+        ("default", {}), ("limited-memory", {"ipopt": {"hessian_approximation": "limited-memory"}}),
+        ("tight", {"ipopt": dict(TIGHT_IPOPT.ipopt)}),
+        ("monotone-mu", {"ipopt": {"mu_strategy": "monotone"}}),
+        ("mumps-pivtol-1e-4", {"ipopt": {"mumps_pivtol": 1e-4}}),
+        ("mumps-no-scaling", {"ipopt": {"mumps_scaling": 0, "mumps_permuting_scaling": 0}}),
     ]
     if mode == "full":   # code generation: minutes of C compilation, so full runs only, N = 30
-        settings.append(("jit", {"jit": True, "compiler": "shell",
-                                 "jit_options": {"flags": ["-O1"]}}))
-    forms = [("nlp-angles", AngleNLP, "MX"), ("nlp-angles", AngleSX, "SX"),
-             ("nlp-curvature", CurvatureNLP, "MX"), ("nlp-curvature", CurvatureSX, "SX")]
+        settings.append(("jit", {"casadi": {"jit": True, "compiler": "shell",
+                                            "jit_options": {"flags": ["-O1"]}}}))
+    forms = [("nlp-angles", "MX"), ("nlp-angles", "SX"), ("nlp-curvature", "MX"),
+             ("nlp-curvature", "SX")]
     sizes = (30, 300) if mode == "quick" else (30, 300, 1000)
     # the dense formulation's largest size per mode (SX build: 29 s at N = 300)
     dense_max = 30 if mode == "quick" else 300
@@ -272,7 +259,7 @@ def _ipopt_settings(mode, max_n, timer, progress):
                                            initial=spline).angles(),
                  "rest_curvatures": k0, "EI": MAT.EI}
         cases = []
-        for name, cls, sym in forms:
+        for name, sym in forms:
             if name == "nlp-curvature" and n > dense_max:
                 continue
             for label, opts in settings:
@@ -282,12 +269,12 @@ def _ipopt_settings(mode, max_n, timer, progress):
                     continue
                 if name == "nlp-curvature" and n > 100 and label not in ("default", "tight"):
                     continue
-                cases.append((f"{name}/{sym}/{label}", cls, opts))
+                cases.append((f"{name}/{sym}/{label}", name, SolverOptions(symbolic=sym, **opts)))
         if n <= 100:      # the dense SQP's Hessian graph grows as N^2; qrqp's QR too
-            cases += [(label, cls, {}) for label, cls in solvers]
-        for method, cls, opts in cases:
+            cases += solvers
+        for method, name, opts in cases:
             try:
-                form = cls(n, Flags(), opts)
+                form, _ = get_formulation(name, n, Flags(), opts)
                 if _BLAS[0]:
                     limit_blas_threads(_BLAS[0])
                 timing, sol = timer(lambda: form.solve(data, start))

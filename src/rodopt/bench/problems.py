@@ -92,7 +92,7 @@ class Fit:
             timing, res = timer(lambda: fit_arcs(points, tangents, method=method),
                                 clock=lambda r: r.stats["timings"]["solve"])
             spline = res.spline
-            total = res.stats["time"]
+            total = res.stats["wall_time"]
             timing = (timing[0], timer.first.stats.get("build_time", 0.0))
         dist = ground_truth.ellipse_distance(spline.sample(8 * n + 1))
         rms = float(np.sqrt(np.mean(np.sum((spline.nodes() - points) ** 2, axis=1))))

@@ -41,6 +41,7 @@ The spline starts at the fitted ``x_0`` (not at the first gate) with tangent
 turning and corners are described in :mod:`rodopt.polyline`.
 """
 
+import dataclasses
 import math
 import time
 from dataclasses import dataclass, field
@@ -54,6 +55,7 @@ from ..errors import InfeasibleError, InputError
 from .nlp import solve_bounded_linear, solve_refinement
 from ..geometry import ArcSpline
 from ..moments import rotated_moments
+from ..options import SolverOptions, thaw
 from .sketch import DEFAULT_CORNER_ANGLE, Sketch
 
 __all__ = [
@@ -67,6 +69,9 @@ __all__ = [
 
 #: Accepted values of ``method``.
 METHODS = ("auto", "closed-form", "paper", "nlp", "refine")
+#: Stats keys every result carries, with their values for a fit without a solver.
+_STATS_DEFAULTS = {"solver": "closed-form", "status": "solved", "success": True,
+                   "iterations": 0, "build_time": 0.0, "solve_time": 0.0}
 #: Largest number of arcs (the bounded fit NLP needs gigabytes beyond it).
 MAX_SEGMENTS = 1 << 14
 # largest N for the supplement's dense normal equations (0.13 GB)
@@ -142,13 +147,14 @@ class FitResult:
         the sketch between the neighbouring gates and vice versa.
     stats : dict
         ``method`` (formulation used), ``requested_method``, ``segments``,
-        ``time`` (s), ``timings`` (per phase), ``solver``, ``status``,
-        ``success``, ``iterations``, ``gates`` (N+1, 2), ``tangents`` (N+1, 2),
+        the keys every rodopt result has (``method``, ``solver``, ``status``,
+        ``success``, ``iterations``, ``build_time``, ``solve_time``,
+        ``wall_time`` in s), ``timings`` (per phase), ``gates`` (N+1, 2), ``tangents`` (N+1, 2),
         ``angles`` (N+1,), ``gate_s`` (N+1,), ``rms_distance`` (RMS distance
         from the sketch to the spline), ``sketch_length``, ``window``,
         ``corners`` (list of dict), ``warnings`` (list of str),
         ``lower_bounds`` (N,) or None, ``active_bounds`` (count),
-        ``build_time`` and ``solve_time`` (IPOPT formulations), ``start_method``
+        ``start_method``
         (refinement: the linear fit it started from),
         ``tolerance_search`` (list of (N, max_error)) when ``tolerance`` was given.
     """
@@ -157,6 +163,13 @@ class FitResult:
     rms_error: float
     max_error: float
     stats: dict
+
+    def to_dict(self):
+        """JSON-ready plain-Python representation (scalar stats only)."""
+        return {"spline": self.spline.to_dict(), "rms_error": self.rms_error,
+                "max_error": self.max_error,
+                "stats": {k: v for k, v in self.stats.items()
+                          if isinstance(v, (str, int, float, bool, type(None)))}}
 
 
 class _TooMuchTurning(InputError):
@@ -395,7 +408,7 @@ def _refine(gates, sketch, angles, lengths, origin, lower, max_curvature, option
 
 
 def fit_arcs(points, tangents=None, segments=None, *, tolerance=None, max_curvature=None,
-             min_length=None, method="auto", options=None):
+             min_length=None, method="auto", options=None, solver_options=None):
     """Fit a G1 arc spline to a sketch by floating tangents interpolation.
 
     Parameters
@@ -421,6 +434,9 @@ def fit_arcs(points, tangents=None, segments=None, *, tolerance=None, max_curvat
     method : {"auto", "closed-form", "paper", "nlp", "refine"}
         Formulation (module docstring).
     options : FitOptions, optional
+    solver_options : SolverOptions, optional
+        Its ``ipopt`` overrides are applied over ``options.ipopt`` (the ``nlp``
+        and ``refine`` fits); they are part of the solver cache key.
 
     Returns
     -------
@@ -441,6 +457,11 @@ def fit_arcs(points, tangents=None, segments=None, *, tolerance=None, max_curvat
     options = FitOptions() if options is None else options
     if not isinstance(options, FitOptions):
         raise InputError(f"options: expected a FitOptions, got {type(options).__name__}")
+    if solver_options is not None:
+        if not isinstance(solver_options, SolverOptions):
+            raise InputError(f"solver_options: expected a rodopt.SolverOptions, "
+                             f"got {type(solver_options).__name__}")
+        options = dataclasses.replace(options, ipopt={**options.ipopt, **thaw(solver_options.ipopt)})
     max_curvature = V.real_scalar("max_curvature", max_curvature, positive=True, allow_none=True)
     min_length = V.real_scalar("min_length", min_length, positive=True, allow_none=True)
     tolerance = V.real_scalar("tolerance", tolerance, positive=True, allow_none=True)
@@ -481,14 +502,19 @@ def fit_arcs(points, tangents=None, segments=None, *, tolerance=None, max_curvat
         else:
             result, history = _search(fit_n, tolerance, sketch.min_segments(split),
                                       options.max_segments)
-        result.stats["timings"]["sketch"] = t_sketch
-    result.stats["time"] = time.perf_counter() - t0
+    stats = dict(result.stats)
+    if tangents is None:
+        stats["timings"] = dict(stats["timings"], sketch=t_sketch)
     if history is not None:
-        result.stats["tolerance_search"] = history
+        stats["tolerance_search"] = history
+    for key, value in _STATS_DEFAULTS.items():
+        stats.setdefault(key, value)
+    stats["wall_time"] = time.perf_counter() - t0
     for key in ("gates", "tangents", "angles", "gate_s", "lower_bounds"):
-        if isinstance(result.stats.get(key), np.ndarray):
-            result.stats[key].flags.writeable = False
-    return result
+        if isinstance(stats.get(key), np.ndarray):
+            stats[key] = stats[key].copy()
+            stats[key].flags.writeable = False
+    return dataclasses.replace(result, stats=stats)
 
 
 def _search(fit_n, tolerance, first, max_segments):

@@ -344,9 +344,9 @@ def solve_scene(scene, *, progress=None):
             return (f"forward statics lands {err:.3g} m from the inverse equilibrium"
                     + ("" if err <= tol else f" (more than the tolerance {tol:.3g} m)"))
 
-        forward, fstats = clock.stage(
-            "verify", lambda: _verify_stage(scene, equilibrium, rest, used),
-            lambda r: describe(r[0]))
+        fw = clock.stage("verify", lambda: _verify_stage(scene, equilibrium, rest, used),
+                         lambda r: describe(r.equilibrium))
+        forward, fstats = fw.equilibrium, fw.stats
         err = np.hypot(*(forward.nodes() - equilibrium.nodes()).T)
         verify = {"max_error": float(err.max()), "rms_error": float(np.sqrt(np.mean(err**2))),
                   "tolerance": tol, "verified": bool(err.max() <= tol), "start": scene.verify.start,

@@ -17,6 +17,7 @@ Convergence: the bending-moment imbalance ``max_j |dE_p/dk_j| / l_j`` below
 """
 
 import time
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -27,7 +28,7 @@ from ..errors import InputError, SolverError
 from ..geometry import ArcSpline, node_angles
 from ..material import check_material
 
-__all__ = ["forward_statics", "newton_statics", "moment_residual", "moment_scale",
+__all__ = ["forward_statics", "ForwardResult", "newton_statics", "moment_residual", "moment_scale",
            "check_equilibrium", "RESIDUAL_TOL"]
 
 
@@ -183,11 +184,11 @@ def forward_statics(lengths, rest_curvatures, material, theta0=0.0, origin=(0.0,
         Stop when ``max_j |dE_p/dk_j|/l_j <= tol (q L^2 + EI/L)``.
     max_iter : int
     full_output : bool
-        Also return the Newton statistics.
+        Return a :class:`ForwardResult` (equilibrium and Newton statistics).
 
     Returns
     -------
-    ArcSpline, or (ArcSpline, dict) with ``full_output``.
+    ArcSpline, or ForwardResult with ``full_output``.
 
     Raises
     ------
@@ -213,6 +214,34 @@ def forward_statics(lengths, rest_curvatures, material, theta0=0.0, origin=(0.0,
     tic = time.perf_counter()
     angles, info = newton_statics(lengths, k0, material.EI, material.q,
                                   node_angles(lengths, start, theta0), tol=tol, max_iter=max_iter)
-    info["wall_time"] = time.perf_counter() - tic
+    wall = time.perf_counter() - tic
+    stats = {"method": "newton", "solver": "newton-tridiagonal", "status": "converged",
+             "success": True, "build_time": 0.0, "solve_time": wall, "wall_time": wall}
+    stats.update(info)
     out = ArcSpline.from_angles(lengths, angles, origin)
-    return (out, info) if full_output else out
+    return ForwardResult(equilibrium=out, stats=stats) if full_output else out
+
+
+@dataclass(frozen=True)
+class ForwardResult:
+    """Outcome of :func:`forward_statics` with ``full_output=True``.
+
+    Attributes
+    ----------
+    equilibrium : ArcSpline
+        The stable equilibrium reached.
+    stats : dict
+        The keys every rodopt result has (``method``, ``solver``, ``status``,
+        ``success``, ``iterations``, ``build_time``, ``solve_time``,
+        ``wall_time``), then ``moment_residual`` (N m), ``relative_residual``,
+        ``shifts`` (iterations with a Levenberg shift), ``saddle_escapes``.
+    """
+
+    equilibrium: ArcSpline
+    stats: dict = field(default_factory=dict)
+
+    def to_dict(self):
+        """JSON-ready plain-Python representation."""
+        return {"equilibrium": self.equilibrium.to_dict(),
+                "stats": {k: v for k, v in self.stats.items()
+                          if isinstance(v, (str, int, float, bool, type(None)))}}
