@@ -3,24 +3,18 @@
 Run: python benchmarks/accuracy.py  (needs mpmath; about a minute)
 
 1. Worst norm-wise relative error of energy, gradient and Hessian against the
-   mpmath quadrature oracle (tests/oracle.py) over random rods that mix
+   mpmath quadrature oracle (rodopt.bench.oracle) over random rods that mix
    ordinary, near-straight and straight arcs.
 2. Drift of the supplement's formulas (rodopt.paper) in float64 as k l -> 0,
    on a rod whose arcs all turn by the same phi, against the same oracle.
 """
 
-import pathlib
-import sys
-
 import numpy as np
 
-sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1] / "tests"))
-
-import oracle  # noqa: E402
-from oracle import mixed_rod  # noqa: E402
-
-import rodopt  # noqa: E402
-from rodopt import energy, paper  # noqa: E402
+import rodopt
+from rodopt import energy, paper
+from rodopt.bench import oracle
+from rodopt.bench.oracle import mixed_rod
 
 MAT = rodopt.Material(EI=0.37, rhoS=0.8, g=9.81)
 

@@ -9,8 +9,8 @@ import rodopt
 from rodopt import energy, paper
 from rodopt.moments import moments
 
-import oracle
-from oracle import mixed_rod
+from rodopt.bench import oracle
+from rodopt.bench.oracle import mixed_rod
 
 MAT = rodopt.Material(EI=0.37, rhoS=0.8, g=9.81)
 

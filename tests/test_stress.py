@@ -12,7 +12,7 @@ import rodopt
 from rodopt import energy
 from rodopt.statics.stability import critical_stiffness, stability_report as stability
 
-import oracle
+from rodopt.bench import oracle
 
 MAT = rodopt.Material(EI=1.0, rhoS=1.0, g=1.0)
 

@@ -18,7 +18,7 @@ from rodopt.bench import reference as ground_truth
 from rodopt.energy import equilibrium_rest_curvatures
 from rodopt.errors import RodoptError
 
-import oracle
+from rodopt.bench import oracle
 
 MAT = rodopt.Material(EI=1.0, rhoS=1.0, g=1.0)       # q = 1: EI in units of q L^3 for L = 1
 DATA = Path(__file__).with_name("data") / "quickdraw-strokes.json"

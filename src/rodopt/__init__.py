@@ -22,7 +22,7 @@ Conventions: y up, gravity (0, -g), angles counter-clockwise from +x,
 curvature positive when turning left, rod clamped at its first node.
 """
 
-from . import energy, errors, paper
+from . import energy, errors, paper, plot  # plot imports matplotlib only when it draws
 from ._version import __version__
 from .errors import InfeasibleError, InputError, RodoptError, SceneError, SolverError
 from .geometry import ArcSpline
@@ -55,6 +55,7 @@ __all__ = [
     "SolverOptions",
     "energy",
     "paper",
+    "plot",
     "errors",
     "RodoptError",
     "InputError",

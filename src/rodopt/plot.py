@@ -1,7 +1,7 @@
 """Pictures of a scene result; plotting only reads results.
 
 Every function takes the JSON-ready result dict of
-:func:`rodopt.pipeline.solve_scene` (or a ``result.json`` loaded back) and
+:func:`rodopt.io.pipeline.solve_scene` (or a ``result.json`` loaded back) and
 returns a matplotlib ``Figure``. Matplotlib is imported lazily and figures
 are drawn on the Agg canvas without pyplot, so this works headless and in
 worker processes. Shapes use equal aspect; axes carry SI units.

@@ -5,18 +5,18 @@ r"""``rodopt bench``: time against error for every problem and formulation.
     rodopt bench [--quick] [--out DIR] [--problems P,...] [--max-n N] [--repeats R]
                  [--time-cap S] [--blas-threads T] [--no-plots]
 
-For each problem (:mod:`rodopt._bench_problems`: ``fit``, ``inverse``
+For each problem (:mod:`rodopt.bench.problems`: ``fit``, ``inverse``
 (unbounded inverse statics), ``bounded``, ``forward``, ``critical``) and each
 of its formulations, over N from 10 up (10^5 for the O(N) closed forms; the
 others until one solve exceeds the time cap), it records the wall time
 (median of repeats after a first call; solver construction in ``build_s``)
-and errors against ground truth (:mod:`rodopt.ground_truth`), and writes
+and errors against ground truth (:mod:`rodopt.bench.reference`), and writes
 
 * ``DIR/<problem>.csv``: columns ``method, N, time_s, build_s, error_*``
   (``bounded`` also ``iterations``);
 * ``DIR/ipopt.csv``: IPOPT settings compared on the bounded problem
   (exact Hessian vs limited memory, MX vs SX, MUMPS options, tolerances);
-* ``DIR/stress.csv``: the stress suite (:mod:`rodopt._bench_stress`), one row
+* ``DIR/stress.csv``: the stress suite (:mod:`rodopt.bench.stress`), one row
   per case and solver with its worst error and the solves that failed;
 * ``DIR/targets.json``: the three headline measurements of the issue;
 * ``DIR/img/<problem>-pareto.png`` (error against time, log-log) and

@@ -1,10 +1,10 @@
-"""Problems, formulations and error measures of ``rodopt bench`` (see :mod:`rodopt.bench`).
+"""Problems, formulations and error measures of ``rodopt bench`` (see :mod:`rodopt.bench.harness`).
 
 Each problem is a class with ``name``, ``errors`` (the ``error_*`` columns),
 ``methods`` and ``run(method, n, timer)`` returning one CSV row; rows of one
 problem may be completed by ``finish(rows)`` when an error needs every method
 (the best objective found). Times are wall-clock seconds from the timer of
-:mod:`rodopt.bench` (median of repeats, first call separate).
+:mod:`rodopt.bench.harness` (median of repeats, first call separate).
 """
 
 import time
@@ -347,7 +347,7 @@ class Forward:
 
 def bisection_critical_stiffness(spline, rhoS, g=9.81):
     """The reference: ``max(0, -mu_min)`` by bisection on the inertia of ``G - mu K``
-    (:func:`rodopt.stability.min_generalized_eigenvalue`), what
+    (:func:`rodopt.bench.reference.bisection_min_eigenvalue`), what
     :func:`rodopt.critical_stiffness` used before the certified inverse iteration."""
     q = rhoS * g
     if q == 0.0:

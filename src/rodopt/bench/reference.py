@@ -37,7 +37,6 @@ from ..tridiagonal import ldl_pivots
 
 __all__ = [
     "horizontal_rod_rest_curvatures",
-    "rest_curvatures_mp",
     "heavy_cantilever",
     "continuum_critical_stiffness",
     "dense_min_eigenvalue",
@@ -73,41 +72,6 @@ def horizontal_rod_rest_curvatures(lengths, EI, q):
     a = np.cumsum(lengths[::-1])[::-1]
     b = a - lengths
     return q * (a * a + a * b + b * b) / (6.0 * EI)
-
-
-def rest_curvatures_mp(lengths, curvatures, theta0, EI, q, dps=30):
-    """Closed-form-free rest curvatures by mpmath quadrature of the definitions (O(N) quadratures).
-
-    ``dE_g/dk_j = q int (L - s) cos(theta(s)) dtheta(s)/dk_j ds`` with
-    ``dtheta/dk_j = u`` on arc j (local arc length u) and ``l_j`` beyond it, so
-    ``dE_g/dk_j = q (B_j + l_j sum_{i > j} A_i)``, ``A_i = int_0^{l_i} (a_i - u)
-    cos(theta_i + k_i u) du``, ``B_j = int_0^{l_j} u (a_j - u) cos(theta_j + k_j u) du``
-    (tanh-sinh quadrature from the exact binary values of the inputs), and
-    ``k0_j = k_j + (dE_g/dk_j) / (EI l_j)``.
-
-    Returns
-    -------
-    ndarray, shape (N,)
-    """
-    import mpmath as mp
-
-    with mp.workdps(dps):
-        ls = [mp.mpf(float(x)) for x in lengths]
-        ks = [mp.mpf(float(x)) for x in curvatures]
-        total = mp.fsum(ls)
-        theta, s, a_int, b_int = mp.mpf(float(theta0)), mp.mpf(0), [], []
-        for l, k in zip(ls, ks):
-            a = total - s
-            a_int.append(mp.quad(lambda u: (a - u) * mp.cos(theta + k * u), [0, l]))
-            b_int.append(mp.quad(lambda u: u * (a - u) * mp.cos(theta + k * u), [0, l]))
-            theta += k * l
-            s += l
-        out, tail = [], mp.mpf(0)
-        for j in range(len(ls) - 1, -1, -1):
-            grad = mp.mpf(float(q)) * (b_int[j] + ls[j] * tail)
-            out.append(ks[j] + grad / (mp.mpf(float(EI)) * ls[j]))
-            tail += a_int[j]
-        return np.array([float(x) for x in reversed(out)])
 
 
 def heavy_cantilever(theta0, rest_curvature, EI, q, L=1.0, tol=1e-11, initial=None):
@@ -211,7 +175,7 @@ def dense_min_eigenvalue(spline, q):
 
     The curvature-coordinate form: ``diag(l)^{-1/2} H_g diag(l)^{-1/2}`` is a
     bounded operator (no ``N^2`` conditioning), so this is the accurate dense
-    reference for :func:`rodopt.stability.min_generalized_eigenvalue`.
+    reference for :func:`rodopt.statics.eigen.min_generalized_eigenvalue`.
     """
     _scipy("dense_min_eigenvalue")
     import scipy.linalg

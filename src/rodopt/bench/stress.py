@@ -15,6 +15,7 @@ import time
 import numpy as np
 
 from ..statics import stability as stab
+from . import oracle
 from . import reference as ground_truth
 from ..energy import equilibrium_rest_curvatures
 from ..errors import RodoptError
@@ -74,7 +75,7 @@ def _turning(rows):
     mat = MAT.with_EI(10.0)
     for phi in (0.0, 1e-16, 1e-12, 1e-8, 1e-4, 1e-1, 1.0, 2 * np.pi - 1e-6, 2 * np.pi):
         sp = ArcSpline(lengths, np.full(5, phi) / lengths, theta0=-1.1)
-        ref = ground_truth.rest_curvatures_mp(lengths, sp.curvatures, sp.theta0, mat.EI, mat.q)
+        ref = oracle.rest_curvatures_mp(lengths, sp.curvatures, sp.theta0, mat.EI, mat.q)
         cf = cases["closed-form"](5, lambda: inverse_statics(sp, mat),
                                   lambda r: _rel(r.rest_curvatures, ref))
         for m in ("nlp-angles", "nlp-reduced"):
@@ -92,7 +93,7 @@ def _decades(rows, big):
     lengths = np.array([1e-6, 1.0, 3e-5, 0.2, 1e-3, 2e-6, 0.05])
     sp = ArcSpline(lengths, np.array([3e5, 0.7, -2e4, 1e-9, 0.0, -1e6, 2.0]), theta0=0.9)
     mat = MAT.with_EI(5.0)
-    ref = ground_truth.rest_curvatures_mp(lengths, sp.curvatures, sp.theta0, mat.EI, mat.q)
+    ref = oracle.rest_curvatures_mp(lengths, sp.curvatures, sp.theta0, mat.EI, mat.q)
     scale = np.abs(sp.curvatures) + mat.q * sp.length**2 / mat.EI
     for m, call in (("closed-form", lambda: inverse_statics(sp, mat)),
                     ("nlp-angles", lambda: inverse_statics(sp, mat, method="nlp-angles")),

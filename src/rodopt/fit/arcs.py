@@ -28,17 +28,17 @@ Formulations (all return a :class:`FitResult` and agree where they overlap):
     O(N^3), singular for straight arcs. For validation.
 ``nlp``
     CasADi/IPOPT with bounds ``l_i >= max(min_length, |Delta_i| / max_curvature)``
-    (:mod:`rodopt.fitting_nlp`).
+    (:mod:`rodopt.fit.nlp`).
 ``refine``
     Starts from the linear fit and also floats the tangent angles to minimise
-    the squared distance to the whole sketch (:mod:`rodopt.fitting_nlp`).
+    the squared distance to the whole sketch (:mod:`rodopt.fit.nlp`).
 ``auto``
     ``closed-form`` when its lengths satisfy the bounds (and are positive),
     otherwise ``nlp``.
 
 The spline starts at the fitted ``x_0`` (not at the first gate) with tangent
 ``theta_0``. Gates of a raw sketch, their tangents, the unwrapping of the
-turning and corners are described in :mod:`rodopt.polyline`.
+turning and corners are described in :mod:`rodopt.fit.sketch`.
 """
 
 import dataclasses
@@ -86,7 +86,7 @@ class FitOptions:
     ----------
     smoothing : float or None
         Half-width (length units) of the tangent-estimation window; None picks
-        it from the sketch (see :class:`rodopt.sketch.Sketch`).
+        it from the sketch (see :class:`rodopt.fit.sketch.Sketch`).
     corner_angle : float or None
         Direction change (radians, within one window) above which a sketch
         vertex is a corner; None disables corner detection.
@@ -106,7 +106,7 @@ class FitOptions:
     error_samples : int
         Samples per arc (and per gate interval) when measuring ``max_error``.
     ipopt : dict
-        IPOPT options overriding :data:`rodopt.fitting_nlp.DEFAULT_IPOPT` (copied).
+        IPOPT options overriding :data:`rodopt.fit.nlp.DEFAULT_IPOPT` (copied).
     """
 
     smoothing: float | None = None
@@ -143,7 +143,7 @@ class FitResult:
         the sketch, so there it is no measure of quality: see ``rms_distance``).
     max_error : float
         Localized two-sided Hausdorff distance between the spline and the
-        sketch polyline (see :mod:`rodopt._fitgeom`): each arc is compared with
+        sketch polyline (see :mod:`rodopt.fit.distances`): each arc is compared with
         the sketch between the neighbouring gates and vice versa.
     stats : dict
         ``method`` (formulation used), ``requested_method``, ``segments``,

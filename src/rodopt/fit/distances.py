@@ -1,4 +1,4 @@
-r"""Distances between an arc spline and a sketch polyline (used by :mod:`rodopt.fitting`).
+r"""Distances between an arc spline and a sketch polyline (used by :mod:`rodopt.fit.arcs`).
 
 All functions are vectorised numpy and cost O(number of pairs evaluated).
 

@@ -1,4 +1,4 @@
-r"""CasADi/IPOPT formulations of the floating-tangents fit (used by :mod:`rodopt.fitting`).
+r"""CasADi/IPOPT formulations of the floating-tangents fit (used by :mod:`rodopt.fit.arcs`).
 
 Both NLPs are built once per problem shape and cached
 (:func:`functools.lru_cache`); the data (gates, arc directions, sketch

@@ -8,7 +8,7 @@ optional dependency ``svgpathtools`` (``pip install rodopt[svg]``) and flip y
 by default, since SVG is y-down; all take a ``scale``.
 
 The analysis of a polyline for the fit (arc length, noise, gates, tangents,
-corners) is :class:`rodopt.polyline.Sketch`, re-exported here.
+corners) is :class:`rodopt.fit.sketch.Sketch`, re-exported here.
 """
 
 import math

@@ -100,7 +100,7 @@ class FitSpec:
 
     ``smoothing`` (m, half-width of the tangent-estimation window) and
     ``corner_angle`` (degrees; direction change reported as a corner) go to
-    :class:`rodopt.fitting.FitOptions`.
+    :class:`rodopt.FitOptions`.
     """
 
     segments: int | None = None
@@ -112,7 +112,7 @@ class FitSpec:
     corner_angle: float | None = None
 
     def options(self):
-        """A :class:`rodopt.fitting.FitOptions`, or None for the defaults."""
+        """A :class:`rodopt.FitOptions`, or None for the defaults."""
         if self.smoothing is None and self.corner_angle is None:
             return None
         from ..fit.arcs import FitOptions

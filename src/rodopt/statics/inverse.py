@@ -228,7 +228,7 @@ def inverse_statics(spline, material, *, rest_curvature_bounds=None, curvature_b
     tangent_weight : float
         Weight ``w_t >= 0`` of the node-angle term ``sum ((h_i/L)(theta_i - theta^_i))^2``
         of the NLP's shape error, ``h_i`` the length per node. The default 1
-        regularises the mode that node positions cannot see (see :mod:`rodopt.nlp`);
+        regularises the mode that node positions cannot see (see :mod:`rodopt.statics.formulations.base`);
         0 gives the plain sum of squared node distances.
     stability_margin : float
         ``m >= 0``: see the module docstring.

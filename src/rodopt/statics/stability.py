@@ -168,7 +168,7 @@ def closed_form_with_stability(spline, material):
     """Closed-form rest curvatures and the stability report from one moment evaluation.
 
     ``k0`` equals :func:`rodopt.energy.equilibrium_rest_curvatures` and the
-    report equals :func:`rodopt.stability.stability` (to the rounding floor of
+    report equals :func:`rodopt.statics.stability.stability_report` (to the rounding floor of
     ``mu_min``); the per-arc moments are computed once for both.
 
     Returns

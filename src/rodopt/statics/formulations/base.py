@@ -28,7 +28,7 @@ The problem (design.md section 5), for a sketch with node positions ``p^``::
 with the smoothness term ``R = sum_i (L (k0_{i+1} - k0_i))^2``, the dual cell
 length ``h_i = (l_{i-1} + l_i)/2`` (``l_N = 0``), the tangent weight ``w_t``
 (default 1), ``H`` the tridiagonal node-angle Hessian, ``K`` its elastic part
-per unit EI (:func:`rodopt.stability.elastic_stiffness`) and ``m' = m/(1+m)``
+per unit EI (:func:`rodopt.energy.elastic_stiffness`) and ``m' = m/(1+m)``
 for a stability margin ``m``: the constraint says ``min_eigenvalue >= m' EI``,
 that is ``EI >= (1+m) EI_c`` for the equilibrium's critical stiffness ``EI_c``.
 With ``tol = 0`` the softest problem keeps the sketch as the equilibrium: the

@@ -94,7 +94,7 @@ def _chord_parts(lengths, angles):
 
 
 def objective_angles(data, angles, order=2):
-    """Shape error ``J`` of :mod:`rodopt.nlp` and its derivatives in node angles.
+    """Shape error ``J`` of :mod:`rodopt.statics.formulations.base` and its derivatives in node angles.
 
     Parameters
     ----------
