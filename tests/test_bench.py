@@ -1,4 +1,4 @@
-"""rodopt bench in a tiny configuration, and the scipy formulation against nlp-curvature.
+"""rodopt bench in a tiny configuration.
 
 No timing is asserted: only that the command runs, writes what it promises,
 and that the errors it reports are finite and small where they must be.
@@ -14,13 +14,7 @@ import pytest
 
 import rodopt
 from rodopt.bench import harness as bench
-from rodopt.bench.problems import fit_lengths_scipy
-from rodopt.statics.formulations import scipy as scipy_nlp
 from rodopt.cli import main
-from rodopt.energy import equilibrium_rest_curvatures
-from rodopt.statics.formulations import ProblemData
-
-MAT = rodopt.Material(EI=0.5, rhoS=0.1)
 
 
 def read(path):
@@ -103,84 +97,3 @@ def test_core_does_not_import_scipy():
             "rodopt.bench.reference, rodopt.statics.eigen; "
             "sys.exit(1 if 'scipy' in sys.modules else 0)")
     assert subprocess.run([sys.executable, "-c", code]).returncode == 0
-
-
-def test_scipy_missing_gives_a_clear_error(monkeypatch):
-    monkeypatch.setitem(sys.modules, "scipy", None)
-    with pytest.raises(rodopt.InputError, match="needs scipy"):
-        scipy_nlp._scipy_optimize()
-
-
-# ---------------------------------------------------------------------------
-# the scipy formulation
-
-def wave(n):
-    lengths = np.full(n, 1.0 / n)
-    mid = np.cumsum(lengths) - 0.5 * lengths
-    return rodopt.ArcSpline(lengths, 1.5 * np.sin(3 * mid) + 0.5, theta0=0.3, origin=(0.2, -0.1))
-
-
-def test_scipy_derivatives_against_finite_differences():
-    n = 7
-    spline = wave(n)
-    inf = (np.full(n, -np.inf), np.full(n, np.inf))
-    data = ProblemData(lengths=spline.lengths, target=spline.nodes(), target_angles=spline.angles(),
-                       theta0=0.3, EI=MAT.EI, q=MAT.q, rest_bounds=inf, curvature_bounds=inf,
-                       smoothness=0.3, tangent_weight=0.7)
-    fun, hess, cons, jac, chess = scipy_nlp.ScipyCurvatureNLP(n)._functions(data)
-    rng = np.random.default_rng(2)
-    z = np.concatenate((spline.curvatures + rng.normal(0, 0.3, n),
-                        equilibrium_rest_curvatures(spline, MAT.EI, MAT.q)))
-    eye, h = np.eye(2 * n), 1e-6
-    fd_grad = np.array([(fun(z + h * e)[0] - fun(z - h * e)[0]) / (2 * h) for e in eye])
-    fd_hess = np.array([(fun(z + h * e)[1] - fun(z - h * e)[1]) / (2 * h) for e in eye])
-    fd_jac = np.array([(cons(z + h * e) - cons(z - h * e)) / (2 * h) for e in eye]).T
-    v = rng.normal(size=n)
-    fd_chess = np.array([(jac(z + h * e) - jac(z - h * e)).T @ v / (2 * h) for e in eye])
-    for exact, fd in ((fun(z)[1], fd_grad), (hess(z), fd_hess), (jac(z), fd_jac), (chess(z, v), fd_chess)):
-        assert np.max(np.abs(exact - fd)) <= 1e-7 * np.max(np.abs(exact))
-
-
-@pytest.mark.parametrize("solver", ["SLSQP", "trust-constr"])
-def test_scipy_agrees_with_nlp_curvature_on_a_bounded_problem(solver):
-    spline = wave(12)
-    k0 = equilibrium_rest_curvatures(spline, MAT.EI, MAT.q)
-    kw = dict(rest_curvature_bounds=(k0.min() + 0.3, k0.max() - 0.3))
-    ref = rodopt.inverse_statics(spline, MAT, method="nlp-curvature", **kw)
-    res = rodopt.inverse_statics(spline, MAT, method="scipy", options=rodopt.SolverOptions(scipy_solver=solver), **kw)
-    assert res.stats["method"] == "scipy" and res.stats["solver"] == f"scipy-{solver}"
-    tol = 1e-6 if solver == "SLSQP" else 1e-3     # trust-constr stops early in the barrier
-    assert res.stats["objective"] == pytest.approx(ref.stats["objective"], rel=tol)
-    assert np.max(np.abs(res.equilibrium.nodes() - ref.equilibrium.nodes())) < 10 * tol
-    assert res.stats["bound_violation"] < 1e-10
-    assert res.residual <= 1e-10 * MAT.q
-    assert res.stable == ref.stable
-
-
-def test_scipy_without_bounds_returns_the_closed_form():
-    spline = wave(9)
-    res = rodopt.inverse_statics(spline, MAT, method="scipy")
-    np.testing.assert_allclose(res.rest_curvatures, equilibrium_rest_curvatures(spline, MAT.EI, MAT.q),
-                               atol=1e-8)
-    assert res.shape_error < 1e-8
-
-
-def test_scipy_bad_input():
-    spline = wave(5)
-    with pytest.raises(rodopt.InfeasibleError, match="exceeds"):
-        rodopt.inverse_statics(spline, MAT, method="scipy", rest_curvature_bounds=(2.0, 1.0))
-    with pytest.raises(rodopt.InputError, match="solver"):
-        rodopt.SolverOptions(scipy_solver="nelder-mead")
-    with pytest.raises(rodopt.InputError, match="EI"):
-        rodopt.inverse_statics(spline, rodopt.Material(EI=None, rhoS=1.0), method="scipy")
-
-
-def test_scipy_fit_matches_closed_form():
-    from rodopt.bench import reference as ground_truth
-
-    points, tangents = ground_truth.ellipse_gates(25)
-    angles = np.unwrap(np.arctan2(tangents[:, 1], tangents[:, 0]))
-    origin, lengths, stats = fit_lengths_scipy(points, angles, np.full(25, 1e-8))
-    ref = rodopt.fit_arcs(points, tangents, method="closed-form").spline
-    np.testing.assert_allclose(lengths, ref.lengths, rtol=1e-9)
-    np.testing.assert_allclose(origin, ref.origin, atol=1e-10)

@@ -1,4 +1,4 @@
-"""The rodopt command line, driven through its entry function and one real subprocess."""
+"""The rodopt command line, driven through its entry function and real subprocesses."""
 
 import json
 import math
@@ -11,8 +11,6 @@ import pytest
 
 from rodopt.cli import main
 
-ROOT = Path(__file__).resolve().parents[1]
-MODELS = ROOT / "models"
 
 SCENE = """
 name = "{name}"
@@ -40,6 +38,11 @@ def run(argv, capsys):
     return code, out, err
 
 
+def run_subprocess(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "rodopt", *map(str, args)],
+                          capture_output=True, text=True, cwd=cwd)
+
+
 def read_result(out, name):
     text = (out / name / "result.json").read_text()
     return json.loads(text, parse_constant=lambda c: pytest.fail(f"non-JSON constant {c}"))
@@ -51,13 +54,14 @@ def assert_nothing_written(out):
 
 # -- help ------------------------------------------------------------------------------
 
-def test_help_documents_every_option(capsys):
+
+def test_help_documents_every_option(repo_root, capsys):
     with pytest.raises(SystemExit) as info:
         main(["--help"])
     assert info.value.code == 0
     text = capsys.readouterr().out
     assert "solve" in text and "--version" in text
-    if not (ROOT / "src" / "rodopt" / "bench").exists():
+    if not (repo_root / "src" / "rodopt" / "bench").exists():
         assert "bench" not in text
     with pytest.raises(SystemExit):
         main(["solve", "--help"])
@@ -78,10 +82,23 @@ def test_jobs_must_be_positive(tmp_path, capsys):
     assert "expected a positive integer, got 0" in capsys.readouterr().err
 
 
+def test_command_line_usage_errors_are_one_line(capsys):
+    from rodopt import cli
+
+    with pytest.raises(SystemExit) as exc:
+        cli.main(["solve", "models/tail.toml", "--out", "unused", "--jobs", "0"])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1
+    assert err.startswith("rodopt: error: rodopt solve: argument --jobs/-j: expected a positive integer, got 0")
+
+
 # -- bad scenes: exit 2, one line naming file, field, problem; nothing written ---------
+
 
 MINIMAL = ("[sketch]\npoints = [[0, 0], [0.1, 0.02], [0.2, 0.0]]\n[material]\nEI = 1.0\nrhoS = 0.1\n"
            "[fit]\nsegments = 2\n")
+
 
 BAD = {
     "malformed": (MINIMAL.replace("[material]", "[material"), "invalid TOML"),
@@ -158,7 +175,56 @@ def test_duplicate_scene_names(tmp_path, capsys):
     assert code == 2 and "'same' is also the name of" in err
 
 
+SEGMENTS_SCENE = """\
+[sketch]
+points = [[0, 0], [0.5, 0.1], [1, 0.3], [1.5, 0.4]]
+[fit]
+segments = {segments}
+[material]
+EI = 1.0
+rhoS = 0.1
+"""
+
+
+def test_cli_huge_segments_and_sweep_are_refused_at_load(tmp_path):
+    scene = tmp_path / "s.toml"
+    scene.write_text(SEGMENTS_SCENE.format(segments=10**7))
+    proc = run_subprocess("solve", scene, "--out", tmp_path / "out", "--quiet")
+    assert proc.returncode == 2
+    assert proc.stderr.strip() == (f"rodopt: error: {scene}: [fit].segments: expected an "
+                                   "integer <= 16384, got 10000000")
+    scene.write_text(SEGMENTS_SCENE.format(segments=3) + "[output]\nsweep = 100000000\n")
+    proc = run_subprocess("solve", scene, "--out", tmp_path / "out", "--quiet")
+    assert proc.returncode == 2
+    assert proc.stderr.strip() == (f"rodopt: error: {scene}: [output].sweep: expected an "
+                                   "integer <= 1000, got 100000000")
+    assert not (tmp_path / "out").exists()
+
+
+def test_cli_scene_is_a_directory(tmp_path):
+    folder = tmp_path / "d.toml"
+    folder.mkdir()
+    proc = run_subprocess("solve", folder, "--out", tmp_path / "out")
+    assert proc.returncode == 2
+    assert proc.stderr.strip() == f"rodopt: error: {folder}: expected a scene file, got a folder"
+
+
+def test_cli_out_is_a_file(tmp_path):
+    scene = tmp_path / "s.toml"
+    scene.write_text(SEGMENTS_SCENE.format(segments=3))
+    target = tmp_path / "afile"
+    target.write_text("")
+    for out in (target, target / "sub"):
+        proc = run_subprocess("solve", scene, "--out", out, "--quiet", "--no-plots")
+        assert proc.returncode == 2
+        assert "Traceback" not in proc.stderr
+        lines = proc.stderr.strip().splitlines()
+        assert len(lines) == 1 and lines[0].startswith("rodopt: error: --out: ")
+    assert target.read_text() == ""
+
+
 # -- good scenes ------------------------------------------------------------------------
+
 
 REQUIRED = ("rest_curvatures", "lengths", "theta0", "origin", "stable", "critical_stiffness",
             "min_eigenvalue", "residual", "fit", "equilibrium", "solver", "timings")
@@ -274,10 +340,10 @@ def test_parallel_jobs_keep_scene_order(tmp_path, capsys):
     assert sorted(p.name for p in out.iterdir()) == ["alpha", "mid", "zeta"]
 
 
-def test_subprocess_python_m_rodopt(tmp_path):
+def test_subprocess_python_m_rodopt(models_dir, tmp_path):
     out = tmp_path / "out"
     env = dict(os.environ, MPLBACKEND="Agg")
-    proc = subprocess.run([sys.executable, "-m", "rodopt", "solve", str(MODELS / "cantilever.toml"),
+    proc = subprocess.run([sys.executable, "-m", "rodopt", "solve", str(models_dir / "cantilever.toml"),
                            "--out", str(out)], capture_output=True, text=True, env=env, timeout=300)
     assert proc.returncode == 0, proc.stderr
     result = read_result(out, "cantilever")
@@ -290,15 +356,14 @@ def test_subprocess_python_m_rodopt(tmp_path):
     assert proc.stderr == f"rodopt: error: {bad}: [material].EI: expected a positive number, got -2.5\n"
 
 
-@pytest.mark.parametrize("path", sorted(MODELS.glob("*.toml")), ids=lambda p: p.stem)
-def test_shipped_scene_solves(tmp_path, capsys, path):
+def test_shipped_scene_solves(tmp_path, capsys, shipped_scene):
     out = tmp_path / "out"
-    code, _, err = run(["solve", path, "--out", out, "--quiet"], capsys)
+    code, _, err = run(["solve", shipped_scene, "--out", out, "--quiet"], capsys)
     assert code == 0, err
-    result = read_result(out, path.stem)
+    result = read_result(out, shipped_scene.stem)
     assert result["residual"] < 1e-8
     for picture in result["outputs"][1:]:
-        assert (out / path.stem / picture).stat().st_size > 1000
+        assert (out / shipped_scene.stem / picture).stat().st_size > 1000
 
 
 def test_solver_failure_exits_3(tmp_path, capsys, monkeypatch):

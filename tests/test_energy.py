@@ -1,4 +1,5 @@
-"""Energy, gradient and Hessian of the super-circle against independent references."""
+"""Energy, gradient and Hessian of the super-circle against independent references; the
+moment functions, the supplement's closed forms, and the tridiagonal solvers."""
 
 import casadi as ca
 import mpmath as mp
@@ -7,10 +8,14 @@ import pytest
 
 import rodopt
 from rodopt import energy, paper
+from rodopt.energy import equilibrium_rest_curvatures
 from rodopt.moments import moments
+from rodopt.tridiagonal import ldl_pivots
+from rodopt.tridiagonal import solve as solve_tridiagonal
 
 from rodopt.bench import oracle
 from rodopt.bench.oracle import mixed_rod
+
 
 MAT = rodopt.Material(EI=0.37, rhoS=0.8, g=9.81)
 
@@ -218,34 +223,11 @@ def test_closed_form_rest_curvatures_make_the_gradient_vanish():
     assert np.abs(g).max() <= 1e-14 * MAT.q * spline.length**2
 
 
-@pytest.mark.parametrize("bad, match", [
-    (dict(lengths=[1.0, -1.0]), r"lengths: expected positive values, got -1\.0"),
-    (dict(lengths=[1.0, 0.0]), r"lengths: expected positive values, got 0\.0"),
-    (dict(lengths=[1.0, np.nan]), r"lengths: expected finite values, got nan"),
-    (dict(curvatures=[np.inf, 1.0]), r"curvatures: expected finite values, got inf"),
-    (dict(curvatures=[1.0, 2.0, 3.0]), r"curvatures: expected shape \(2,\)"),
-    (dict(lengths=[]), r"lengths: expected at least 1 entries, got 0"),
-    (dict(theta0=np.nan), r"theta0: expected a finite number, got nan"),
-    (dict(origin=(0.0, 1.0, 2.0)), r"origin: expected shape \(2,\)"),
-    (dict(lengths="abc"), r"lengths: expected an array of real numbers"),
-])
-def test_bad_spline_input_names_the_field(bad, match):
-    args = dict(lengths=[1.0, 2.0], curvatures=[0.0, 1.0], theta0=0.0, origin=(0.0, 0.0))
-    args.update(bad)
-    with pytest.raises(rodopt.RodoptError, match=match):
-        rodopt.ArcSpline(**args)
-
-
-@pytest.mark.parametrize("kwargs, match", [
-    (dict(EI=0.0, rhoS=1.0), r"EI: expected a positive number, got 0\.0"),
-    (dict(EI=-2.0, rhoS=1.0), r"EI: expected a positive number, got -2\.0"),
-    (dict(EI=1.0, rhoS=np.nan), r"rhoS: expected a finite number, got nan"),
-    (dict(EI=1.0, rhoS=-1.0), r"rhoS: expected a non-negative number, got -1\.0"),
-    (dict(EI="stiff", rhoS=1.0), r"EI: expected a real number, got 'stiff'"),
-])
-def test_bad_material_names_the_field(kwargs, match):
-    with pytest.raises(rodopt.InputError, match=match):
-        rodopt.Material(**kwargs)
+def test_rest_curvatures_of_angles_is_the_closed_form(wave, stem, material):
+    for spline in (wave(), stem, wave(5, nonuniform=True)):
+        a = equilibrium_rest_curvatures(spline, material.EI, material.q)
+        b = energy.rest_curvatures_of_angles(spline.lengths, spline.angles(), material.EI, material.q)
+        assert np.max(np.abs(a - b)) <= 1e-13 * (1 + np.max(np.abs(a)))
 
 
 def test_energy_rejects_mismatched_rest_curvatures_and_missing_stiffness():
@@ -256,3 +238,39 @@ def test_energy_rejects_mismatched_rest_curvatures_and_missing_stiffness():
         energy.gradient(spline, [0.0, 0.0], rodopt.Material(EI=None, rhoS=1.0))
     with pytest.raises(ValueError):  # every input error is a ValueError too
         energy.hessian(spline, "steel")
+
+
+# ---------------------------------------------------------------------------
+# tridiagonal solves
+
+
+def test_ldl_pivots_match_leading_minors():
+    rng = np.random.default_rng(5)
+    diag, off = rng.uniform(1, 3, 8), rng.uniform(-1, 1, 7)
+    dense = rodopt.tridiagonal.to_dense(diag, off)
+    minors = [np.linalg.det(dense[:j, :j]) for j in range(1, 9)]
+    expect = np.array(minors) / np.concatenate(([1.0], minors[:-1]))
+    np.testing.assert_allclose(ldl_pivots(diag, off), expect, rtol=1e-12)
+
+
+@pytest.mark.parametrize("n", [1, 2, 3, 8, 64, 1001])
+def test_inertia_of_odd_even_reduction_matches_eigenvalues(n):
+    rng = np.random.default_rng(n)
+    diag, off = rng.normal(size=n), rng.normal(size=n - 1)
+    dense = rodopt.tridiagonal.to_dense(diag, off)
+    fac = rodopt.tridiagonal.OddEvenLDL(diag, off)
+    assert fac.negatives == int(np.sum(np.linalg.eigvalsh(dense) < 0))
+    rhs = rng.normal(size=n)
+    x = fac.solve(rhs)
+    assert np.max(np.abs(dense @ x - rhs)) <= 1e-9 * np.max(np.abs(rhs)) * np.linalg.cond(dense)
+
+
+@pytest.mark.parametrize("n", [1, 2, 3, 4, 7, 16, 33, 100])
+def test_cyclic_reduction_matches_dense_solve(n):
+    rng = np.random.default_rng(n)
+    sub, sup = rng.uniform(-1, 1, n), rng.uniform(-1, 1, n)
+    diag = 2.0 + rng.uniform(0, 1, n)
+    rhs = rng.normal(size=n)
+    dense = np.diag(diag) + np.diag(sub[1:], -1) + np.diag(sup[:-1], 1)
+    np.testing.assert_allclose(solve_tridiagonal(sub, diag, sup, rhs), np.linalg.solve(dense, rhs),
+                               rtol=1e-12, atol=1e-13)

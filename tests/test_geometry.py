@@ -1,4 +1,4 @@
-"""ArcSpline geometry and Material."""
+"""ArcSpline geometry and Material: exact shapes, round trips, and one message per bad input."""
 
 import json
 import math
@@ -8,6 +8,8 @@ import numpy as np
 import pytest
 
 import rodopt
+from rodopt import ArcSpline, Material
+from rodopt.errors import InputError
 
 
 def test_full_circle_closes_and_quarter_circle_lands_exactly():
@@ -83,10 +85,46 @@ def test_from_angles_round_trip_and_read_only_fields():
     assert spline.n_segments == 3 and spline.length == 3.5
 
 
+# ---------------------------------------------------------------------------
+# bad input
+
+
 def test_sample_rejects_bad_count():
     spline = rodopt.ArcSpline([1.0], [0.0])
     with pytest.raises(rodopt.InputError, match="n: expected an integer >= 2, got 1"):
         spline.sample(1)
+
+
+@pytest.mark.parametrize("bad, match", [
+    (dict(lengths=[1.0, -1.0]), r"lengths: expected positive values, got -1\.0"),
+    (dict(lengths=[1.0, 0.0]), r"lengths: expected positive values, got 0\.0"),
+    (dict(lengths=[1.0, np.nan]), r"lengths: expected finite values, got nan"),
+    (dict(curvatures=[np.inf, 1.0]), r"curvatures: expected finite values, got inf"),
+    (dict(curvatures=[1.0, 2.0, 3.0]), r"curvatures: expected shape \(2,\)"),
+    (dict(lengths=[]), r"lengths: expected at least 1 entries, got 0"),
+    (dict(theta0=np.nan), r"theta0: expected a finite number, got nan"),
+    (dict(origin=(0.0, 1.0, 2.0)), r"origin: expected shape \(2,\)"),
+    (dict(lengths="abc"), r"lengths: expected an array of real numbers"),
+])
+def test_bad_spline_input_names_the_field(bad, match):
+    args = dict(lengths=[1.0, 2.0], curvatures=[0.0, 1.0], theta0=0.0, origin=(0.0, 0.0))
+    args.update(bad)
+    with pytest.raises(rodopt.RodoptError, match=match):
+        rodopt.ArcSpline(**args)
+
+
+@pytest.mark.parametrize("make", [
+    lambda: ArcSpline([True, True], [0.0, 0.0]),
+    lambda: ArcSpline([1.0, 1.0], np.array([False, True])),
+    lambda: rodopt.fit_arcs(np.array([[False, False], [True, False], [True, True]]), segments=2),
+])
+def test_boolean_arrays_are_not_numbers(make):
+    with pytest.raises(InputError, match="expected an array of real numbers, got booleans"):
+        make()
+
+
+# ---------------------------------------------------------------------------
+# Material
 
 
 def test_material_from_section_and_weight():
@@ -98,3 +136,20 @@ def test_material_from_section_and_weight():
         rodopt.Material.from_section(young=1.0, radius=-1.0, density=1.0)
     with pytest.raises(Exception):
         mat.EI = 3.0  # frozen
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    (dict(EI=0.0, rhoS=1.0), r"EI: expected a positive number, got 0\.0"),
+    (dict(EI=-2.0, rhoS=1.0), r"EI: expected a positive number, got -2\.0"),
+    (dict(EI=1.0, rhoS=np.nan), r"rhoS: expected a finite number, got nan"),
+    (dict(EI=1.0, rhoS=-1.0), r"rhoS: expected a non-negative number, got -1\.0"),
+    (dict(EI="stiff", rhoS=1.0), r"EI: expected a real number, got 'stiff'"),
+])
+def test_bad_material_names_the_field(kwargs, match):
+    with pytest.raises(rodopt.InputError, match=match):
+        rodopt.Material(**kwargs)
+
+
+def test_from_section_overflow_is_an_input_error():
+    with pytest.raises(InputError, match="EI: expected a finite number"):
+        Material.from_section(1e300, 1e100, 1.0)

@@ -1,15 +1,14 @@
 """Scene files: parsing, defaults, and one precise message per kind of mistake."""
 
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
 
+import rodopt
 from rodopt import SceneError, load_scene
 from rodopt.io.scene import PLOTS, parse_scene
 
-MODELS = Path(__file__).resolve().parents[1] / "models"
 
 MINIMAL = """
 [sketch]
@@ -84,14 +83,14 @@ def test_softest_allows_missing_EI(tmp_path):
     assert load_scene(write(tmp_path, text)).material.EI is None
 
 
-@pytest.mark.parametrize("path", sorted(MODELS.glob("*.toml")), ids=lambda p: p.stem)
-def test_shipped_scenes_load(path):
-    scene = load_scene(path)
-    assert scene.name == path.stem
+def test_shipped_scenes_load(shipped_scene):
+    scene = load_scene(shipped_scene)
+    assert scene.name == shipped_scene.stem
     assert scene.description
 
 
 # -- one message per mistake: file, field, problem -----------------------------------------
+
 
 BAD = [
     ("malformed", "[sketch\npoints = 1", "invalid TOML"),
@@ -168,6 +167,9 @@ def test_parse_scene_from_dict(tmp_path):
     np.testing.assert_array_equal(scene.sketch.points, [[0, 0], [1, 1]])
 
 
+# -- the scene's choices and limits are the library's ---------------------------------------
+
+
 def test_method_lists_match_the_library():
     from rodopt.fit import arcs as fitting
     from rodopt.io import scene
@@ -175,3 +177,9 @@ def test_method_lists_match_the_library():
 
     assert scene.FIT_METHODS == fitting.METHODS
     assert set(scene.STATICS_METHODS) == {"auto"} | {m.value for m in nlp.Method}
+
+
+def test_scene_segment_cap_is_the_fitter_default():
+    from rodopt.io.scene import MAX_SEGMENTS
+
+    assert MAX_SEGMENTS == rodopt.FitOptions().max_segments

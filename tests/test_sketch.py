@@ -1,8 +1,6 @@
 """Sketch loaders (CSV, SVG) and polyline analysis (noise, tangents, unwrapping, corners)."""
 
-import json
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -11,13 +9,6 @@ import rodopt
 from rodopt.errors import InputError
 from rodopt.fit.sketch import Sketch, clean_polyline, estimate_noise, is_noisy
 from rodopt.io.loaders import load_csv, load_svg, load_svg_path
-
-DATA = Path(__file__).parent / "data" / "quickdraw-strokes.json"
-
-
-def quickdraw():
-    data = json.loads(DATA.read_text())["strokes"]
-    return {k: np.c_[v["x"], v["y"]].astype(float) for k, v in data.items()}
 
 
 def bezier(p, t):
@@ -51,8 +42,8 @@ def test_csv_tangent_columns(tmp_path):
     assert load_csv(two, with_tangents=True)[1] is None
 
 
-def test_quickdraw_stroke_through_csv_fits(tmp_path):
-    stroke = quickdraw()["apple-stem"]
+def test_quickdraw_stroke_through_csv_fits(tmp_path, quickdraw_strokes):
+    stroke = quickdraw_strokes["apple-stem"]
     f = tmp_path / "stem.csv"
     f.write_text("x,y\n" + "\n".join(f"{x:g},{y:g}" for x, y in stroke))
     pts = load_csv(f, flip_y=True)
@@ -211,7 +202,7 @@ def test_corner_angle_validation():
         Sketch(pts, corner_angle=0.0)
 
 
-def test_noise_estimate_and_white_noise_test():
+def test_noise_estimate_and_white_noise_test(quickdraw_strokes):
     rng = np.random.default_rng(1)
     t = np.linspace(0.0, 2 * math.pi, 3000)
     circle = np.c_[np.cos(t), np.sin(t)]
@@ -223,7 +214,7 @@ def test_noise_estimate_and_white_noise_test():
         est = estimate_noise(pts, s)
         assert 0.7 * sigma < est < 1.3 * sigma
         assert is_noisy(pts, s, est, float(np.median(np.diff(s))))
-    for name, stroke in quickdraw().items():   # coarse drawn strokes are not "noisy"
+    for name, stroke in quickdraw_strokes.items():   # coarse drawn strokes are not "noisy"
         pts, s = clean_polyline(stroke)
         est = estimate_noise(pts, s)
         assert not is_noisy(pts, s, est, float(np.median(np.diff(s)))), name

@@ -1,15 +1,14 @@
 """Floating-tangents arc fitting: exact recovery, convergence, formulations, bounds, bad input.
 
 References are independent of rodopt: dense least squares (numpy.linalg.lstsq),
-bounded least squares (scipy.optimize.lsq_linear, BVLS), and analytic curves
+bounded least squares (scipy.optimize.lsq_linear, BVLS, and the scipy length fit of
+``rodopt.bench.problems``), and analytic curves
 (ellipse, clothoid through scipy's Fresnel integrals, Archimedean spiral)
 whose distance to the fitted spline is measured by Newton projection onto the
 curve and, the other way, against a dense sampling of the spline.
 """
 
-import json
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -20,12 +19,10 @@ from scipy.special import fresnel
 
 import rodopt
 from rodopt import paper
+from rodopt.bench.problems import fit_lengths_scipy
 from rodopt.errors import InfeasibleError, InputError, RodoptError
 from rodopt.fit.arcs import FitOptions, arc_directions, fit_arcs
-from rodopt.tridiagonal import solve as solve_tridiagonal
 from rodopt.fit.nlp import _linear_solver
-
-DATA = Path(__file__).parent / "data" / "quickdraw-strokes.json"
 
 
 # ---------------------------------------------------------------------------
@@ -129,9 +126,9 @@ def random_spline(n, seed, straight=(), max_turn=1.2):
     return rodopt.ArcSpline(lengths, turning / lengths, theta0=0.3, origin=(1.0, -2.0))
 
 
-def strokes():
-    data = json.loads(DATA.read_text())["strokes"]
-    return {k: np.c_[v["x"], -np.asarray(v["y"], float)].astype(float) for k, v in data.items()}
+def y_up(stroke):
+    """A Quick, Draw! stroke (pixels, y down) with y up."""
+    return stroke * [1, -1]
 
 
 # ---------------------------------------------------------------------------
@@ -193,6 +190,17 @@ def test_all_formulations_agree_where_they_overlap():
     assert fits["nlp"].stats["solver"] == "ipopt" and fits["nlp"].stats["success"]
 
 
+def test_scipy_fit_matches_closed_form():
+    from rodopt.bench import reference as ground_truth
+
+    points, tangents = ground_truth.ellipse_gates(25)
+    angles = np.unwrap(np.arctan2(tangents[:, 1], tangents[:, 0]))
+    origin, lengths, stats = fit_lengths_scipy(points, angles, np.full(25, 1e-8))
+    ref = rodopt.fit_arcs(points, tangents, method="closed-form").spline
+    np.testing.assert_allclose(lengths, ref.lengths, rtol=1e-9)
+    np.testing.assert_allclose(origin, ref.origin, atol=1e-10)
+
+
 def test_paper_normal_equations_literal_matrix():
     # the corrected matrix is exactly J^T J of the dense design in (p0, alpha)
     rng = np.random.default_rng(6)
@@ -216,19 +224,9 @@ def test_paper_formulation_is_singular_for_a_straight_arc():
         fit_arcs(spline.nodes(), np.c_[np.cos(th), np.sin(th)], method="paper")
 
 
-@pytest.mark.parametrize("n", [1, 2, 3, 4, 7, 16, 33, 100])
-def test_cyclic_reduction_matches_dense_solve(n):
-    rng = np.random.default_rng(n)
-    sub, sup = rng.uniform(-1, 1, n), rng.uniform(-1, 1, n)
-    diag = 2.0 + rng.uniform(0, 1, n)
-    rhs = rng.normal(size=n)
-    dense = np.diag(diag) + np.diag(sub[1:], -1) + np.diag(sup[:-1], 1)
-    np.testing.assert_allclose(solve_tridiagonal(sub, diag, sup, rhs), np.linalg.solve(dense, rhs),
-                               rtol=1e-12, atol=1e-13)
-
-
 # ---------------------------------------------------------------------------
 # raw sketches: convergence on analytic curves with estimated tangents
+
 
 CURVES = {
     "ellipse 3:2": ellipse(1.5, 1.0, 1.5 * math.pi),
@@ -310,6 +308,18 @@ def test_noisy_dense_sketch_is_smoothed():
     k = fit.spline.curvatures
     assert abs(np.average(k, weights=fit.spline.lengths) - 1.0) < 0.03  # end tangents: one-sided
     assert np.median(np.abs(k - 1.0)) < 0.1
+
+
+def test_fit_is_translation_invariant():
+    s = np.linspace(0, 1, 50)
+    pts = np.column_stack((s, 0.3 * np.sin(2 * s)))
+    ref = rodopt.fit_arcs(pts, segments=5)
+    for offset in (1e6, 1e9):
+        moved = rodopt.fit_arcs(pts + offset, segments=5)
+        # rounding of the coordinates themselves is ~ offset * 1e-16
+        assert moved.max_error == pytest.approx(ref.max_error, abs=1e-6 + offset * 1e-14)
+        np.testing.assert_allclose(moved.spline.curvatures, ref.spline.curvatures,
+                                   atol=1e-4 + offset * 1e-13)
 
 
 # ---------------------------------------------------------------------------
@@ -415,8 +425,8 @@ def test_nlp_solver_is_built_once_per_shape():
 
 
 @pytest.mark.parametrize("name", ["apple-body", "apple-stem", "tornado"])
-def test_quickdraw_strokes_fit(name):
-    pts = strokes()[name]
+def test_quickdraw_strokes_fit(quickdraw_strokes, name):
+    pts = y_up(quickdraw_strokes[name])
     fit = fit_arcs(pts, segments=64)
     assert fit.spline.n_segments == 64
     assert np.all(fit.spline.lengths > 0)
@@ -431,9 +441,9 @@ def test_quickdraw_strokes_fit(name):
         assert fit.stats["corners"] == []
 
 
-def test_quickdraw_refinement_beats_the_paper_fit():
+def test_quickdraw_refinement_beats_the_paper_fit(quickdraw_strokes):
     for name in ("apple-body", "apple-stem"):
-        pts = strokes()[name]
+        pts = y_up(quickdraw_strokes[name])
         linear = fit_arcs(pts, segments=32)
         refined = fit_arcs(pts, segments=32, method="refine")
         assert refined.stats["rms_distance"] < 0.5 * linear.stats["rms_distance"]
@@ -450,8 +460,8 @@ def test_a_full_reversal_is_one_corner_arc():
     assert fit.max_error < 1e-4
 
 
-def test_corner_split_needs_enough_segments():
-    pts = strokes()["tornado"]
+def test_corner_split_needs_enough_segments(quickdraw_strokes):
+    pts = y_up(quickdraw_strokes["tornado"])
     with pytest.raises(InputError, match="needs at least 25 segments, got 24"):
         fit_arcs(pts, segments=24)
     assert fit_arcs(pts, segments=24, options=FitOptions(corners="round")).spline.n_segments == 24
@@ -493,6 +503,15 @@ def test_bad_arguments(kwargs, match):
     pts = ellipse(1.0, 1.0, 1.0).polyline(50)
     with pytest.raises(RodoptError, match=match):
         fit_arcs(pts, **kwargs)
+
+
+def test_fit_segments_above_max_segments_is_refused_before_any_work():
+    pts = np.column_stack((np.linspace(0, 1, 50), np.zeros(50)))
+    with pytest.raises(InputError, match=r"segments: expected an integer <= 16384"):
+        rodopt.fit_arcs(pts, segments=10**7)
+    opts = rodopt.FitOptions(max_segments=8)
+    with pytest.raises(InputError, match=r"segments: expected an integer <= 8 .*max_segments"):
+        rodopt.fit_arcs(pts, segments=9, options=opts)
 
 
 def test_paper_formulation_refuses_huge_dense_systems():
