@@ -14,6 +14,12 @@ Minimises ``E_p(theta_1..theta_N)`` (``theta_0`` clamped). Each iteration:
 
 Convergence: the bending-moment imbalance ``max_j |dE_p/dk_j| / l_j`` below
 ``tol * sigma`` with ``sigma = q L^2 + EI / L``, and ``H`` positive definite.
+Near a minimum (``H`` positive definite, residual below ``1e-6 sigma``) the
+energy changes by ``~residual^2 / H``, below its own rounding, so full Newton
+steps are taken while they reduce the residual; when none does, the residual
+is at the rounding floor of the problem's scale and N, and the point is
+accepted if that floor is within the project's acceptance
+(:data:`RESIDUAL_TOL` sigma; ``info["floor"]`` is then True).
 """
 
 import time
@@ -30,6 +36,11 @@ from ..material import check_material
 
 __all__ = ["forward_statics", "ForwardResult", "newton_statics", "moment_residual", "moment_scale",
            "check_equilibrium", "RESIDUAL_TOL"]
+
+
+def _moments(lengths, angles, rest_curvatures, EI, q):
+    grad = gradient_angles(lengths, angles, rest_curvatures, EI, q)
+    return float(np.max(np.abs(np.cumsum(grad[::-1])[::-1])))
 
 
 def moment_residual(lengths, angles, rest_curvatures, EI, q):
@@ -136,8 +147,21 @@ def newton_statics(lengths, rest_curvatures, EI, q, angles, *, tol=1e-12, max_it
             info["shifts"] += 1
         step = ldl_solve(d, m, -grad)
         big = float(np.max(np.abs(step)))
-        if tau == 0.0 and big <= 1e-14 * (1.0 + np.abs(theta).max()) and res <= 1e-9 * sigma:
+        if tau == 0.0 and big <= 1e-14 * (1.0 + np.abs(theta).max()) and res <= RESIDUAL_TOL * sigma:
+            info["floor"] = True
             return theta, info  # Newton has stagnated at the rounding floor
+        if tau == 0.0 and res <= 1e-6 * sigma and big <= 1e-3:
+            # quadratic regime at a minimum: there the energy changes by ~res^2/H,
+            # below its own rounding, so the residual decides (full Newton step)
+            trial = theta.copy()
+            trial[1:] += step
+            res_try = _moments(lengths, trial, k0, EI, q)
+            if res_try < res:
+                theta, e_cur = trial, energy(trial)
+                continue
+            if res <= RESIDUAL_TOL * sigma:
+                info["floor"] = True
+                return theta, info  # no step reduces the residual: its rounding floor
         if big > 1.0:
             step /= big
         slope = float(grad @ step)
@@ -151,7 +175,8 @@ def newton_statics(lengths, rest_curvatures, EI, q, angles, *, tol=1e-12, max_it
                 break
             alpha *= 0.5
             if alpha < 1e-12:
-                if res <= 1e-9 * sigma and tau == 0.0:
+                if res <= RESIDUAL_TOL * sigma and tau == 0.0:
+                    info["floor"] = True
                     return theta, info  # at the rounding floor
                 raise SolverError("forward_statics: line search failed "
                                   f"(moment residual {res:.3g} N m)", info)

@@ -64,7 +64,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ...energy import (gradient_angles, hessian_angles)
-from ..forward import check_equilibrium
+from ..forward import check_equilibrium, moment_residual
 from ...errors import InfeasibleError, InputError, SolverError
 from ...options import DEFAULT as DEFAULT_OPTIONS
 from ...options import SolverOptions
@@ -359,7 +359,7 @@ class Formulation:
         """``(nx, ng, np)``: numbers of variables, constraints and parameters."""
         return self.nx, self.ng, int(self._p.numel())
 
-    def solve(self, data, start):
+    def solve(self, data, start, *, strict=True):
         """Solve for ``data`` from the starting point ``start``.
 
         Parameters
@@ -367,6 +367,11 @@ class Formulation:
         data : ProblemData
         start : dict
             ``angles`` (N+1,), ``rest_curvatures`` (N,), ``EI`` (float).
+        strict : bool
+            Raise when the solver does not report convergence (the default).
+            With ``strict=False`` a finite last iterate is returned instead,
+            with ``stats["success"] = False`` and the solver's status, for the
+            caller to verify on its own terms (:mod:`rodopt.statics.bounded`).
 
         Returns
         -------
@@ -375,9 +380,10 @@ class Formulation:
         Raises
         ------
         InfeasibleError
-            The solver detected (local) infeasibility.
+            The solver detected (local) infeasibility (``strict`` only).
         SolverError
-            The solver stopped without converging.
+            The solver stopped without converging (``strict``), stopped with an
+            error, or left a non-finite iterate.
         """
         x0 = self._start(data, start)
         lbx, ubx, lbg, ubg = self._all_bounds(data, start)
@@ -395,12 +401,14 @@ class Formulation:
             "iterations": int(raw["iter_count"]), "solve_time": wall,
             "success": bool(raw["success"]), "nx": self.nx, "ng": self.ng,
         }
-        if raw["return_status"] in _INFEASIBLE:
+        converged = bool(raw["success"]) and raw["return_status"] in _SUCCESS
+        stats["success"] = converged
+        if raw["return_status"] in _INFEASIBLE and strict:
             raise InfeasibleError(
                 f"{self.name}: {self.solver_label} reports {raw['return_status']} after "
                 f"{stats['iterations']} iterations: the bounds (and stability margin) admit "
                 "no equilibrium; widen rest_curvature_bounds/curvature_bounds", )
-        if not raw["success"] or raw["return_status"] not in _SUCCESS:
+        if not converged and strict:
             raise SolverError(
                 f"{self.name}: {self.solver_label} did not converge (status {raw['return_status']!r}, "
                 f"{stats['iterations']} iterations)", stats)
@@ -411,10 +419,16 @@ class Formulation:
         rows = viol[:self.n * self._ngb].reshape(self.n, self._ngb).max(axis=0)
         stats["violation_by_row"] = dict(zip(self.constraint_layout, rows.tolist()))
         angles, k0, EI = self._extract(data, xopt)
-        # IPOPT's row scaling hides the physical residual: check it in N m
-        stats["moment_residual"] = check_equilibrium(
-            f"{self.name}: {self.solver_label}", raw["return_status"], data.lengths, angles, k0,
-            EI, data.q, stats)
+        if not (np.all(np.isfinite(angles)) and np.all(np.isfinite(k0)) and np.isfinite(EI)):
+            raise SolverError(f"{self.name}: {self.solver_label} left a non-finite iterate "
+                              f"(status {raw['return_status']!r})", stats)
+        if converged:
+            # IPOPT's row scaling hides the physical residual: check it in N m
+            stats["moment_residual"] = check_equilibrium(
+                f"{self.name}: {self.solver_label}", raw["return_status"], data.lengths, angles,
+                k0, EI, data.q, stats)
+        else:
+            stats["moment_residual"] = moment_residual(data.lengths, angles, k0, EI, data.q)
         return NLPSolution(angles=angles, rest_curvatures=k0, EI=EI,
                            objective=float(out["f"]), stats=stats)
 

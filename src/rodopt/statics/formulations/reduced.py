@@ -149,7 +149,7 @@ class ReducedNLP(Formulation):
 
     _stale = False
 
-    def solve(self, data, start):
+    def solve(self, data, start, *, strict=True):
         """As :meth:`Formulation.solve`; after a failure the solver is rebuilt first.
 
         qpOASES hot-starts every QP from the previous one, across NLP solves too:
@@ -164,10 +164,12 @@ class ReducedNLP(Formulation):
             self._solver = self._nlpsol(*self._recipe)
             self._stale = False
         try:
-            return super().solve(data, start)
+            sol = super().solve(data, start, strict=strict)
         except (SolverError, InfeasibleError):
             self._stale = True
             raise
+        self._stale = not sol.stats["success"]
+        return sol
 
     def _nlpsol(self, name, problem, opts):
         ca = _sx()

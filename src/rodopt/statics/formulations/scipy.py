@@ -54,7 +54,7 @@ from ...material import Material
 from ...moments import rotated_moments
 from ...options import DEFAULT as DEFAULT_OPTIONS
 from ...options import SolverOptions
-from ..forward import check_equilibrium
+from ..forward import check_equilibrium, moment_residual
 from .base import Flags, Method, NLPSolution
 
 __all__ = ["ScipyCurvatureNLP", "objective_angles", "equilibrium_hessian_contraction"]
@@ -308,7 +308,7 @@ class ScipyCurvatureNLP:
         return fun, hess, cons, cons_jac, cons_hess
 
     # -- solving ------------------------------------------------------------
-    def solve(self, data, start):
+    def solve(self, data, start, *, strict=True):
         """Solve for ``data`` from ``start`` (``angles``, ``rest_curvatures``).
 
         Returns
@@ -354,12 +354,16 @@ class ScipyCurvatureNLP:
         stats = {"method": self.name, "solver": f"scipy-{o.solver}", "status": str(res.message),
                  "iterations": iterations, "solve_time": wall, "success": ok,
                  "nx": self.nx, "ng": self.ng, "constraint_violation": viol}
-        if not ok:
+        if not ok and strict:
             raise SolverError(f"scipy: {o.solver} did not converge ({res.message}; "
                               f"{iterations} iterations)", stats)
         angles = self._angles(data, z)
         k0 = z[n:] / L
-        stats["moment_residual"] = check_equilibrium(f"scipy: {o.solver}", str(res.message),
-                                                     data.lengths, angles, k0, data.EI, data.q, stats)
+        if ok:
+            stats["moment_residual"] = check_equilibrium(f"scipy: {o.solver}", str(res.message),
+                                                         data.lengths, angles, k0, data.EI, data.q,
+                                                         stats)
+        else:
+            stats["moment_residual"] = moment_residual(data.lengths, angles, k0, data.EI, data.q)
         return NLPSolution(angles=angles, rest_curvatures=k0, EI=float(data.EI),
                            objective=float(res.fun), stats=stats)
