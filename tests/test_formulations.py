@@ -247,6 +247,10 @@ def test_explicit_reduced_reports_infeasibility_as_a_solver_failure(material):
     spline = rodopt.ArcSpline(np.full(12, 1 / 12), np.ones(12), theta0=0.3)
     kw = dict(rest_curvature_bounds=(5, 5), curvature_bounds=(-1, 1))
     with pytest.raises(InfeasibleError, match="nlp-angles: ipopt reports Infeasible_Problem_Detected"):
+        rodopt.inverse_statics(spline, material.with_EI(50.0), method="nlp-angles", **kw)
+    # auto tries every candidate, then names the arcs and bounds in conflict
+    with pytest.raises(InfeasibleError, match=r"curvature_bounds: no stable equilibrium .* "
+                                              r"\(arc 0 needs k in \[-1, 1\]"):
         rodopt.inverse_statics(spline, material.with_EI(50.0), **kw)
     # the SQP has no infeasibility detection: its failure is reported as such, never as a result
     with pytest.raises(SolverError, match="nlp-reduced: sqpmethod/qpoases did not converge"):

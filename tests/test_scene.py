@@ -109,7 +109,7 @@ BAD = [
     ("inverted bounds", MINIMAL + "[statics]\nrest_curvature_bounds = [5, -5]\n",
      "[statics].rest_curvature_bounds: expected lower < upper, got [5.0, -5.0]"),
     ("bad choice", MINIMAL + "[statics]\nstability = \"enforced\"\n",
-     "[statics].stability: expected one of 'check', 'enforce', 'none', got 'enforced'; "
+     "[statics].stability: expected one of 'check', 'enforce', 'any', 'none', got 'enforced'; "
      "did you mean 'enforce'?"),
     ("no source", "[sketch]\nscale = 2\n[material]\nEI = 1\nrhoS = 1\n",
      "[sketch]: expected exactly one of points, file, svg, got none"),

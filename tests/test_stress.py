@@ -227,21 +227,31 @@ def test_hanging_rod_needs_no_stiffness():
 
 
 @pytest.mark.parametrize("scale", [1e-6, 1e-3, 1e3, 1e6])
-def test_bounded_nlp_at_extreme_stiffness_converges_or_raises(wave, scale):
+def test_bounded_solve_at_extreme_stiffness_answers_stable(wave, scale):
+    """Rest bounds only: a stable answer exists at every stiffness, and auto returns one."""
     mat = MAT.with_EI(scale)
     sketch = wave(30, origin=(0.0, 0.0))
     k0 = equilibrium_rest_curvatures(sketch, mat.EI, mat.q)
     span = k0.max() - k0.min()
     bounds = (k0.min() + 0.1 * span, k0.max() - 0.1 * span)
-    try:
-        res = rodopt.inverse_statics(sketch, mat, rest_curvature_bounds=bounds)
-    except RodoptError as exc:
-        assert scale < 1.0, exc     # only the floppy rods may defeat IPOPT, and then it says so
-        return
+    res = rodopt.inverse_statics(sketch, mat, rest_curvature_bounds=bounds)
     finite_result(res)
-    assert res.stats["bound_violation"] < 1e-8 * span
+    assert res.stable and res.min_eigenvalue > 0
+    assert np.all(res.rest_curvatures >= bounds[0]) and np.all(res.rest_curvatures <= bounds[1])
     sigma = mat.q * sketch.length**2 + mat.EI / sketch.length
-    assert res.stats["nlp_moment_residual"] <= 1e-8 * sigma
+    assert res.stats["moment_residual"] <= 1e-8 * sigma
+    # never worse than the clipped closed form settled by forward statics (from the
+    # sketch or from the rest shape: for the softest rod only the latter converges)
+    base = np.inf
+    for start in (sketch, None):
+        try:
+            settled = rodopt.forward_statics(sketch.lengths, np.clip(k0, *bounds), mat,
+                                             sketch.theta0, initial=start)
+        except RodoptError:
+            continue
+        base = min(base, np.sqrt(np.mean(np.sum((settled.nodes() - sketch.nodes()) ** 2, axis=1))))
+    assert np.isfinite(base)
+    assert res.stats["shape_rms"] <= base * (1 + 1e-9) + 1e-15
 
 
 # ---------------------------------------------------------------------------

@@ -21,7 +21,7 @@ from ..statics.formulations import IPOPT_DEFAULTS, AngleNLP, CurvatureNLP, Flags
 from ..moments import rotated_moments
 from ..options import SolverOptions
 from ..errors import SolverError
-from ..statics.formulations.scipy import objective_angles
+from ..statics.objective import objective_angles
 from ..energy import elastic_stiffness
 from ..statics.stability import gravity_stiffness
 from .reference import bisection_min_eigenvalue as min_generalized_eigenvalue

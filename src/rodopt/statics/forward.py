@@ -83,7 +83,9 @@ def newton_statics(lengths, rest_curvatures, EI, q, angles, *, tol=1e-12, max_it
     angles : ndarray, shape (N+1,)
     info : dict
         ``iterations``, ``moment_residual`` (N m), ``relative_residual``,
-        ``shifts`` (iterations with a Levenberg shift), ``saddle_escapes``.
+        ``shifts`` (iterations with a Levenberg shift), ``curvature_steps``
+        (steps along negative curvature), ``saddle_escapes`` (those taken at a
+        stationary point), ``floor`` (stopped at the rounding floor).
 
     Raises
     ------
@@ -93,14 +95,20 @@ def newton_statics(lengths, rest_curvatures, EI, q, angles, *, tol=1e-12, max_it
     lengths = np.asarray(lengths, float)
     k0 = np.asarray(rest_curvatures, float)
     theta = np.array(angles, dtype=float)
-    total = float(lengths.sum())
-    sigma = q * total**2 + EI / total
+    sigma = moment_scale(lengths, EI, q)
     k_diag, k_off = elastic_stiffness(lengths)
-    tau_scale = EI + q * total**3
-    info = {"iterations": 0, "shifts": 0, "saddle_escapes": 0}
+    tau_scale = EI + q * float(lengths.sum()) ** 3
+    # steps are capped at 1 rad, or at the largest rest turning of an arc when the
+    # rest shape itself turns more (soft rods: k0 l can be thousands of radians)
+    cap = max(1.0, float(np.max(np.abs(k0 * lengths))))
+    info = {"iterations": 0, "shifts": 0, "curvature_steps": 0, "saddle_escapes": 0,
+            "floor": False}
 
     def energy(th):
         return float(potential_angles(lengths, th, k0, EI, q))
+
+    def allowance(e):
+        return 64.0 * np.finfo(float).eps * (abs(e) + sigma * (1.0 + np.abs(theta).max()))
 
     e_cur = energy(theta)
     tau = 0.0
@@ -113,77 +121,90 @@ def newton_statics(lengths, rest_curvatures, EI, q, angles, *, tol=1e-12, max_it
         info.update(iterations=it, moment_residual=res, relative_residual=res / sigma)
         if res <= tol * sigma and pd:
             return theta, info
-        if not pd and res <= 1e-6 * sigma:
-            # (near) stationary but not a minimum: leave along negative curvature
+        if pd:
+            tau = 0.0
+            step = ldl_solve(d, m, -grad)
+            big = float(np.max(np.abs(step)))
+            if big <= 1e-14 * (1.0 + np.abs(theta).max()) and res <= RESIDUAL_TOL * sigma:
+                info["floor"] = True
+                return theta, info  # Newton has stagnated at the rounding floor
+            if res <= 1e-6 * sigma and big <= 1e-3:
+                # quadratic regime at a minimum: there the energy changes by ~res^2/H,
+                # below its own rounding, so the residual decides (full Newton step)
+                trial = theta.copy()
+                trial[1:] += step
+                if _moments(lengths, trial, k0, EI, q) < res:
+                    theta, e_cur = trial, energy(trial)
+                    continue
+                if res <= RESIDUAL_TOL * sigma:
+                    info["floor"] = True
+                    return theta, info  # no step reduces the residual: its rounding floor
+            moves = [_armijo(energy, theta, e_cur, grad, step, allowance(e_cur), cap)]
+        else:
+            # indefinite: the shifted Newton step and a step along negative curvature
+            # (v^T H v = d_j < 0, from the first non-positive pivot) compete on energy
             j = next(i for i, v in enumerate(d) if not v > 0.0)
             v = negative_direction(d, m, j)
-            v *= 0.1 / max(np.max(np.abs(v)), 1e-300)
-            best = None
-            for sign in (1.0, -1.0):
-                for _ in range(30):
-                    trial = theta.copy()
-                    trial[1:] += sign * v
-                    e_try = energy(trial)
-                    if e_try < e_cur:
+            v *= (0.1 if res <= 1e-6 * sigma else 0.5) / max(np.max(np.abs(v)), 1e-300)
+            if float(grad @ v) > 0.0:
+                v = -v
+            moves = [_descend(energy, theta, e_cur, v), _descend(energy, theta, e_cur, -v)]
+            if res > 1e-6 * sigma:
+                tau = max(tau * 0.25, 1e-3 * tau_scale)
+                while True:
+                    ds, ms = ldl_factor(diag + tau * k_diag, off + tau * k_off)
+                    if min(ds) > 0.0:
                         break
-                    v *= 0.5
-                if e_try < e_cur and (best is None or e_try < best[0]):
-                    best = (e_try, trial)
-            if best is None:
-                raise SolverError("forward_statics: stuck at a stationary point that is not a "
-                                  "minimum (no descent along negative curvature)", info)
-            e_cur, theta = best
-            info["saddle_escapes"] += 1
-            if info["saddle_escapes"] > 20:
-                break
-            continue
-        tau = 0.0 if pd else max(tau * 0.25, 1e-3 * tau_scale)
-        while not pd:
-            d, m = ldl_factor(diag + tau * k_diag, off + tau * k_off)
-            pd = min(d) > 0.0
-            if not pd:
-                tau *= 4.0
-        if tau > 0.0:
-            info["shifts"] += 1
-        step = ldl_solve(d, m, -grad)
-        big = float(np.max(np.abs(step)))
-        if tau == 0.0 and big <= 1e-14 * (1.0 + np.abs(theta).max()) and res <= RESIDUAL_TOL * sigma:
-            info["floor"] = True
-            return theta, info  # Newton has stagnated at the rounding floor
-        if tau == 0.0 and res <= 1e-6 * sigma and big <= 1e-3:
-            # quadratic regime at a minimum: there the energy changes by ~res^2/H,
-            # below its own rounding, so the residual decides (full Newton step)
-            trial = theta.copy()
-            trial[1:] += step
-            res_try = _moments(lengths, trial, k0, EI, q)
-            if res_try < res:
-                theta, e_cur = trial, energy(trial)
-                continue
-            if res <= RESIDUAL_TOL * sigma:
+                    tau *= 4.0
+                info["shifts"] += 1
+                step = ldl_solve(ds, ms, -grad)
+                moves.append(_armijo(energy, theta, e_cur, grad, step, allowance(e_cur), cap))
+        moves = [mv for mv in moves if mv is not None]
+        if not moves:
+            if pd and res <= RESIDUAL_TOL * sigma:
                 info["floor"] = True
-                return theta, info  # no step reduces the residual: its rounding floor
-        if big > 1.0:
-            step /= big
-        slope = float(grad @ step)
-        allowance = 64.0 * np.finfo(float).eps * (abs(e_cur) + sigma * (1.0 + np.abs(theta).max()))
-        alpha = 1.0
-        while True:
-            trial = theta.copy()
-            trial[1:] += alpha * step
-            e_try = energy(trial)
-            if e_try <= e_cur + 1e-4 * alpha * slope + allowance:
-                break
-            alpha *= 0.5
-            if alpha < 1e-12:
-                if res <= RESIDUAL_TOL * sigma and tau == 0.0:
-                    info["floor"] = True
-                    return theta, info  # at the rounding floor
-                raise SolverError("forward_statics: line search failed "
-                                  f"(moment residual {res:.3g} N m)", info)
-        theta, e_cur = trial, e_try
+                return theta, info  # at the rounding floor
+            what = ("line search failed" if pd else
+                    "stuck at a stationary point that is not a minimum (no descent direction)")
+            raise SolverError(f"forward_statics: {what} (moment residual {res:.3g} N m)", info)
+        e_new, theta_new, kind = min(moves, key=lambda mv: mv[0])
+        if kind == "curvature":
+            info["curvature_steps"] += 1
+            if res <= 1e-6 * sigma:
+                info["saddle_escapes"] += 1
+        theta, e_cur = theta_new, e_new
     raise SolverError(f"forward_statics: no convergence in {max_iter} iterations "
                       f"(moment residual {info.get('moment_residual', float('nan')):.3g} N m, "
                       f"tolerance {tol * sigma:.3g})", info)
+
+
+def _armijo(energy, theta, e_cur, grad, step, allowance, cap=1.0):
+    """Backtracking on ``E_p`` along a descent ``step`` (capped at ``cap`` rad): (E, theta, kind)."""
+    big = float(np.max(np.abs(step)))
+    if big > cap:
+        step = step * (cap / big)
+    slope = float(grad @ step)
+    alpha = 1.0
+    while alpha >= 1e-12:
+        trial = theta.copy()
+        trial[1:] += alpha * step
+        e_try = energy(trial)
+        if e_try <= e_cur + 1e-4 * alpha * slope + allowance:
+            return e_try, trial, "newton"
+        alpha *= 0.5
+    return None
+
+
+def _descend(energy, theta, e_cur, v):
+    """The first of ``v, v/2, v/4, ...`` (30 halvings) that lowers ``E_p``: (E, theta, kind)."""
+    for _ in range(30):
+        trial = theta.copy()
+        trial[1:] += v
+        e_try = energy(trial)
+        if e_try < e_cur:
+            return e_try, trial, "curvature"
+        v = 0.5 * v
+    return None
 
 
 def forward_statics(lengths, rest_curvatures, material, theta0=0.0, origin=(0.0, 0.0),

@@ -21,10 +21,11 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..energy import equilibrium_rest_curvatures, gradient_angles
-from ..errors import InfeasibleError, InputError, SolverError
-from ..geometry import ArcSpline, node_angles
+from ..errors import InfeasibleError, InputError
+from ..geometry import ArcSpline
 from ..material import Material
-from .forward import moment_scale, newton_statics
+from .bounded import clipped_angles, equilibrium_start, snap, solve_bounded
+from .forward import moment_scale
 from .formulations.base import Flags, Method
 from .problem import InverseProblem, violation
 from .stability import closed_form_with_stability, critical_stiffness, stability_report
@@ -60,6 +61,11 @@ class InverseResult:
         Largest node distance between equilibrium and sketch (length).
     material : Material
         The material used (its ``EI`` is the result when ``stiffness="softest"``).
+    alternatives : tuple of dict
+        Bounded ``method="auto"`` solves: the distinct verified equilibria found
+        (``source``, ``shape_rms``, ``shape_error``, ``objective``,
+        ``min_eigenvalue``, ``critical_stiffness``), best first; the answer is
+        the first. Empty otherwise.
     stats : dict
         The keys every rodopt result has: ``method``, ``solver``, ``status``,
         ``success``, ``iterations``, ``build_time``, ``solve_time``,
@@ -79,6 +85,7 @@ class InverseResult:
     shape_error: float
     material: Material
     stats: dict = field(default_factory=dict)
+    alternatives: tuple = ()
 
     def __post_init__(self):
         k0 = np.array(self.rest_curvatures, dtype=float)
@@ -96,13 +103,14 @@ class InverseResult:
             "shape_error": self.shape_error, "material": self.material.to_dict(),
             "stats": {k: v for k, v in self.stats.items()
                       if isinstance(v, (str, int, float, bool, type(None)))},
+            "alternatives": [dict(a) for a in self.alternatives],
         }
 
 
 # ---------------------------------------------------------------------------
 # the result, verified once
 
-def _finish(problem, equilibrium, k0, material, stats, tic, report=None):
+def _finish(problem, equilibrium, k0, material, stats, tic, report=None, alternatives=()):
     """Verify ``(equilibrium, k0)`` once and build the result.
 
     One node-angle gradient gives both the curvature residual and the moment
@@ -131,7 +139,8 @@ def _finish(problem, equilibrium, k0, material, stats, tic, report=None):
         stable=None if report is None else report.stable,
         min_eigenvalue=None if report is None else report.min_eigenvalue,
         critical_stiffness=None if report is None else report.critical_stiffness,
-        shape_error=float(dist.max()), material=material, stats=out)
+        shape_error=float(dist.max()), material=material, stats=out,
+        alternatives=tuple(alternatives))
 
 
 def _closed_stats(status="closed form"):
@@ -202,10 +211,14 @@ def inverse_statics(spline, material, *, rest_curvature_bounds=None, curvature_b
     rest_curvature_bounds, curvature_bounds : (lo, hi), optional
         Bounds on ``k0`` and on the equilibrium's curvatures ``k`` (1/length):
         scalars or shape (N,) arrays, None or +-inf for open sides.
-    stability : {"check", "enforce", "none"}
-        Report stability, or constrain the NLP to ``EI >= (1+m) EI_c``;
-        ``"none"``: the closed form without any stability analysis (no
-        bounds, ``stiffness="given"``; ``stable`` and the eigenvalues are None).
+    stability : {"check", "enforce", "any", "none"}
+        ``"check"``: a bounded solve answers with a stable equilibrium (an
+        unstable rod falls over: it is no answer to "hang in this shape"); the
+        closed form without bounds is the sketch itself, its stability reported.
+        ``"enforce"``: stable with the margin, ``EI >= (1+m) EI_c``.
+        ``"any"``: the nearest equilibrium regardless of stability (reported).
+        ``"none"``: the closed form without any stability analysis (no bounds,
+        ``stiffness="given"``; ``stable`` and the eigenvalues are None).
     stiffness : {"given", "softest"}
         ``"softest"``: the least EI in ``stiffness_bounds`` whose equilibrium is
         stable with margin ``m`` (always enforced). With ``shape_tolerance = 0``
@@ -214,7 +227,12 @@ def inverse_statics(spline, material, *, rest_curvature_bounds=None, curvature_b
         to ``rms node error <= shape_tolerance``.
     method : {"auto", "closed-form", "nlp-angles", "nlp-curvature", "nlp-reduced", "scipy"}
         ``"auto"``: the closed form when it satisfies every bound (and the
-        stability requirement), else ``"nlp-angles"``. ``"nlp-reduced"`` (rest
+        stability requirement); else, for a given EI, the best verified
+        candidate of :mod:`rodopt.statics.bounded` (the settled clipped closed
+        form, ``nlp-angles`` from it, its settled iterate, ``nlp-angles`` with
+        the stability constraint): it never fails where an answer exists;
+        for the softest EI, ``"nlp-angles"``. An explicit NLP method runs that
+        formulation alone and raises when it does not converge. ``"nlp-reduced"`` (rest
         curvatures eliminated, dense SQP; ``stability="check"`` and
         ``stiffness="given"`` only) is the fastest for small N but is not
         chosen automatically: on some sketches it finds a worse local optimum
@@ -264,6 +282,10 @@ def inverse_statics(spline, material, *, rest_curvature_bounds=None, curvature_b
     if direct is not None:
         k0, mat, stats, report = direct
         return _finish(problem, problem.spline, k0, mat, stats, tic, report)
+    if problem.method == "auto" and problem.stiffness == "given":
+        best, alternatives, stats = solve_bounded(problem, nlp[1], tic)
+        return _finish(problem, best.equilibrium, best.rest_curvatures, problem.material, stats,
+                       tic, best.report, [c.summary(problem.spline) for c in alternatives])
     return _solve_nlp(problem, *nlp, tic)
 
 
@@ -281,6 +303,10 @@ def _given(problem):
         violations.append("the closed-form rest curvatures violate rest_curvature_bounds")
     if violation(spline.curvatures, *curv) > 0:
         violations.append("the sketch's curvatures violate curvature_bounds")
+    if problem.stability == "check" and problem.bounded and not report.stable:
+        violations.append(f"the sketch is not a stable equilibrium (EI = {material.EI:.6g} < "
+                          f"EI_c = {report.critical_stiffness:.6g}), and a bounded solve "
+                          "answers with a stable one (stability='any' for any equilibrium)")
     if problem.stability == "enforce":
         ec, m = report.critical_stiffness, problem.margin
         if not material.EI >= (1.0 + m) * ec or ec == np.inf:
@@ -293,7 +319,7 @@ def _given(problem):
         return (k0, material, _closed_stats(), report), None
     flags = Flags(stability=problem.stability == "enforce",
                   curvature_bounds=problem.curvature_bounded)
-    start = {"angles": _clipped_angles(spline, curv), "EI": material.EI,
+    start = {"angles": clipped_angles(spline, curv), "EI": material.EI,
              "rest_curvatures": np.clip(k0, *rest)}
     return None, (flags, start, material.EI)
 
@@ -328,7 +354,7 @@ def _softest(problem):
                          "stiffness_bounds=(EI_min, EI_max) with EI_min > 0")
     flags = Flags(stability=True, softest=True, shape_constraint=tol > 0,
                   curvature_bounds=problem.curvature_bounded and tol > 0)
-    start = {"angles": spline.angles() if tol == 0 else _clipped_angles(spline, curv),
+    start = {"angles": spline.angles() if tol == 0 else clipped_angles(spline, curv),
              "EI": guess, "rest_curvatures": np.clip(
                  equilibrium_rest_curvatures(spline, guess, q), *rest)}
     return None, (flags, start, guess)
@@ -350,13 +376,13 @@ def _solve_nlp(problem, flags, start, data_EI, tic):
     data = problem.data(data_EI)
     form, built = get_formulation(name, problem.n, flags, problem.options)
     if name != Method.NLP_REDUCED.value and not flags.softest:
-        start = _equilibrium_start(spline, start, q)
+        start = equilibrium_start(spline, start, q)
     sol = form.solve(data, start)
     mat = problem.material.with_EI(sol.EI)
     equilibrium = ArcSpline.from_angles(spline.lengths, sol.angles, spline.origin)
     # polish: the rest curvatures that make the NLP's shape an exact equilibrium,
     # then rounding-level bound violations (<= 1e-12 relative) snapped onto the bound
-    k0 = _snap(equilibrium_rest_curvatures(equilibrium, sol.EI, q), rest, equilibrium.length)
+    k0 = snap(equilibrium_rest_curvatures(equilibrium, sol.EI, q), rest, equilibrium.length)
     stats = dict(sol.stats)
     stats.update(build_time=form.build_time if built else 0.0,
                  nlp_moment_residual=sol.stats["moment_residual"],
@@ -369,41 +395,3 @@ def _solve_nlp(problem, flags, start, data_EI, tic):
         # the NLP only drove EI towards 0: no least EI exists (as with shape_tolerance = 0)
         raise InputError(_NO_SOFTEST.format(what="a shape within shape_tolerance of the sketch"))
     return result
-
-
-def _snap(k0, rest, length):
-    """``k0`` with entries outside a bound by at most ``1e-12 max(1/L, |bound|)`` put on it.
-
-    The polished ``k0`` is evaluated in floating point, and ``nlp-reduced`` meets
-    its rows to the QP's tolerance: both leave violations at rounding level.
-    Each side has its own allowance (an infinite side none). Moving ``k0`` by
-    that much changes the equilibrium residual by ``EI l 1e-12 max(1/L, |bound|)``.
-    """
-    lo, hi = rest[0], rest[1]
-    with np.errstate(invalid="ignore"):
-        slack_lo = 1e-12 * np.maximum(1.0 / length, np.abs(lo))
-        slack_hi = 1e-12 * np.maximum(1.0 / length, np.abs(hi))
-        out = np.where(np.isfinite(lo) & (k0 < lo) & (k0 >= lo - slack_lo), lo, k0)
-        return np.where(np.isfinite(hi) & (out > hi) & (out <= hi + slack_hi), hi, out)
-
-
-def _equilibrium_start(spline, start, q):
-    """Start the NLP from the equilibrium Newton reaches from the clipped sketch.
-
-    The clipped closed-form ``k0`` with the (clipped) sketch shape violates the
-    equilibrium rows; their forward-statics equilibrium satisfies them and is
-    stable, which matters most when stability is constrained: an interior-point
-    method started where the stability pivots are negative crawls (146 against
-    16 iterations at N = 40). O(N); if Newton fails the clipped start is kept.
-    """
-    try:
-        angles, _ = newton_statics(spline.lengths, start["rest_curvatures"], start["EI"], q,
-                                   start["angles"])
-    except SolverError:
-        return start
-    return dict(start, angles=angles)
-
-
-def _clipped_angles(spline, curv):
-    k = np.clip(spline.curvatures, curv[0], curv[1])
-    return node_angles(spline.lengths, k, spline.theta0)

@@ -22,9 +22,11 @@ __all__ = ["InverseProblem", "METHODS", "STABILITY", "STIFFNESS", "violation"]
 
 #: Values of ``method`` accepted by :func:`rodopt.inverse_statics`.
 METHODS = ("auto",) + tuple(m.value for m in Method)
-#: Values of ``stability``: report it, constrain it, or skip the analysis
-#: (closed form only; ``stable`` and the eigenvalues are then None).
-STABILITY = ("check", "enforce", "none")
+#: Values of ``stability``: "check" (bounded solves answer with a stable
+#: equilibrium; the closed form's stability is reported), "enforce" (stable with
+#: the margin), "any" (the nearest equilibrium regardless of stability, reported),
+#: "none" (closed form only, no analysis: ``stable`` and the eigenvalues are None).
+STABILITY = ("check", "enforce", "any", "none")
 #: Values of ``stiffness``.
 STIFFNESS = ("given", "softest")
 

@@ -55,6 +55,7 @@ from ...moments import rotated_moments
 from ...options import DEFAULT as DEFAULT_OPTIONS
 from ...options import SolverOptions
 from ..forward import check_equilibrium, moment_residual
+from ..objective import objective_angles
 from .base import Flags, Method, NLPSolution
 
 __all__ = ["ScipyCurvatureNLP", "objective_angles", "equilibrium_hessian_contraction"]
@@ -75,86 +76,6 @@ class _Settings:
         self.solver, self.tol, self.max_iter = (options.scipy_solver, options.scipy_tol,
                                                 options.scipy_max_iter)
 
-
-# ---------------------------------------------------------------------------
-# objective in node angles
-
-def _chord_parts(lengths, angles):
-    """Chords and their first and second partials in the end angles (complex)."""
-    m = rotated_moments(angles[:-1], np.diff(angles), 2)
-    c = [q + 1j * p for p, q in m]           # e^{i theta} C_n
-    l = lengths
-    chord = l * c[0]
-    d_u = 1j * l * (c[0] - c[1])
-    d_v = 1j * l * c[1]
-    d_uu = l * (-c[0] + 2.0 * c[1] - c[2])
-    d_uv = l * (c[2] - c[1])
-    d_vv = -l * c[2]
-    return chord, d_u, d_v, d_uu, d_uv, d_vv
-
-
-def objective_angles(data, angles, order=2):
-    """Shape error ``J`` of :mod:`rodopt.statics.formulations.base` and its derivatives in node angles.
-
-    Parameters
-    ----------
-    data : ProblemData
-    angles : ndarray, shape (N+1,)
-        Node angles, ``angles[0] = theta0``.
-    order : {0, 1, 2}
-
-    Returns
-    -------
-    J : float
-    grad : ndarray, shape (N,)
-        ``dJ/dtheta_m``, m = 1..N (order >= 1).
-    hess : ndarray, shape (N, N)
-        ``d2J/dtheta^2`` (order 2).
-    """
-    l, L = data.lengths, data.length
-    n = l.size
-    chord, d_u, d_v, d_uu, d_uv, d_vv = _chord_parts(l, angles)
-    target = (data.target[1:, 0] - data.target[0, 0]) + 1j * (data.target[1:, 1] - data.target[0, 1])
-    r = (np.cumsum(chord) - target) / L
-    h = 0.5 * (l + np.append(l[1:], 0.0)) / L
-    dt = angles[1:] - data.target_angles[1:]
-    wt = data.tangent_weight
-    value = float(np.sum(r.real**2 + r.imag**2) + wt * np.sum((h * dt) ** 2))
-    if order == 0:
-        return value
-    rs = np.cumsum(r[::-1])[::-1]           # R_i = sum over nodes m >= i+1 of r_m
-    conj = np.conj(rs)
-    grad = 2.0 * np.real(conj * d_v) / L
-    grad[:-1] += 2.0 * np.real(conj[1:] * d_u[1:]) / L
-    grad += 2.0 * wt * h * h * dt
-    if order == 1:
-        return value, grad
-    # D[j, a] = dP_{j+1}/dtheta_{a+1}: d_a on the diagonal, e_a below it
-    d = d_v / L
-    e = d.copy()
-    e[:-1] += d_u[1:] / L
-    below = np.arange(n - 1, -1, -1)        # number of rows j > a
-    # (D^H D)[a, b] for a < b: conj(e_a) (d_b + below_b e_b)
-    col = d + below * e
-    gn = np.real(np.conj(e)[:, None] * col[None, :])
-    gn = np.triu(gn, 1)
-    gn = gn + gn.T
-    gn[np.diag_indices(n)] = np.abs(d) ** 2 + below * np.abs(e) ** 2
-    hess = 2.0 * gn
-    # second derivatives of the chords, weighted by the residual suffix sums
-    w_uu = 2.0 * np.real(conj * d_uu) / L
-    w_uv = 2.0 * np.real(conj * d_uv) / L
-    w_vv = 2.0 * np.real(conj * d_vv) / L
-    idx = np.arange(n)
-    hess[idx, idx] += w_vv + 2.0 * wt * h * h
-    hess[idx[:-1], idx[:-1]] += w_uu[1:]
-    hess[idx[:-1], idx[1:]] += w_uv[1:]
-    hess[idx[1:], idx[:-1]] += w_uv[1:]
-    return value, grad, hess
-
-
-# ---------------------------------------------------------------------------
-# third derivatives of the gravity energy
 
 def equilibrium_hessian_contraction(lengths, angles, q, weights):
     """Tridiagonal ``sum_m W_m d^3 E_g / dtheta_m dtheta dtheta`` in node angles.

@@ -1,0 +1,347 @@
+r"""Bounded inverse statics that always answers: candidates, verification, choice.
+
+With rest-curvature bounds only, a stable equilibrium inside the bounds always
+exists: the *baseline*, the rod with the closed-form rest curvatures clipped to
+the bounds, settled by forward statics. So ``method="auto"`` never stops at a
+solver's failure; it collects candidate answers and returns the best one that
+passes the project's own verification:
+
+1. **baseline**: clipped closed form, settled from the (clipped) sketch;
+2. **nlp**: ``nlp-angles`` from the baseline, stability constrained when asked
+   (``stability="enforce"``); its last iterate is kept even when IPOPT stops
+   without converging (``strict=False``): a stalled solve that verifies is an
+   answer;
+3. **settled nlp**: when the NLP's answer is not itself verified (a stalled
+   iterate, an unstable equilibrium, rest curvatures off the bounds after the
+   polish), its rest curvatures clipped to the bounds and settled from its shape:
+   an exact, stable equilibrium near it;
+4. **nlp-stable**: when no candidate so far is a stable equilibrium the NLP
+   could improve on (the NLP's optimum was unstable), ``nlp-angles`` again with
+   the stability constraint from the best verified candidate.
+
+Verification (:func:`verify`) is independent of the solvers: rest curvatures
+inside their bounds, equilibrium curvatures inside theirs, moment residual at
+most ``RESIDUAL_TOL`` times the moment scale, Hessian positive definite (and the
+margin with ``stability="enforce"``). Candidates are ranked by their squared
+node distances to the sketch plus the smoothness term
+(:func:`rodopt.statics.objective.objective` without the node-angle regulariser),
+evaluated here for every one. Nothing depends on earlier calls: IPOPT starts afresh every solve.
+"""
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..energy import equilibrium_rest_curvatures
+from ..errors import InfeasibleError, SolverError
+from ..geometry import ArcSpline, node_angles
+from .forward import RESIDUAL_TOL, moment_residual, moment_scale, newton_statics
+from .formulations.base import Flags, Method
+from .objective import objective
+from .problem import violation
+from .stability import stability_report
+
+__all__ = ["Candidate", "solve_bounded", "verify", "snap", "settle", "equilibrium_start",
+           "clipped_angles"]
+
+#: Relative allowance on bounds for rounding (of ``max(1/L, |bound|)``).
+BOUND_RTOL = 1e-12
+#: Two verified candidates are the same answer when their nodes agree to this (in L).
+DISTINCT_RTOL = 1e-6
+
+
+@dataclass(frozen=True)
+class Candidate:
+    """One candidate answer and its verification.
+
+    Attributes
+    ----------
+    source : str
+        ``"baseline"``, ``"nlp"``, ``"settled nlp"``, ``"nlp-stable"``, ...
+    equilibrium : ArcSpline
+    rest_curvatures : ndarray, shape (N,)
+    objective : float
+        The NLPs' objective ``J + w R`` of this answer.
+    score : float
+        What answers are ranked by: the sum of squared node distances to the
+        sketch (in units of L) plus the smoothness term (``J`` without its
+        node-angle regulariser).
+    verified : bool
+    reason : str
+        Why it is not verified ("" when it is).
+    report : StabilityReport or None
+    stats : dict
+        Solver statistics of the solve that produced it.
+    """
+
+    source: str
+    equilibrium: ArcSpline
+    rest_curvatures: np.ndarray
+    objective: float
+    score: float
+    verified: bool
+    reason: str
+    report: object = None
+    stats: dict = field(default_factory=dict)
+
+    def summary(self, sketch):
+        """Plain-Python summary: source, shape errors, objective, stability margin."""
+        dist = np.linalg.norm(self.equilibrium.nodes() - sketch.nodes(), axis=1)
+        return {"source": self.source, "shape_rms": float(np.sqrt(np.mean(dist**2))),
+                "shape_error": float(dist.max()), "objective": self.objective,
+                "score": self.score,
+                "min_eigenvalue": None if self.report is None else self.report.min_eigenvalue,
+                "critical_stiffness": None if self.report is None else
+                self.report.critical_stiffness}
+
+
+def snap(k0, rest, length):
+    """``k0`` with entries outside a bound by at most ``1e-12 max(1/L, |bound|)`` put on it.
+
+    The polished ``k0`` is evaluated in floating point and the formulations meet
+    their rows to a tolerance: both leave violations at rounding level. Each
+    side has its own allowance (an infinite side none). Moving ``k0`` by that
+    much changes the equilibrium residual by ``EI l 1e-12 max(1/L, |bound|)``.
+    """
+    lo, hi = rest[0], rest[1]
+    with np.errstate(invalid="ignore"):
+        slack_lo = BOUND_RTOL * np.maximum(1.0 / length, np.abs(lo))
+        slack_hi = BOUND_RTOL * np.maximum(1.0 / length, np.abs(hi))
+        out = np.where(np.isfinite(lo) & (k0 < lo) & (k0 >= lo - slack_lo), lo, k0)
+        return np.where(np.isfinite(hi) & (out > hi) & (out <= hi + slack_hi), hi, out)
+
+
+def clipped_angles(spline, curvature):
+    """Node angles of the sketch with its curvatures clipped to ``curvature`` bounds."""
+    k = np.clip(spline.curvatures, curvature[0], curvature[1])
+    return node_angles(spline.lengths, k, spline.theta0)
+
+
+def settle(lengths, k0, EI, q, angles):
+    """The stable equilibrium forward Newton reaches from ``angles``; None if it fails."""
+    try:
+        out, _ = newton_statics(lengths, k0, EI, q, angles)
+    except SolverError:
+        return None
+    return out
+
+
+def equilibrium_start(spline, start, q):
+    """Start an NLP from the equilibrium Newton reaches from the clipped sketch.
+
+    The clipped closed-form ``k0`` with the (clipped) sketch shape violates the
+    equilibrium rows; their forward-statics equilibrium satisfies them and is
+    stable, which matters most when stability is constrained: an interior-point
+    method started where the stability pivots are negative crawls (146 against
+    16 iterations at N = 40). O(N); if Newton fails the clipped start is kept.
+    """
+    angles = settle(spline.lengths, start["rest_curvatures"], start["EI"], q, start["angles"])
+    return start if angles is None else dict(start, angles=angles)
+
+
+def verify(problem, equilibrium, k0, material):
+    """Check a candidate on the project's own terms.
+
+    Returns
+    -------
+    (bool, str, StabilityReport or None)
+        Verified, the reason if not, and the stability report.
+    """
+    L = equilibrium.length
+    rest, curv = problem.rest, problem.curvature
+    over = violation(k0, *rest)
+    allowance = BOUND_RTOL * max(1.0 / L, float(np.max(np.abs(np.where(
+        np.isfinite(np.concatenate(rest)), np.concatenate(rest), 0.0)), initial=0.0)))
+    if over > allowance:
+        return False, f"rest curvatures leave their bounds by {over:.3g} 1/m", None
+    k = equilibrium.curvatures
+    over = violation(k, *curv)
+    curv_scale = max(1.0 / L, float(np.max(np.abs(np.where(
+        np.isfinite(np.concatenate(curv)), np.concatenate(curv), 0.0)), initial=0.0)))
+    if over > 1e-9 * curv_scale:
+        return False, f"curvatures leave curvature_bounds by {over:.3g} 1/m", None
+    res = moment_residual(equilibrium.lengths, equilibrium.angles(), k0, material.EI, material.q)
+    sigma = moment_scale(equilibrium.lengths, material.EI, material.q)
+    if not res <= RESIDUAL_TOL * sigma:
+        return False, f"moment residual {res:.3g} N m > {RESIDUAL_TOL:g} sigma", None
+    report = stability_report(equilibrium, material)
+    if problem.stability == "any":
+        return True, "", report
+    if not report.stable:
+        return False, (f"unstable (min eigenvalue {report.min_eigenvalue:.3g} N m^2)"), report
+    if problem.stability == "enforce":
+        need = problem.margin / (1.0 + problem.margin) * material.EI
+        if not report.min_eigenvalue >= need * (1.0 - 1e-9):
+            return False, (f"stable but below the margin (min eigenvalue "
+                           f"{report.min_eigenvalue:.3g} < {need:.3g} N m^2)"), report
+    return True, "", report
+
+
+class _Collector:
+    """Candidates of one problem, verified as they come."""
+
+    def __init__(self, problem):
+        self.problem = problem
+        self.data = problem.data(problem.material.EI)
+        self.items = []
+
+    def add(self, source, angles, k0, stats=None):
+        p = self.problem
+        eq = ArcSpline.from_angles(p.spline.lengths, angles, p.spline.origin)
+        ok, reason, report = verify(p, eq, k0, p.material)
+        cand = Candidate(source=source, equilibrium=eq, rest_curvatures=np.asarray(k0, float),
+                         objective=objective(self.data, angles, np.asarray(k0, float)),
+                         score=objective(self.data, angles, np.asarray(k0, float), tangent=False),
+                         verified=ok, reason=reason, report=report, stats=dict(stats or {}))
+        self.items.append(cand)
+        return cand
+
+    def settle_and_add(self, source, angles, k0, stats=None):
+        """Clip ``k0`` to the rest bounds and settle from ``angles``."""
+        p = self.problem
+        k0 = np.clip(k0, *p.rest)
+        settled = settle(p.spline.lengths, k0, p.material.EI, p.q, angles)
+        if settled is None:
+            return None
+        return self.add(source, settled, k0, stats)
+
+    def best(self):
+        ok = [c for c in self.items if c.verified]
+        return min(ok, key=lambda c: c.score) if ok else None
+
+
+def _run_nlp(problem, flags, start, collector, source):
+    """One ``nlp-angles`` solve from ``start``; its polished answer, or its settled one."""
+    from .formulations import get_formulation
+
+    form, built = get_formulation(Method.NLP_ANGLES.value, problem.n, flags, problem.options)
+    data = problem.data(problem.material.EI)
+    q = problem.q
+    try:
+        sol = form.solve(data, start, strict=False)
+    except SolverError as exc:
+        stats = dict(exc.stats or {}, build_time=form.build_time if built else 0.0)
+        return None, stats, str(exc)
+    stats = dict(sol.stats, build_time=form.build_time if built else 0.0, objective=sol.objective,
+                 nlp_moment_residual=sol.stats["moment_residual"])
+    eq = ArcSpline.from_angles(problem.spline.lengths, sol.angles, problem.spline.origin)
+    # polish: the rest curvatures that make the NLP's shape an exact equilibrium,
+    # then rounding-level bound violations (<= 1e-12 relative) snapped onto the bound
+    k0 = snap(equilibrium_rest_curvatures(eq, sol.EI, q), problem.rest, eq.length)
+    stats["polish_change"] = float(np.max(np.abs(k0 - sol.rest_curvatures)))
+    cand = collector.add(source, sol.angles, k0, stats)
+    if not cand.verified:
+        settled = collector.settle_and_add(f"settled {source}", sol.angles, sol.rest_curvatures,
+                                           stats)
+        if settled is not None and settled.verified:
+            return settled, stats, ""
+    return cand, stats, cand.reason
+
+
+def solve_bounded(problem, start, tic):
+    """The best verified stable equilibrium of a bounded problem (given EI, ``auto``).
+
+    Parameters
+    ----------
+    problem : InverseProblem
+    start : dict
+        ``angles`` (clipped sketch), ``rest_curvatures`` (clipped closed form), ``EI``.
+    tic : float
+        ``time.perf_counter()`` at the entry point.
+
+    Returns
+    -------
+    (Candidate, list of Candidate, dict)
+        The answer, the distinct verified alternatives (best first, the answer
+        included), and the strategy's statistics.
+
+    Raises
+    ------
+    InfeasibleError
+        No candidate meets the curvature bounds (they may admit no equilibrium).
+    SolverError
+        No candidate could be verified (rest bounds only: forward statics failed
+        on the baseline too).
+    """
+    col = _Collector(problem)
+    q, EI = problem.q, problem.material.EI
+    lengths = problem.spline.lengths
+    log = []
+    # 1. the baseline: the clipped closed form, settled from the sketch and from its
+    #    own rest shape (the latter reaches soft rods whose rest turning is huge)
+    kc = start["rest_curvatures"]
+    for source, angles in (("baseline", start["angles"]),
+                           ("baseline from rest", node_angles(lengths, kc, problem.spline.theta0))):
+        settled = settle(lengths, kc, EI, q, angles)
+        if settled is not None:
+            col.add(source, settled, kc)
+    base = col.best()
+    if base is not None:
+        start = dict(start, angles=base.equilibrium.angles())
+    # 2. the NLP from the baseline (stability constrained only when asked)
+    enforce = problem.stability == "enforce"
+    flags = Flags(stability=enforce, curvature_bounds=problem.curvature_bounded)
+    cand, nlp_stats, why = _run_nlp(problem, flags, start, col, "nlp")
+    log.append(f"nlp: {'verified' if cand is not None and cand.verified else why}")
+    # 3. the NLP with the stability constraint, when its optimum was an unstable equilibrium
+    best = col.best()
+    unstable_optimum = (cand is not None and cand.report is not None and not cand.report.stable
+                        and cand.score < (best.score if best else np.inf))
+    if not enforce and (best is None or unstable_optimum) and problem.stability != "any":
+        seed = best if best is not None else None
+        s_start = dict(start) if seed is None else {
+            "angles": seed.equilibrium.angles(), "rest_curvatures": seed.rest_curvatures, "EI": EI}
+        cand2, stats2, why2 = _run_nlp(problem, Flags(stability=True,
+                                                      curvature_bounds=problem.curvature_bounded),
+                                       s_start, col, "nlp-stable")
+        log.append(f"nlp-stable: {'verified' if cand2 is not None and cand2.verified else why2}")
+        if cand2 is not None and cand2.verified:
+            nlp_stats = stats2
+    best = col.best()
+    if best is None:
+        reasons = "; ".join(f"{c.source}: {c.reason}" for c in col.items) or "; ".join(log)
+        if problem.curvature_bounded:
+            raise InfeasibleError(_conflict(problem, col.items, reasons))
+        raise SolverError(f"inverse_statics: no verified stable equilibrium within the bounds "
+                          f"({reasons})", nlp_stats)
+    alternatives = _distinct([c for c in col.items if c.verified])
+    stats = dict(nlp_stats)
+    stats.update(method=Method.NLP_ANGLES.value if best.source != "baseline" else "baseline",
+                 answer_source=best.source, candidates=len(col.items),
+                 verified_candidates=sum(c.verified for c in col.items),
+                 strategy="; ".join(log), objective=best.objective,
+                 bound_violation=max(violation(best.rest_curvatures, *problem.rest),
+                                     violation(best.equilibrium.curvatures, *problem.curvature)),
+                 strategy_time=time.perf_counter() - tic)
+    stats.setdefault("solver", "ipopt")
+    stats.setdefault("status", "verified")
+    stats["success"] = True
+    return best, alternatives, stats
+
+
+def _distinct(verified):
+    """Verified candidates with different shapes, best objective first."""
+    out = []
+    for c in sorted(verified, key=lambda c: c.score):
+        L = c.equilibrium.length
+        if all(np.max(np.abs(c.equilibrium.nodes() - o.equilibrium.nodes())) > DISTINCT_RTOL * L
+               for o in out):
+            out.append(c)
+    return out
+
+
+def _conflict(problem, candidates, reasons):
+    """Which arcs and bounds conflict, from the candidates' curvature violations."""
+    lo, hi = problem.curvature
+    arcs = set()
+    for c in candidates:
+        k = c.equilibrium.curvatures
+        arcs.update(np.flatnonzero((k < lo - 1e-9 * np.abs(lo)) | (k > hi + 1e-9 * np.abs(hi)))
+                    .tolist())
+    shown = sorted(arcs)[:8]
+    detail = ", ".join(f"arc {j} needs k in [{lo[j]:.6g}, {hi[j]:.6g}]" for j in shown)
+    more = f" and {len(arcs) - len(shown)} more" if len(arcs) > len(shown) else ""
+    return ("curvature_bounds: no stable equilibrium with rest curvatures in "
+            f"rest_curvature_bounds was found inside them ({detail}{more}); the candidates: "
+            f"{reasons}")
