@@ -20,8 +20,9 @@ passes the project's own verification:
    the stability constraint from the best verified candidate.
 
 Verification (:func:`verify`) is independent of the solvers: rest curvatures
-inside their bounds, equilibrium curvatures inside theirs, moment residual at
-most ``RESIDUAL_TOL`` times the moment scale, Hessian positive definite (and the
+inside their bounds, equilibrium curvatures inside theirs, every arc's moment
+imbalance at most ``RESIDUAL_TOL`` times its moment scale
+(:func:`rodopt.statics.forward.moment_scales`), Hessian positive definite (and the
 margin with ``stability="enforce"``). Candidates are ranked by their squared
 node distances to the sketch plus the smoothness term
 (:func:`rodopt.statics.objective.objective` without the node-angle regulariser),
@@ -36,7 +37,7 @@ import numpy as np
 from ..energy import equilibrium_rest_curvatures
 from ..errors import InfeasibleError, SolverError
 from ..geometry import ArcSpline, node_angles
-from .forward import RESIDUAL_TOL, moment_residual, moment_scale, newton_statics
+from .forward import RESIDUAL_TOL, newton_statics, residual_ratio
 from .formulations.base import Flags, Method
 from .objective import objective
 from .problem import violation
@@ -161,10 +162,9 @@ def verify(problem, equilibrium, k0, material):
         np.isfinite(np.concatenate(curv)), np.concatenate(curv), 0.0)), initial=0.0)))
     if over > 1e-9 * curv_scale:
         return False, f"curvatures leave curvature_bounds by {over:.3g} 1/m", None
-    res = moment_residual(equilibrium.lengths, equilibrium.angles(), k0, material.EI, material.q)
-    sigma = moment_scale(equilibrium.lengths, material.EI, material.q)
-    if not res <= RESIDUAL_TOL * sigma:
-        return False, f"moment residual {res:.3g} N m > {RESIDUAL_TOL:g} sigma", None
+    ratio = residual_ratio(equilibrium.lengths, equilibrium.angles(), k0, material.EI, material.q)
+    if not ratio <= RESIDUAL_TOL:
+        return False, f"moment residual {ratio:.3g} of its scale > {RESIDUAL_TOL:g}", None
     report = stability_report(equilibrium, material)
     if problem.stability == "any":
         return True, "", report

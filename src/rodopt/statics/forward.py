@@ -12,14 +12,16 @@ Minimises ``E_p(theta_1..theta_N)`` (``theta_0`` clamped). Each iteration:
    a step along the negative-curvature direction ``v = L^{-T} e_j`` of the
    first negative pivot ``d_j`` (``v^T H v = d_j < 0``) and Newton continues.
 
-Convergence: the bending-moment imbalance ``max_j |dE_p/dk_j| / l_j`` below
-``tol * sigma`` with ``sigma = q L^2 + EI / L``, and ``H`` positive definite.
-Near a minimum (``H`` positive definite, residual below ``1e-6 sigma``) the
+Convergence: every arc's bending-moment imbalance ``|dE_p/dk_j| / l_j`` below
+``tol`` times its scale ``q L^2 + EI (1/L + |k_j| + |k0_j|)`` (:func:`moment_scales`:
+the size of the terms that cancel in it, so the test is attainable in float64
+for drawn cusps too), and ``H`` positive definite.
+Near a minimum (``H`` positive definite, residual below ``1e-6`` of the scale) the
 energy changes by ``~residual^2 / H``, below its own rounding, so full Newton
 steps are taken while they reduce the residual; when none does, the residual
 is at the rounding floor of the problem's scale and N, and the point is
 accepted if that floor is within the project's acceptance
-(:data:`RESIDUAL_TOL` sigma; ``info["floor"]`` is then True).
+(:data:`RESIDUAL_TOL`; ``info["floor"]`` is then True).
 """
 
 import time
@@ -35,12 +37,32 @@ from ..geometry import ArcSpline, node_angles
 from ..material import check_material
 
 __all__ = ["forward_statics", "ForwardResult", "newton_statics", "moment_residual", "moment_scale",
+           "moment_scales", "residual_ratio",
            "check_equilibrium", "RESIDUAL_TOL"]
 
 
 def _moments(lengths, angles, rest_curvatures, EI, q):
+    """Per-arc moment imbalance ``dE_p/dk_j / l_j`` (N m), shape (N,)."""
     grad = gradient_angles(lengths, angles, rest_curvatures, EI, q)
-    return float(np.max(np.abs(np.cumsum(grad[::-1])[::-1])))
+    return np.cumsum(grad[::-1])[::-1]
+
+
+def moment_scales(lengths, angles, rest_curvatures, EI, q):
+    """Per-arc moment scale ``q L^2 + EI (1/L + |k_j| + |k0_j|)`` (N m), shape (N,).
+
+    The imbalance of arc j is ``EI (k_j - k0_j)`` plus the weight's moment, so
+    float64 computes it to about ``eps`` times this scale: a drawn cusp (``|k|``
+    of 1e8 1/m) carries a rounding floor far above ``eps (q L^2 + EI/L)``.
+    """
+    total = float(np.sum(lengths))
+    k = np.diff(angles) / lengths
+    return q * total**2 + EI * (1.0 / total + np.abs(k) + np.abs(rest_curvatures))
+
+
+def residual_ratio(lengths, angles, rest_curvatures, EI, q):
+    """``max_j |dE_p/dk_j / l_j| / scale_j``: the scale-aware equilibrium residual."""
+    m = _moments(lengths, angles, rest_curvatures, EI, q)
+    return float(np.max(np.abs(m) / moment_scales(lengths, angles, rest_curvatures, EI, q)))
 
 
 def moment_residual(lengths, angles, rest_curvatures, EI, q):
@@ -49,8 +71,8 @@ def moment_residual(lengths, angles, rest_curvatures, EI, q):
     return float(np.max(np.abs(np.cumsum(grad[::-1])[::-1])))
 
 
-#: An equilibrium is accepted when ``max_j |dE_p/dk_j| / l_j <= RESIDUAL_TOL * sigma``,
-#: ``sigma = q L^2 + EI/L`` the moment scale (N m).
+#: An equilibrium is accepted when every arc's moment imbalance is at most
+#: ``RESIDUAL_TOL`` times its moment scale (:func:`moment_scales`).
 RESIDUAL_TOL = 1e-8
 
 
@@ -63,14 +85,16 @@ def moment_scale(lengths, EI, q):
 def check_equilibrium(label, status, lengths, angles, rest_curvatures, EI, q, stats=None):
     """The one acceptance test of an equilibrium returned by a solver.
 
-    Returns the moment residual (N m) when it is at most
-    :data:`RESIDUAL_TOL` times the moment scale; else raises SolverError
+    Returns the moment residual (N m) when every arc's imbalance is at most
+    :data:`RESIDUAL_TOL` times its moment scale; else raises SolverError
     naming ``label`` and the solver's ``status``.
     """
     res = moment_residual(lengths, angles, rest_curvatures, EI, q)
-    if not res <= RESIDUAL_TOL * moment_scale(lengths, EI, q):
+    ratio = residual_ratio(lengths, angles, rest_curvatures, EI, q)
+    if not ratio <= RESIDUAL_TOL:
         raise SolverError(f"{label} reports {status} but the equilibrium residual max |dE_p/dk|/l "
-                          f"is {res:.3g} N m (> {RESIDUAL_TOL:g} (q L^2 + EI/L))",
+                          f"is {res:.3g} N m ({ratio:.3g} of the moment scale q L^2 + "
+                          f"EI (1/L + |k| + |k0|), > {RESIDUAL_TOL:g})",
                           dict(stats or {}, moment_residual=res))
     return res
 
@@ -114,29 +138,31 @@ def newton_statics(lengths, rest_curvatures, EI, q, angles, *, tol=1e-12, max_it
     tau = 0.0
     for it in range(max_iter):
         grad = gradient_angles(lengths, theta, k0, EI, q)
-        res = float(np.max(np.abs(np.cumsum(grad[::-1])[::-1])))
+        moments = np.abs(np.cumsum(grad[::-1])[::-1])
+        res = float(np.max(moments))
+        ratio = float(np.max(moments / moment_scales(lengths, theta, k0, EI, q)))
         diag, off = hessian_angles(lengths, theta, EI, q)
         d, m = ldl_factor(diag, off)
         pd = min(d) > 0.0
-        info.update(iterations=it, moment_residual=res, relative_residual=res / sigma)
-        if res <= tol * sigma and pd:
+        info.update(iterations=it, moment_residual=res, relative_residual=ratio)
+        if ratio <= tol and pd:
             return theta, info
         if pd:
             tau = 0.0
             step = ldl_solve(d, m, -grad)
             big = float(np.max(np.abs(step)))
-            if big <= 1e-14 * (1.0 + np.abs(theta).max()) and res <= RESIDUAL_TOL * sigma:
+            if big <= 1e-14 * (1.0 + np.abs(theta).max()) and ratio <= RESIDUAL_TOL:
                 info["floor"] = True
                 return theta, info  # Newton has stagnated at the rounding floor
-            if res <= 1e-6 * sigma and big <= 1e-3:
+            if ratio <= 1e-6 and big <= 1e-3:
                 # quadratic regime at a minimum: there the energy changes by ~res^2/H,
                 # below its own rounding, so the residual decides (full Newton step)
                 trial = theta.copy()
                 trial[1:] += step
-                if _moments(lengths, trial, k0, EI, q) < res:
+                if residual_ratio(lengths, trial, k0, EI, q) < ratio:
                     theta, e_cur = trial, energy(trial)
                     continue
-                if res <= RESIDUAL_TOL * sigma:
+                if ratio <= RESIDUAL_TOL:
                     info["floor"] = True
                     return theta, info  # no step reduces the residual: its rounding floor
             moves = [_armijo(energy, theta, e_cur, grad, step, allowance(e_cur), cap)]
@@ -145,11 +171,11 @@ def newton_statics(lengths, rest_curvatures, EI, q, angles, *, tol=1e-12, max_it
             # (v^T H v = d_j < 0, from the first non-positive pivot) compete on energy
             j = next(i for i, v in enumerate(d) if not v > 0.0)
             v = negative_direction(d, m, j)
-            v *= (0.1 if res <= 1e-6 * sigma else 0.5) / max(np.max(np.abs(v)), 1e-300)
+            v *= (0.1 if ratio <= 1e-6 else 0.5) / max(np.max(np.abs(v)), 1e-300)
             if float(grad @ v) > 0.0:
                 v = -v
             moves = [_descend(energy, theta, e_cur, v), _descend(energy, theta, e_cur, -v)]
-            if res > 1e-6 * sigma:
+            if ratio > 1e-6:
                 tau = max(tau * 0.25, 1e-3 * tau_scale)
                 while True:
                     ds, ms = ldl_factor(diag + tau * k_diag, off + tau * k_off)
@@ -161,7 +187,7 @@ def newton_statics(lengths, rest_curvatures, EI, q, angles, *, tol=1e-12, max_it
                 moves.append(_armijo(energy, theta, e_cur, grad, step, allowance(e_cur), cap))
         moves = [mv for mv in moves if mv is not None]
         if not moves:
-            if pd and res <= RESIDUAL_TOL * sigma:
+            if pd and ratio <= RESIDUAL_TOL:
                 info["floor"] = True
                 return theta, info  # at the rounding floor
             what = ("line search failed" if pd else
@@ -170,12 +196,12 @@ def newton_statics(lengths, rest_curvatures, EI, q, angles, *, tol=1e-12, max_it
         e_new, theta_new, kind = min(moves, key=lambda mv: mv[0])
         if kind == "curvature":
             info["curvature_steps"] += 1
-            if res <= 1e-6 * sigma:
+            if ratio <= 1e-6:
                 info["saddle_escapes"] += 1
         theta, e_cur = theta_new, e_new
     raise SolverError(f"forward_statics: no convergence in {max_iter} iterations "
                       f"(moment residual {info.get('moment_residual', float('nan')):.3g} N m, "
-                      f"tolerance {tol * sigma:.3g})", info)
+                      f"{ratio:.3g} of its scale, tolerance {tol:.3g})", info)
 
 
 def _armijo(energy, theta, e_cur, grad, step, allowance, cap=1.0):
@@ -227,7 +253,7 @@ def forward_statics(lengths, rest_curvatures, material, theta0=0.0, origin=(0.0,
         Starting shape (an ArcSpline with the same lengths, or its curvatures);
         default the rest shape.
     tol : float
-        Stop when ``max_j |dE_p/dk_j|/l_j <= tol (q L^2 + EI/L)``.
+        Stop when every arc's ``|dE_p/dk_j|/l_j <= tol (q L^2 + EI (1/L + |k_j| + |k0_j|))``.
     max_iter : int
     full_output : bool
         Return a :class:`ForwardResult` (equilibrium and Newton statistics).

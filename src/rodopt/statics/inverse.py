@@ -25,7 +25,7 @@ from ..errors import InfeasibleError, InputError
 from ..geometry import ArcSpline
 from ..material import Material
 from .bounded import clipped_angles, equilibrium_start, snap, solve_bounded
-from .forward import moment_scale
+from .forward import moment_scales
 from .formulations.base import Flags, Method
 from .problem import InverseProblem, violation
 from .stability import closed_form_with_stability, critical_stiffness, stability_report
@@ -70,7 +70,8 @@ class InverseResult:
         The keys every rodopt result has: ``method``, ``solver``, ``status``,
         ``success``, ``iterations``, ``build_time``, ``solve_time``,
         ``wall_time`` (s); then ``shape_rms``, ``moment_residual`` (N m,
-        ``max |dE/dk_j|/l_j``), ``relative_moment_residual``, ``min_pivot``,
+        ``max |dE/dk_j|/l_j``), ``relative_moment_residual`` (the largest ratio of an
+        arc's imbalance to its moment scale ``q L^2 + EI (1/L + |k_j| + |k0_j|)``), ``min_pivot``,
         ``bounded``, and for NLPs ``nlp_moment_residual`` (before the
         closed-form polish of ``k0``), ``polish_change``, ``bound_violation``,
         ``objective`` and the solver's numbers.
@@ -129,7 +130,8 @@ def _finish(problem, equilibrium, k0, material, stats, tic, report=None, alterna
     out = {"success": True, "solve_time": 0.0}
     out.update(stats)
     out.update(shape_rms=float(np.sqrt(np.mean(dist**2))), moment_residual=moment,
-               relative_moment_residual=moment / moment_scale(lengths, material.EI, material.q),
+               relative_moment_residual=float(np.max(np.abs(moments) / moment_scales(
+                   lengths, equilibrium.angles(), k0, material.EI, material.q))),
                bounded=problem.bounded, wall_time=time.perf_counter() - tic)
     if report is not None:
         out["min_pivot"] = report.min_pivot

@@ -65,6 +65,7 @@ import numpy as np
 
 from ...energy import (gradient_angles, hessian_angles)
 from ..forward import check_equilibrium, moment_residual
+from ..._quiet import LineFilter
 from ...errors import InfeasibleError, InputError, SolverError
 from ...options import DEFAULT as DEFAULT_OPTIONS
 from ...options import SolverOptions
@@ -133,6 +134,8 @@ SQP_DEFAULTS = {
 _DEFAULTS_OF = {"ipopt": lambda: IPOPT_DEFAULTS, "sqpmethod": lambda: SQP_DEFAULTS}
 
 _SUCCESS = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+#: CasADi's warnings for function evaluations that IPOPT rejects and retries.
+_EVALUATION_NOISE = ("Inf detected for output", "NaN detected for output")
 _INFEASIBLE = ("Infeasible_Problem_Detected",)
 
 
@@ -389,7 +392,11 @@ class Formulation:
         lbx, ubx, lbg, ubg = self._all_bounds(data, start)
         tic = time.perf_counter()
         try:
-            out = self._solver(x0=x0, p=self._parameters(data), lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+            # IPOPT recovers from trial points where a function overflows (it backtracks);
+            # CasADi reports each such evaluation on stderr: not the user's concern
+            with LineFilter("stderr", _EVALUATION_NOISE):
+                out = self._solver(x0=x0, p=self._parameters(data), lbx=lbx, ubx=ubx, lbg=lbg,
+                                   ubg=ubg)
             raw = self._solver.stats()
         except RuntimeError as exc:     # CasADi's own errors (a failed QP, a NaN): not a result
             first = str(exc).strip().splitlines()[-1] if str(exc).strip() else type(exc).__name__
