@@ -262,11 +262,12 @@ def _skip_reason(problem, method):
     return ""
 
 
-def _call(problem, method):
+def _call(problem, method, options=None):
     """``(result or None, status, reason, seconds)`` of one inverse_statics call."""
     tic = time.perf_counter()
     try:
         res = rodopt.inverse_statics(problem.spline, problem.material, method=method,
+                                     options=options,
                                      **problem.kwargs)
     except rodopt.InfeasibleError as exc:
         return None, "infeasible", str(exc)[:200], time.perf_counter() - tic
@@ -275,7 +276,7 @@ def _call(problem, method):
     return res, "ok", "", time.perf_counter() - tic
 
 
-def _solve_row(problem, method, base, repeat_limit):
+def _solve_row(problem, method, base, repeat_limit, options=None):
     row = dict(problem.describe(), method=method, status="", reason="", rms=float("nan"),
                baseline_rms=float("nan") if base is None else base, time=float("nan"),
                first_time=float("nan"), build_time=float("nan"), solver="",
@@ -285,7 +286,7 @@ def _solve_row(problem, method, base, repeat_limit):
     if skip:
         row.update(status="skipped", reason=skip)
         return row
-    first, first_status, first_reason, first_time = _call(problem, method)
+    first, first_status, first_reason, first_time = _call(problem, method, options)
     build = float(first.stats.get("build_time", 0.0)) if first is not None else float("nan")
     if repeat_limit is not None and first_time - np.nan_to_num(build) > repeat_limit:
         # too slow to repeat: the first call, less its build (unknown after a failure)
@@ -293,7 +294,7 @@ def _solve_row(problem, method, base, repeat_limit):
         seconds = first_time - np.nan_to_num(build)
         timed = "first-minus-build" if first is not None else "first"
     else:
-        res, status, reason, seconds = _call(problem, method)
+        res, status, reason, seconds = _call(problem, method, options)
         timed = "second"
     row.update(first_time=first_time, time=seconds, first_status=first_status, timed=timed,
                build_time=build)
@@ -320,7 +321,7 @@ def _solve_row(problem, method, base, repeat_limit):
     return row
 
 
-def run(problems, methods=METHODS, *, repeat_limit=None, progress=None):
+def run(problems, methods=METHODS, *, repeat_limit=None, progress=None, options=None):
     """Solve every problem with every method and verify the answers.
 
     Each (problem, method) is solved twice; the second call is timed (``time``,
@@ -360,7 +361,7 @@ def run(problems, methods=METHODS, *, repeat_limit=None, progress=None):
     for prob in problems:
         base = baseline(prob)
         for method in methods:
-            row = _solve_row(prob, method, base, repeat_limit)
+            row = _solve_row(prob, method, base, repeat_limit, options)
             rows.append(row)
             if progress is not None:
                 progress(row)
@@ -535,6 +536,8 @@ def main(argv=None):
     parser.add_argument("--summarize", nargs="+", metavar="CSV",
                         help="only summarise rows written before (several files are merged)")
     parser.add_argument("--progress", action="store_true", help="one line per row on stderr")
+    parser.add_argument("--ipopt", action="append", default=[], metavar="KEY=VALUE",
+                        help="an IPOPT option for every solve (repeatable), e.g. tol=1e-9")
     args = parser.parse_args(argv)
     if args.summarize:
         rows = [row for path in args.summarize for row in load_rows(path)]
@@ -549,8 +552,16 @@ def main(argv=None):
         print(f"{row['problem']:<44} {row['method']:<14} {row['status']:<24} "
               f"{_fmt_time(row['time']):>9}", file=sys.stderr, flush=True)
 
+    ipopt = {}
+    for item in args.ipopt:
+        key, _, value = item.partition("=")
+        try:
+            ipopt[key] = float(value) if any(c.isdigit() for c in value) else value
+        except ValueError:
+            ipopt[key] = value
+    options = rodopt.SolverOptions(ipopt=ipopt) if ipopt else None
     rows = run(problems, methods, repeat_limit=args.repeat_limit,
-               progress=report if args.progress else None)
+               progress=report if args.progress else None, options=options)
     total = time.perf_counter() - tic
     if args.csv:
         _write_csv(rows, args.csv)

@@ -29,6 +29,7 @@ node distances to the sketch plus the smoothness term
 evaluated here for every one. Nothing depends on earlier calls: IPOPT starts afresh every solve.
 """
 
+import dataclasses
 import time
 from dataclasses import dataclass, field
 
@@ -46,6 +47,10 @@ from .stability import stability_report
 __all__ = ["Candidate", "solve_bounded", "verify", "snap", "settle", "equilibrium_start",
            "clipped_angles"]
 
+#: IPOPT iterations of each NLP candidate unless the caller's options say otherwise:
+#: its last iterate is verified (or settled) anyway, and iterations beyond this
+#: were spent on stalls (battery: converged solves take 5 to 60).
+AUTO_MAX_ITER = 150
 #: Relative allowance on bounds for rounding (of ``max(1/L, |bound|)``).
 BOUND_RTOL = 1e-12
 #: Two verified candidates are the same answer when their nodes agree to this (in L).
@@ -215,7 +220,10 @@ def _run_nlp(problem, flags, start, collector, source):
     """One ``nlp-angles`` solve from ``start``; its polished answer, or its settled one."""
     from .formulations import get_formulation
 
-    form, built = get_formulation(Method.NLP_ANGLES.value, problem.n, flags, problem.options)
+    options = problem.options
+    if "max_iter" not in options.ipopt:
+        options = dataclasses.replace(options, ipopt={**options.ipopt, "max_iter": AUTO_MAX_ITER})
+    form, built = get_formulation(Method.NLP_ANGLES.value, problem.n, flags, options)
     data = problem.data(problem.material.EI)
     q = problem.q
     try:

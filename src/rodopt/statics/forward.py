@@ -174,7 +174,7 @@ def newton_statics(lengths, rest_curvatures, EI, q, angles, *, tol=1e-12, max_it
             v *= (0.1 if ratio <= 1e-6 else 0.5) / max(np.max(np.abs(v)), 1e-300)
             if float(grad @ v) > 0.0:
                 v = -v
-            moves = [_descend(energy, theta, e_cur, v), _descend(energy, theta, e_cur, -v)]
+            moves = [_descend(energy, theta, e_cur, v) or _descend(energy, theta, e_cur, -v)]
             if ratio > 1e-6:
                 tau = max(tau * 0.25, 1e-3 * tau_scale)
                 while True:
@@ -222,8 +222,8 @@ def _armijo(energy, theta, e_cur, grad, step, allowance, cap=1.0):
 
 
 def _descend(energy, theta, e_cur, v):
-    """The first of ``v, v/2, v/4, ...`` (30 halvings) that lowers ``E_p``: (E, theta, kind)."""
-    for _ in range(30):
+    """The first of ``v, v/2, v/4, ...`` (20 halvings) that lowers ``E_p``: (E, theta, kind)."""
+    for _ in range(20):
         trial = theta.copy()
         trial[1:] += v
         e_try = energy(trial)
