@@ -1,0 +1,152 @@
+"""Bounded inverse statics that always answers (rodopt.statics.bounded): stable answers,
+verification independent of the solver's status, alternatives, determinism, soft rods."""
+
+import numpy as np
+import pytest
+
+import rodopt
+from rodopt.energy import equilibrium_rest_curvatures
+from rodopt.statics import bounded
+
+
+def settled_baseline(sketch, mat, bounds):
+    """rms node distance of the clipped closed form settled from the sketch or its rest shape."""
+    k0 = np.clip(equilibrium_rest_curvatures(sketch, mat.EI, mat.q), *bounds)
+    best = np.inf
+    for start in (sketch, None):
+        try:
+            eq = rodopt.forward_statics(sketch.lengths, k0, mat, sketch.theta0, sketch.origin,
+                                        initial=start)
+        except rodopt.RodoptError:
+            continue
+        if rodopt.stability_report(eq, mat).stable:
+            best = min(best, np.sqrt(np.mean(np.sum((eq.nodes() - sketch.nodes()) ** 2, axis=1))))
+    return best
+
+
+def assert_verified(res, sketch, mat, bounds):
+    assert res.stable and res.min_eigenvalue > 0
+    assert np.all(res.rest_curvatures >= bounds[0]) and np.all(res.rest_curvatures <= bounds[1])
+    # an independent residual: the curvature gradient of the energy at the answer
+    grad = rodopt.energy.gradient(res.equilibrium, res.rest_curvatures, mat)
+    scale = mat.q * sketch.length**2 + mat.EI * (1 / sketch.length
+                                                  + np.abs(res.equilibrium.curvatures)
+                                                  + np.abs(res.rest_curvatures))
+    assert np.max(np.abs(grad) / sketch.lengths / scale) <= 1e-8
+    # an independent stability test: the dense curvature Hessian is positive definite
+    np.linalg.cholesky(rodopt.energy.hessian(res.equilibrium, mat))
+
+
+def test_feasible_but_unstable_closed_form_gives_a_stable_answer(wave):
+    """Bounds that the closed form meets, EI below the sketch's EI_c: the exact answer falls
+    over, so a bounded solve returns the nearest stable equilibrium instead."""
+    sketch = wave(16, theta0=1.2)
+    ec = rodopt.critical_stiffness(sketch, 1.0, 9.81)
+    mat = rodopt.Material(EI=0.5 * ec, rhoS=1.0)
+    k0 = equilibrium_rest_curvatures(sketch, mat.EI, mat.q)
+    bounds = (k0.min() - 1.0, k0.max() + 1.0)                 # inactive
+    res = rodopt.inverse_statics(sketch, mat, rest_curvature_bounds=bounds)
+    assert_verified(res, sketch, mat, bounds)
+    assert res.shape_error > 1e-6
+    assert res.stats["shape_rms"] <= settled_baseline(sketch, mat, bounds) * (1 + 1e-9)
+    # asked for by name: the nearest equilibrium regardless of stability (the sketch itself)
+    anyway = rodopt.inverse_statics(sketch, mat, rest_curvature_bounds=bounds, stability="any")
+    assert not anyway.stable and anyway.shape_error == 0.0
+    # without bounds the closed form is the answer and its stability is reported
+    exact = rodopt.inverse_statics(sketch, mat)
+    assert not exact.stable and exact.shape_error == 0.0
+
+
+@pytest.mark.parametrize("scale", [1e-5, 1e-4, 1e-3, 1e-2, 1.0, 10.0])
+def test_soft_and_stiff_rods_with_active_bounds_answer(wave, scale):
+    mat = rodopt.Material(EI=scale * 0.981, rhoS=0.1)        # EI / (q L^3) = scale
+    sketch = wave(24, origin=(0.0, 0.0))
+    k0 = equilibrium_rest_curvatures(sketch, mat.EI, mat.q)
+    bound = 0.5 * np.max(np.abs(k0))
+    res = rodopt.inverse_statics(sketch, mat, rest_curvature_bounds=(-bound, bound))
+    assert_verified(res, sketch, mat, (-bound, bound))
+    assert res.stats["shape_rms"] <= settled_baseline(sketch, mat, (-bound, bound)) * (1 + 1e-9)
+
+
+def test_alternatives_are_distinct_verified_and_best_first(wave):
+    sketch = wave(20, theta0=1.0)
+    mat = rodopt.Material(EI=0.02, rhoS=0.1)
+    k0 = equilibrium_rest_curvatures(sketch, mat.EI, mat.q)
+    bound = 0.4 * np.max(np.abs(k0))
+    res = rodopt.inverse_statics(sketch, mat, rest_curvature_bounds=(-bound, bound))
+    alts = res.alternatives
+    assert alts and alts[0]["shape_rms"] == pytest.approx(res.stats["shape_rms"], rel=1e-12)
+    scores = [a["score"] for a in alts]
+    assert scores == sorted(scores)
+    assert all(a["min_eigenvalue"] > 0 for a in alts)
+    assert res.to_dict()["alternatives"] == [dict(a) for a in alts]
+
+
+def test_a_stalled_solve_that_verifies_is_an_answer():
+    """The wave of the issue: IPOPT stops with Search_Direction_Becomes_Too_Small at N = 500;
+    its last iterate verifies, so it is the answer, and the status says how it ended."""
+    n = 500
+    lengths = np.full(n, 1.0 / n)
+    s = np.cumsum(lengths) - 0.5 * lengths
+    sketch = rodopt.ArcSpline(lengths, 2.5 * np.sin(5 * s) + 0.3, theta0=-0.3)
+    mat = rodopt.Material(EI=1.5076, rhoS=1.0, g=9.81)
+    bounds = (-2.5822, 2.5822)
+    res = rodopt.inverse_statics(sketch, mat, rest_curvature_bounds=bounds)
+    assert_verified(res, sketch, mat, bounds)
+    assert res.stats["answer_source"] in ("nlp", "settled nlp")
+    with pytest.raises(rodopt.SolverError, match="did not converge"):
+        rodopt.inverse_statics(sketch, mat, rest_curvature_bounds=bounds, method="nlp-angles")
+
+
+def test_answers_do_not_depend_on_earlier_solves(wave):
+    """The same problem gives bitwise the same answer whatever was solved before."""
+    problems = []
+    for j, scale in enumerate((1e-3, 0.05, 1.0)):
+        sketch = wave(18, theta0=0.2 + 0.4 * j)
+        mat = rodopt.Material(EI=scale * 0.981, rhoS=0.1)
+        k0 = equilibrium_rest_curvatures(sketch, mat.EI, mat.q)
+        b = 0.5 * np.max(np.abs(k0))
+        problems.append((sketch, mat, (-b, b)))
+
+    def solve(p):
+        return rodopt.inverse_statics(p[0], p[1], rest_curvature_bounds=p[2]).rest_curvatures
+
+    forward = [solve(p) for p in problems]
+    backward = [solve(p) for p in problems[::-1]][::-1]
+    for a, b in zip(forward, backward):
+        np.testing.assert_array_equal(a, b)
+
+
+def test_conflicting_curvature_bounds_name_the_arcs(wave, material):
+    sketch = wave(12)
+    with pytest.raises(rodopt.InfeasibleError, match=r"arc \d+ needs k in \["):
+        rodopt.inverse_statics(sketch, material.with_EI(50.0), rest_curvature_bounds=(5, 5),
+                               curvature_bounds=(-1, 1))
+
+
+def test_verify_rejects_what_is_not_an_answer(wave, material, clipped_bounds):
+    sketch = wave(10)
+    problem = rodopt.statics.problem.InverseProblem.from_arguments(
+        sketch, material, rest_curvature_bounds=clipped_bounds(sketch, material)["rest"],
+        curvature_bounds=None, stability="check", stiffness="given", method="auto",
+        stiffness_bounds=None, smoothness=0.0, tangent_weight=1.0, stability_margin=0.01,
+        shape_tolerance=0.0, options=None)
+    k0 = equilibrium_rest_curvatures(sketch, material.EI, material.q)
+    ok, reason, _ = bounded.verify(problem, sketch, k0, material)
+    assert not ok and "rest curvatures leave their bounds" in reason
+    clipped = np.clip(k0, *problem.rest)
+    ok, reason, _ = bounded.verify(problem, sketch, clipped, material)
+    assert not ok and "moment residual" in reason
+
+
+def test_forward_statics_reaches_a_very_soft_rod_from_its_rest_shape(wave):
+    """EI / (q L^3) = 1e-6: rest turnings of thousands of radians per arc; Newton's step cap
+    follows them, and from the rest shape it converges."""
+    mat = rodopt.Material(EI=1e-6 * 0.981, rhoS=0.1)
+    sketch = wave(30, origin=(0.0, 0.0))
+    k0 = equilibrium_rest_curvatures(sketch, mat.EI, mat.q)
+    span = k0.max() - k0.min()
+    kc = np.clip(k0, k0.min() + 0.1 * span, k0.max() - 0.1 * span)
+    fw = rodopt.forward_statics(sketch.lengths, kc, mat, sketch.theta0, full_output=True)
+    assert rodopt.stability_report(fw.equilibrium, mat).stable
+    assert fw.stats["relative_residual"] <= 1e-8
