@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import hashlib
 import math
 import sys
 import time
@@ -281,7 +282,8 @@ def _solve_row(problem, method, base, repeat_limit, options=None):
                baseline_rms=float("nan") if base is None else base, time=float("nan"),
                first_time=float("nan"), build_time=float("nan"), solver="",
                iterations=float("nan"), min_eigenvalue=float("nan"), reported_stable="",
-               stable_flag_wrong="", repeat_diff=float("nan"), first_status="", timed="")
+               stable_flag_wrong="", repeat_diff=float("nan"), first_status="", timed="",
+               k0_digest="", answer_source="")
     skip = _skip_reason(problem, method)
     if skip:
         row.update(status="skipped", reason=skip)
@@ -301,6 +303,8 @@ def _solve_row(problem, method, base, repeat_limit, options=None):
     if res is None:
         row.update(status=status, reason=reason)
         return row
+    row["answer_source"] = str(res.stats.get("answer_source", res.stats.get("method", "")))
+    row["k0_digest"] = hashlib.sha1(np.ascontiguousarray(res.rest_curvatures).tobytes()).hexdigest()
     verdict = check_answer(problem, res.equilibrium, res.rest_curvatures)
     if verdict.ok:
         status = "ok"
@@ -481,7 +485,7 @@ def format_summary(summary):
 
 
 _TEXT = {"problem", "family", "bound_kind", "stability", "expected", "method", "status",
-         "reason", "solver", "first_status", "timed"}
+         "reason", "solver", "first_status", "timed", "k0_digest", "answer_source"}
 _FLAGS = {"reported_stable", "stable_flag_wrong"}
 
 

@@ -45,7 +45,12 @@ from ..errors import InputError, RodoptError
 __all__ = ["register", "run", "Timer", "limit_blas_threads", "PROBLEM_NAMES"]
 
 #: Problems in the order they run.
-PROBLEM_NAMES = ("fit", "inverse", "bounded", "forward", "critical", "ipopt", "stress")
+PROBLEM_NAMES = ("fit", "inverse", "bounded", "forward", "critical", "ipopt", "stress",
+                 "battery")
+
+#: The bounded battery per mode: problem count and methods (the default and the
+#: formulations it could use).
+_BATTERY = {"quick": (40, ("auto",)), "full": (500, ("auto", "nlp-angles", "nlp-reduced"))}
 
 #: Methods allowed to N = 10^5 (O(N) closed forms); the others stop at 10^4.
 _LINEAR = {"closed-form", "closed-form-fast", "newton", "fast", "bisection", "nlp"}
@@ -387,6 +392,30 @@ def _plots(name, rows, folder, dpi=90):
     return paths
 
 
+def _battery(mode, progress):
+    """The bounded battery (:mod:`rodopt.bench.battery`): rows and the per-method summary.
+
+    The default is solved a second time with the problems in reverse order; the
+    summary's ``order_differs`` counts answers that changed (bitwise).
+    """
+    from .battery import generate
+    from .battery_run import run as run_battery
+    from .battery_run import format_summary, summarize
+
+    count, methods = _BATTERY[mode]
+    problems = generate(count)
+    rows = run_battery(problems, methods, repeat_limit=0.5)
+    reverse = {r["problem"]: r for r in run_battery(problems[::-1], ("auto",), repeat_limit=0.5)}
+    summary = summarize(rows)
+    for rec in summary:
+        if rec["method"] == "auto":
+            rec["order_differs"] = sum(
+                r["method"] == "auto" and r.get("k0_digest", "") != reverse[r["problem"]].get(
+                    "k0_digest", "") for r in rows)
+    progress(format_summary(summary))
+    return rows, summary
+
+
 def _targets(results):
     """The issue's three headline numbers, from the rows just measured."""
     def pick(problem, method, n):
@@ -502,6 +531,8 @@ def run(out="bench-out", *, quick=False, problems=None, max_n=None, repeats=None
             from .stress import run_stress
 
             rows = run_stress(mode, progress)
+        elif name == "battery":
+            rows, results["battery_summary"] = _battery(mode, progress)
         else:
             problem = PROBLEMS[name]()
             rows = []
@@ -513,10 +544,12 @@ def run(out="bench-out", *, quick=False, problems=None, max_n=None, repeats=None
                 rows = _bounded_references(problem, rows, progress)
         results[name] = rows
         _write_csv(folder / f"{name}.csv", rows)
-        if plots and rows and name != "stress":
+        if plots and rows and name not in ("stress", "battery"):
             _plots(name, rows, folder / "img")
         progress(f"[{name}] {time.perf_counter() - tic:.1f} s")
     results["targets"] = _targets(results)
+    if "battery_summary" in results:
+        results["targets"]["battery"] = results["battery_summary"]
     results["machine"]["load_average_end"] = os.getloadavg() if hasattr(os, "getloadavg") else None
     results["machine"]["date"] = time.strftime("%Y-%m-%d %H:%M:%S %Z")
     results["machine"]["total_s"] = time.perf_counter() - started
@@ -541,10 +574,11 @@ def register(subparsers):
         "bench", help="benchmark formulations: time against error, CSVs and plots",
         description="For each problem (fit, inverse statics unbounded and bounded, forward "
                     "statics, critical stiffness) and formulation (closed-form, nlp-curvature, "
-                    "nlp-angles, scipy), over N from 10 up, record wall time (median of "
+                    "nlp-angles, nlp-reduced, scipy), over N from 10 up, record wall time (median of "
                     "repeats; build separate) and error against ground truth; write "
                     "DIR/<problem>.csv, DIR/ipopt.csv (IPOPT settings), DIR/stress.csv (stress "
-                    "suite), DIR/targets.json and plots in DIR/img.",
+                    "suite), DIR/battery.csv (the bounded battery: 500 generated problems, 40 "
+                    "with --quick), DIR/targets.json and plots in DIR/img.",
         epilog="--quick runs in under 2 minutes. See benchmarks/README.md for the measured "
                "numbers and what they mean.")
     p.add_argument("--quick", action="store_true", help="small sizes, 3 repeats, 1 s time cap")
