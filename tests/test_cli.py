@@ -114,7 +114,7 @@ BAD = {
     "negative-EI": (MINIMAL.replace("EI = 1.0", "EI = -2.5"),
                     "[material].EI: expected a positive number, got -2.5"),
     "inverted-bounds": (MINIMAL + "[statics]\ncurvature_bounds = [1.0, -1.0]\n",
-                        "[statics].curvature_bounds: expected lower < upper, got [1.0, -1.0]"),
+                        "[statics].curvature_bounds: expected lower <= upper, got [1.0, -1.0]"),
 }
 
 

@@ -107,7 +107,7 @@ BAD = [
     ("negative EI", MINIMAL.replace("EI = 1.0", "EI = -1.0"),
      "[material].EI: expected a positive number, got -1.0"),
     ("inverted bounds", MINIMAL + "[statics]\nrest_curvature_bounds = [5, -5]\n",
-     "[statics].rest_curvature_bounds: expected lower < upper, got [5.0, -5.0]"),
+     "[statics].rest_curvature_bounds: expected lower <= upper, got [5.0, -5.0]"),
     ("bad choice", MINIMAL + "[statics]\nstability = \"enforced\"\n",
      "[statics].stability: expected one of 'check', 'enforce', 'any', 'none', got 'enforced'; "
      "did you mean 'enforce'?"),

@@ -116,12 +116,14 @@ def _summary_row(result):
     return {
         "scene": result["scene"],
         "N": result["fit"]["segments"],
-        "fit_rms": result["fit"]["rms_error"],
+        # the rms distance from the sketch to the spline (not the node-to-gate rms)
+        "fit_rms": result["fit"]["rms_distance"],
         "stable": result["stable"],
         "EI": result["material"]["EI"],
         "EI_c": result["critical_stiffness"],
         "residual": result["residual"],
         "verify": (result["verify"] or {}).get("max_error"),
+        "verified": (result["verify"] or {}).get("verified"),
         "time": result["timings"]["total"],
         "folder": result["folder"],
     }
@@ -136,7 +138,9 @@ def _table(rows):
             "verify (m)", "time (s)")
     body = [(r["scene"], str(r["N"]), _g(r["fit_rms"]),
              "-" if r["stable"] is None else ("yes" if r["stable"] else "NO"),
-             _g(r["EI"]), _g(r["EI_c"]), _g(r["residual"]), _g(r["verify"]), f"{r['time']:.2f}")
+             _g(r["EI"]), _g(r["EI_c"]), _g(r["residual"]),
+             _g(r["verify"]) + (" (> tol)" if r.get("verified") is False else ""),
+             f"{r['time']:.2f}")
             for r in rows]
     widths = [max(len(x) for x in col) for col in zip(head, *body)]
     lines = ["  ".join(c.ljust(w) for c, w in zip(row, widths)).rstrip() for row in [head] + body]
@@ -146,6 +150,8 @@ def _table(rows):
 
 def _check_out(out):
     """Why ``out`` cannot be the output folder (a file, or under a file), or None."""
+    if not str(out).strip():
+        return "expected a folder name, got an empty string"
     path = os.path.abspath(out)
     while not os.path.exists(path):
         parent = os.path.dirname(path)

@@ -24,6 +24,7 @@ Examples
 
 from __future__ import annotations
 
+import csv
 import functools
 import math
 from dataclasses import dataclass, field
@@ -34,7 +35,7 @@ import numpy as np
 import rodopt
 
 __all__ = ["FAMILIES", "BOUND_KINDS", "METHODS", "N_BUCKETS", "MAX_N", "Problem", "problem",
-           "generate"]
+           "generate", "load_rows", "write_csv"]
 
 #: Shape families, assigned round-robin (problem ``i`` is ``FAMILIES[i % 6]``).
 FAMILIES = ("wave", "arch", "curl", "rising", "hanging", "stroke")
@@ -122,12 +123,12 @@ class Problem:
         One of :data:`BOUND_KINDS`.
     expected : {"feasible", "infeasible", "unknown"}
         With ``stability="check"``: ``"feasible"`` when the bounds provably
-        admit an equilibrium: rest bounds only (then a stable one too: the
-        settled rod of any admissible ``k0``) or curvature bounds only (the
-        clipped sketch with its closed-form ``k0``; its stability is not
-        guaranteed). ``"infeasible"``: provably no equilibrium (kind
-        ``infeasible``). ``"unknown"`` otherwise, and always with
-        ``stability="enforce"``.
+        admit a *stable* equilibrium: rest bounds only (the settled rod of any
+        admissible ``k0``). ``"infeasible"``: provably no equilibrium (kind
+        ``infeasible``). ``"unknown"`` otherwise: curvature bounds admit an
+        equilibrium (the clipped sketch with its closed-form ``k0``) but not
+        always a stable one (a soft rod rising from its clamp that the bounds
+        keep from bending over), and always with ``stability="enforce"``.
     battery_seed : int
         The ``seed`` of :func:`generate`.
     EI_ratio : float
@@ -304,7 +305,7 @@ def _bounds(rng, kind, spline, material):
         raise ValueError(f"bound kind: expected one of {tuple(BOUND_KINDS)}, got {kind!r}")
     if kind == "infeasible":
         expected = "infeasible"
-    elif rest is None or curv is None:
+    elif curv is None:
         expected = "feasible"          # "unknown" with stability="enforce" (the caller)
     else:
         expected = "unknown"
@@ -371,3 +372,49 @@ def generate(count=500, seed=0, *, data_dir=None):
     tuple of Problem
     """
     return tuple(problem(i, seed, data_dir=data_dir) for i in range(int(count)))
+
+
+# ---------------------------------------------------------------------------
+# rows on disk
+
+_TEXT = {"problem", "family", "bound_kind", "stability", "expected", "method", "status",
+         "reason", "solver", "first_status", "timed", "k0_digest", "answer_source"}
+_FLAGS = {"reported_stable", "stable_flag_wrong"}
+
+
+def load_rows(path):
+    """Rows written by ``main --csv``, with their numbers and flags restored.
+
+    Parameters
+    ----------
+    path : str or Path
+
+    Returns
+    -------
+    list of dict
+        As from :func:`run`.
+    """
+    rows = []
+    with open(path, newline="", encoding="utf-8") as fh:
+        for raw in csv.DictReader(fh):
+            row = {}
+            for key, value in raw.items():
+                if key in _TEXT:
+                    row[key] = value
+                elif key in _FLAGS:
+                    row[key] = {"True": True, "False": False}.get(value, "")
+                elif key in ("N", "index", "battery_seed"):
+                    row[key] = int(value)
+                else:
+                    row[key] = float(value) if value not in ("", None) else float("nan")
+            rows.append(row)
+    return rows
+
+
+def write_csv(rows, path):
+    """Write rows of :func:`rodopt.bench.battery_run.run` as CSV (one per problem and method)."""
+    keys = list(dict.fromkeys(k for r in rows for k in r))
+    with open(path, "w", newline="", encoding="utf-8") as fh:
+        writer = csv.DictWriter(fh, fieldnames=keys)
+        writer.writeheader()
+        writer.writerows(rows)

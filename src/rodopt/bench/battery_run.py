@@ -17,7 +17,6 @@ Only the public API of :mod:`rodopt` is used. From the command line:
 from __future__ import annotations
 
 import argparse
-import csv
 import hashlib
 import math
 import sys
@@ -29,10 +28,10 @@ import numpy as np
 import rodopt
 
 from .battery import (BASELINE_RTOL, BOUND_RTOL, GAP_RTOL, MARGIN_TOL, MAX_N, METHODS,
-                      N_BUCKETS, RESIDUAL_TOL, RMS_FLOOR, problem)
+                      N_BUCKETS, RESIDUAL_TOL, RMS_FLOOR, load_rows, problem, write_csv)
 
 __all__ = ["Verdict", "check_answer", "verify", "shape_rms", "baseline", "run", "summarize",
-           "format_summary", "load_rows", "main"]
+           "format_summary", "bench_battery", "main"]
 
 
 # ---------------------------------------------------------------------------
@@ -456,6 +455,27 @@ def summarize(rows):
     return out
 
 
+def bench_battery(count, methods, progress):
+    """``rodopt bench``'s battery: rows of ``count`` problems and the per-method summary.
+
+    The default is solved a second time with the problems in reverse order; its
+    summary's ``order_differs`` counts answers whose rest curvatures changed (bitwise).
+    """
+    from .battery import generate
+
+    problems = generate(count)
+    rows = run(problems, methods, repeat_limit=0.5)
+    reverse = {r["problem"]: r for r in run(problems[::-1], ("auto",), repeat_limit=0.5)}
+    summary = summarize(rows)
+    for rec in summary:
+        if rec["method"] == "auto":
+            rec["order_differs"] = sum(
+                r["method"] == "auto" and r["k0_digest"] != reverse[r["problem"]]["k0_digest"]
+                for r in rows)
+    progress(format_summary(summary))
+    return rows, summary
+
+
 def _fmt_time(t):
     if not math.isfinite(t):
         return "-"
@@ -484,48 +504,6 @@ def format_summary(summary):
     return "\n".join(lines)
 
 
-_TEXT = {"problem", "family", "bound_kind", "stability", "expected", "method", "status",
-         "reason", "solver", "first_status", "timed", "k0_digest", "answer_source"}
-_FLAGS = {"reported_stable", "stable_flag_wrong"}
-
-
-def load_rows(path):
-    """Rows written by ``main --csv``, with their numbers and flags restored.
-
-    Parameters
-    ----------
-    path : str or Path
-
-    Returns
-    -------
-    list of dict
-        As from :func:`run`.
-    """
-    rows = []
-    with open(path, newline="", encoding="utf-8") as fh:
-        for raw in csv.DictReader(fh):
-            row = {}
-            for key, value in raw.items():
-                if key in _TEXT:
-                    row[key] = value
-                elif key in _FLAGS:
-                    row[key] = {"True": True, "False": False}.get(value, "")
-                elif key in ("N", "index", "battery_seed"):
-                    row[key] = int(value)
-                else:
-                    row[key] = float(value) if value not in ("", None) else float("nan")
-            rows.append(row)
-    return rows
-
-
-def _write_csv(rows, path):
-    keys = list(dict.fromkeys(k for r in rows for k in r))
-    with open(path, "w", newline="", encoding="utf-8") as fh:
-        writer = csv.DictWriter(fh, fieldnames=keys)
-        writer.writeheader()
-        writer.writerows(rows)
-
-
 def main(argv=None):
     """Command line: generate, run, print the summary table (and optionally write the rows)."""
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
@@ -540,6 +518,8 @@ def main(argv=None):
     parser.add_argument("--summarize", nargs="+", metavar="CSV",
                         help="only summarise rows written before (several files are merged)")
     parser.add_argument("--progress", action="store_true", help="one line per row on stderr")
+    parser.add_argument("--reverse", action="store_true",
+                        help="solve the problems in reverse order (determinism check)")
     parser.add_argument("--ipopt", action="append", default=[], metavar="KEY=VALUE",
                         help="an IPOPT option for every solve (repeatable), e.g. tol=1e-9")
     args = parser.parse_args(argv)
@@ -564,11 +544,13 @@ def main(argv=None):
         except ValueError:
             ipopt[key] = value
     options = rodopt.SolverOptions(ipopt=ipopt) if ipopt else None
+    if args.reverse:
+        problems = problems[::-1]
     rows = run(problems, methods, repeat_limit=args.repeat_limit,
                progress=report if args.progress else None, options=options)
     total = time.perf_counter() - tic
     if args.csv:
-        _write_csv(rows, args.csv)
+        write_csv(rows, args.csv)
     print(f"{len(problems)} problems (seed {args.seed}, from {args.first}), methods "
           f"{', '.join(methods)}; generated in {t_gen:.1f} s, total {total:.1f} s")
     print(format_summary(summarize(rows)))

@@ -392,30 +392,6 @@ def _plots(name, rows, folder, dpi=90):
     return paths
 
 
-def _battery(mode, progress):
-    """The bounded battery (:mod:`rodopt.bench.battery`): rows and the per-method summary.
-
-    The default is solved a second time with the problems in reverse order; the
-    summary's ``order_differs`` counts answers that changed (bitwise).
-    """
-    from .battery import generate
-    from .battery_run import run as run_battery
-    from .battery_run import format_summary, summarize
-
-    count, methods = _BATTERY[mode]
-    problems = generate(count)
-    rows = run_battery(problems, methods, repeat_limit=0.5)
-    reverse = {r["problem"]: r for r in run_battery(problems[::-1], ("auto",), repeat_limit=0.5)}
-    summary = summarize(rows)
-    for rec in summary:
-        if rec["method"] == "auto":
-            rec["order_differs"] = sum(
-                r["method"] == "auto" and r.get("k0_digest", "") != reverse[r["problem"]].get(
-                    "k0_digest", "") for r in rows)
-    progress(format_summary(summary))
-    return rows, summary
-
-
 def _targets(results):
     """The issue's three headline numbers, from the rows just measured."""
     def pick(problem, method, n):
@@ -497,6 +473,9 @@ def run(out="bench-out", *, quick=False, problems=None, max_n=None, repeats=None
     """
     from .problems import PROBLEMS
 
+    for name, value in (("max_n", max_n), ("repeats", repeats), ("time_cap", time_cap)):
+        if value is not None and not value > 0:
+            raise InputError(f"{name}: expected a positive number, got {value!r}")
     chosen = list(PROBLEM_NAMES if problems is None else problems)
     bad = [p for p in chosen if p not in PROBLEM_NAMES]
     if bad:
@@ -532,7 +511,9 @@ def run(out="bench-out", *, quick=False, problems=None, max_n=None, repeats=None
 
             rows = run_stress(mode, progress)
         elif name == "battery":
-            rows, results["battery_summary"] = _battery(mode, progress)
+            from .battery_run import bench_battery
+
+            rows, results["battery_summary"] = bench_battery(*_BATTERY[mode], progress)
         else:
             problem = PROBLEMS[name]()
             rows = []

@@ -264,6 +264,36 @@ def _angles_from_tangents(tangents, m):
     return raw[0] + np.concatenate(([0.0], np.cumsum(turn)))
 
 
+def _check_tangent_directions(points, angles):
+    """Given tangents must point along the stroke, from the first point to the last.
+
+    An arc from gate i to gate i+1 leaves along ``t_i`` and arrives along
+    ``t_{i+1}``, its chord half-way between: each tangent makes at most 90 degrees
+    with its chord unless the arc turns by more than half a circle. Tangents
+    against the stroke on most arcs (all reversed, say) would give a rod of
+    almost zero length that is meaningless, so they are refused; a few arcs
+    against it (swapped points) are left to the fit's length bounds.
+    """
+    chord = np.diff(points, axis=0)
+    length = np.hypot(chord[:, 0], chord[:, 1])
+    ok = length > 0
+    if not ok.any():
+        return
+    ux, uy = np.cos(angles), np.sin(angles)
+    start = (ux[:-1] * chord[:, 0] + uy[:-1] * chord[:, 1])
+    end = (ux[1:] * chord[:, 0] + uy[1:] * chord[:, 1])
+    against = np.flatnonzero(ok & ((start < 0) | (end < 0)))
+    if 2 * against.size > int(ok.sum()):
+        i = int(against[0])
+        which, dot = (i, start[i]) if start[i] < 0 else (i + 1, end[i])
+        angle = math.degrees(math.acos(max(-1.0, min(1.0, dot / length[i]))))
+        raise InputError(
+            f"tangents: the tangent at point {which} makes {angle:.0f} degrees with the chord "
+            f"from point {i} to point {i + 1} (at most 90 expected); tangents must point along "
+            f"the stroke, from the first point to the last ({against.size} of "
+            f"{int(ok.sum())} arcs affected)")
+
+
 def _lower_bounds(turning, min_length, max_curvature):
     if min_length is None and max_curvature is None:
         return None
@@ -482,6 +512,7 @@ def fit_arcs(points, tangents=None, segments=None, *, tolerance=None, max_curvat
         if tolerance is not None:
             raise InputError("tolerance: not allowed with tangents (the points are the gates, "
                              "so N is fixed); give a raw sketch instead")
+        _check_tangent_directions(sketch.points, angles)
         result = _fit_gates(_Gates(sketch.s, sketch.points, angles), sketch, refine_ok=False, **kw)
         history = None
     else:

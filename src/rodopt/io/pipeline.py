@@ -372,6 +372,7 @@ def solve_scene(scene, *, progress=None):
         "sketch": {"points": points, "tangents": tangents,
                    "tangents_given": tangents is not None, "context": context},
         "fit": {"segments": spline.n_segments, "rms_error": float(fit.rms_error),
+                "rms_distance": float(fit.stats["rms_distance"]),
                 "max_error": float(fit.max_error), "spline": _spline_dict(spline),
                 "stats": _stats(fit)},
         "equilibrium": _spline_dict(equilibrium),

@@ -298,7 +298,8 @@ def _fit(t, sketch):
                    min_length=t.real("min_length", positive=True),
                    method=t.string("method", "auto", options=FIT_METHODS),
                    smoothing=t.real("smoothing", positive=True),
-                   corner_angle=t.real("corner_angle", positive=True))
+                   corner_angle=t.real("corner_angle", positive=True, maximum=180.0,
+                                       unit=" (degrees)"))
     if sketch.tangents is not None:
         gates = sketch.tangents.shape[0]
         if spec.tolerance is not None:
@@ -379,6 +380,16 @@ def _output(t, statics):
                       dpi=dpi, sweep=t.integer("sweep", 41, minimum=3, maximum=MAX_SWEEP))
 
 
+def _name_from_stem(stem):
+    """A folder name from a file stem: accents dropped, other characters outside
+    letters, digits, '_', '.', '-' replaced by '-' (``my scene é`` -> ``my-scene-e``)."""
+    import unicodedata
+
+    ascii_stem = unicodedata.normalize("NFKD", stem).encode("ascii", "ignore").decode()
+    name = re.sub(r"[^A-Za-z0-9_.-]+", "-", ascii_stem).strip("-.")
+    return name or "scene"
+
+
 def _sub(source, data, name, allowed):
     value = data.get(name, {})
     if not isinstance(value, dict):
@@ -422,7 +433,8 @@ def parse_scene(data, source, folder=None):
             raise SceneError(f"{source}: [{required}]: missing table")
     top = _Table(source, "scene", {k: v for k, v in data.items() if k in ("name", "description")},
                  ("name", "description"))
-    name = top.string("name", Path(source).stem)
+    given = "name" in top.data
+    name = top.string("name", None) if given else _name_from_stem(Path(source).stem)
     if not _NAME.match(name):
         raise SceneError(f"{source}: name: expected letters, digits, '_', '.', '-' "
                          f"(a folder name), got {name!r}")

@@ -33,7 +33,8 @@ class Table:
     def has(self, key):
         return key in self.data
 
-    def real(self, key, default=None, *, positive=False, nonnegative=False):
+    def real(self, key, default=None, *, positive=False, nonnegative=False, maximum=None,
+             unit=""):
         if key not in self.data:
             return default
         value = self.data[key]
@@ -46,6 +47,8 @@ class Table:
             raise self.expected(key, "a positive number", value)
         if nonnegative and value < 0:
             raise self.expected(key, "a non-negative number", value)
+        if maximum is not None and value > maximum:
+            raise self.expected(key, f"a number <= {maximum:g}{unit}", value)
         return value
 
     def integer(self, key, default=None, *, minimum=1, maximum=None):
@@ -92,7 +95,8 @@ class Table:
         return tuple(dict.fromkeys(value))
 
     def bounds(self, key, unit):
-        """``[lower, upper]`` with ``lower < upper``; infinities allowed, NaN not."""
+        """``[lower, upper]`` with ``lower <= upper`` (the API's rule: equal bounds fix the
+        value); infinities allowed, NaN not."""
         if key not in self.data:
             return None
         value = self.data[key]
@@ -102,8 +106,8 @@ class Table:
         lo, hi = float(value[0]), float(value[1])
         if math.isnan(lo) or math.isnan(hi):
             raise self.expected(key, "bounds that are not NaN", value)
-        if not lo < hi:
-            raise self.expected(key, "lower < upper", [lo, hi])
+        if not lo <= hi:
+            raise self.expected(key, "lower <= upper", [lo, hi])
         return (lo, hi)
 
     def points(self, key, *, min_points):

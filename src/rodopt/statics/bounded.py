@@ -284,19 +284,33 @@ def solve_bounded(problem, start, tic):
         settled = settle(lengths, kc, EI, q, angles)
         if settled is not None:
             col.add(source, settled, kc)
+    if problem.curvature_bounded:
+        # shapes inside the curvature bounds with their own closed-form k0: the clipped
+        # sketch, and the rod turning down as fast as the bounds allow (hanging rods
+        # are stable at any EI); rest curvatures off their bounds are clipped and settled
+        origin = problem.spline.origin
+        for source, angles in (("clipped sketch", start["angles"]), ("hanging", _hanging(problem))):
+            shape = ArcSpline.from_angles(lengths, angles, origin)
+            k0 = equilibrium_rest_curvatures(shape, EI, q)
+            if violation(k0, *problem.rest) > 0:
+                col.settle_and_add(source, angles, k0)
+            else:
+                col.add(source, angles, k0)
     base = col.best()
     if base is not None:
-        start = dict(start, angles=base.equilibrium.angles())
-    # 2. the NLP from the baseline (stability constrained only when asked)
+        start = dict(start, angles=base.equilibrium.angles(), rest_curvatures=base.rest_curvatures)
+    # 2. the NLP from the best so far (stability constrained only when asked)
     enforce = problem.stability == "enforce"
     flags = Flags(stability=enforce, curvature_bounds=problem.curvature_bounded)
     cand, nlp_stats, why = _run_nlp(problem, flags, start, col, "nlp")
     log.append(f"nlp: {'verified' if cand is not None and cand.verified else why}")
-    # 3. the NLP with the stability constraint, when its optimum was an unstable equilibrium
+    # 3. the NLP with the stability constraint, when the first NLP gave no verified answer
+    #    (its optimum was unstable, or it stalled where nothing verifies)
     best = col.best()
     unstable_optimum = (cand is not None and cand.report is not None and not cand.report.stable
                         and cand.score < (best.score if best else np.inf))
-    if not enforce and (best is None or unstable_optimum) and problem.stability != "any":
+    nlp_failed = cand is None or not cand.verified
+    if not enforce and (nlp_failed or unstable_optimum) and problem.stability != "any":
         seed = best if best is not None else None
         s_start = dict(start) if seed is None else {
             "angles": seed.equilibrium.angles(), "rest_curvatures": seed.rest_curvatures, "EI": EI}
@@ -315,7 +329,7 @@ def solve_bounded(problem, start, tic):
                           f"({reasons})", nlp_stats)
     alternatives = _distinct([c for c in col.items if c.verified])
     stats = dict(nlp_stats)
-    stats.update(method=Method.NLP_ANGLES.value if best.source != "baseline" else "baseline",
+    stats.update(method=Method.NLP_ANGLES.value if "nlp" in best.source else "baseline",
                  answer_source=best.source, candidates=len(col.items),
                  verified_candidates=sum(c.verified for c in col.items),
                  strategy="; ".join(log), objective=best.objective,
@@ -326,6 +340,17 @@ def solve_bounded(problem, start, tic):
     stats.setdefault("status", "verified")
     stats["success"] = True
     return best, alternatives, stats
+
+
+def _hanging(problem):
+    """Node angles turning from the clamp towards straight down as fast as the
+    curvature bounds allow, then following it (each arc's curvature clipped)."""
+    spline, (lo, hi) = problem.spline, problem.curvature
+    theta = [spline.theta0]
+    for l, a, b in zip(spline.lengths, lo, hi):
+        down = -0.5 * np.pi + 2.0 * np.pi * np.round((theta[-1] + 0.5 * np.pi) / (2.0 * np.pi))
+        theta.append(theta[-1] + l * float(np.clip((down - theta[-1]) / l, a, b)))
+    return np.array(theta)
 
 
 def _distinct(verified):
