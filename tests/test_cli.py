@@ -245,7 +245,8 @@ def test_solve_writes_result_and_pictures(tmp_path, capsys):
     assert result["verify"]["verified"] is True
     for stage in ("sketch", "fit", "inverse", "sweep", "verify", "plots", "total"):
         assert result["timings"][stage] >= 0
-    files = sorted(p.name for p in (out / "rod").iterdir())
+    files = sorted(p.name for p in (out / "rod").iterdir() if p.name != ".rodopt")
+    assert (out / "rod" / ".rodopt").is_file()      # marks the folder as rodopt's
     assert files == ["curvature.png", "overview.png", "result.json", "stability.png"]
     assert result["outputs"] == ["result.json", "overview.png", "curvature.png", "stability.png"]
     for png in ("overview.png", "curvature.png", "stability.png"):
@@ -272,7 +273,7 @@ def test_stages_are_skipped_when_not_asked_for(tmp_path, capsys):
     assert result["stable"] is None and result["critical_stiffness"] is None
     assert result["verify"] is None and result["stability_sweep"] is None
     assert result["solver"]["method"] == "closed-form"
-    assert sorted(p.name for p in (out / "rod").iterdir()) == ["result.json"]
+    assert sorted(p.name for p in (out / "rod").iterdir()) == [".rodopt", "result.json"]
 
 
 def test_unbounded_scene_builds_no_nlp(tmp_path, capsys):
@@ -326,7 +327,7 @@ def test_rerun_replaces_previous_output(tmp_path, capsys):
     run(["solve", path, "--out", out, "--quiet"], capsys)
     (out / "rod" / "stale.txt").write_text("old")
     assert run(["solve", path, "--out", out, "--quiet", "--no-plots"], capsys)[0] == 0
-    assert sorted(p.name for p in (out / "rod").iterdir()) == ["result.json"]
+    assert sorted(p.name for p in (out / "rod").iterdir()) == [".rodopt", "result.json"]
     assert [p.name for p in out.iterdir()] == ["rod"]
 
 

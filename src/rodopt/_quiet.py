@@ -49,6 +49,12 @@ class LineFilter:
 
     def __exit__(self, *exc):
         setattr(sys, self._name, self._stream)
-        if self._buffer and self._keep(self._buffer):
-            self._stream.write(self._buffer)
+        # what is left (a last line, or whole lines when an interrupt cut a write short)
+        *lines, last = self._buffer.split("\n")
+        self._buffer = ""
+        for line in lines:
+            if self._keep(line):
+                self._stream.write(line + "\n")
+        if last and self._keep(last):
+            self._stream.write(last)
         return False

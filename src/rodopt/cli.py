@@ -112,6 +112,54 @@ def _solve_one(source, out, plots, quiet):
     return _summary_row(result), None, 0
 
 
+def _worker_signals():
+    """In a worker: Ctrl-C is the parent's to handle; SIGTERM unwinds (cleaning up)."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, _raise_interrupt)
+
+
+def _raise_interrupt(signum, frame):
+    raise KeyboardInterrupt
+
+
+def _solve_parallel(scenes, args, plots):
+    """Scenes on a process pool; on Ctrl-C or SIGTERM the workers are stopped within a second.
+
+    Workers ignore SIGINT; the parent sends them SIGTERM, which unwinds each one
+    through its clean-up (no temporary folder is left), then kills what remains.
+    """
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    ctx = multiprocessing.get_context("spawn")
+    pool = ProcessPoolExecutor(max_workers=min(args.jobs, len(scenes)), mp_context=ctx,
+                               initializer=_worker_signals)
+    try:
+        futures = [pool.submit(_solve_one, s.source, args.out, plots, args.quiet) for s in scenes]
+        outcomes = [f.result() for f in futures]
+    except BaseException:
+        workers = list(getattr(pool, "_processes", {}).values())
+        pool.shutdown(wait=False, cancel_futures=True)
+        for proc in workers:
+            proc.terminate()
+        deadline = time.monotonic() + 1.0
+        for proc in workers:
+            proc.join(max(0.0, deadline - time.monotonic()))
+            if proc.is_alive():
+                proc.kill()
+                proc.join(1.0)
+        # a worker killed inside C code had no chance to clean up: its temporary folder goes
+        from .io.pipeline import remove_stale
+
+        for scene in scenes:
+            remove_stale(args.out, scene.name)
+        raise
+    pool.shutdown(wait=True)
+    return outcomes
+
+
 def _summary_row(result):
     return {
         "scene": result["scene"],
@@ -139,7 +187,8 @@ def _table(rows):
     body = [(r["scene"], str(r["N"]), _g(r["fit_rms"]),
              "-" if r["stable"] is None else ("yes" if r["stable"] else "NO"),
              _g(r["EI"]), _g(r["EI_c"]), _g(r["residual"]),
-             _g(r["verify"]) + (" (> tol)" if r.get("verified") is False else ""),
+             ("failed" if r.get("verified") is False and r["verify"] is None else
+              _g(r["verify"]) + (" (> tol)" if r.get("verified") is False else "")),
              f"{r['time']:.2f}")
             for r in rows]
     widths = [max(len(x) for x in col) for col in zip(head, *body)]
@@ -190,17 +239,19 @@ def _cmd_solve(args):
             return EXIT_INPUT
         names[scene.name] = scene.source
 
+    # every output folder checked before any scene is solved: nothing is replaced that
+    # rodopt did not write, and a folder that cannot be written costs no compute
+    from .io.pipeline import check_target
+
+    for scene in scenes:
+        problem = check_target(args.out, scene.name)
+        if problem:
+            print(f"rodopt: error: --out: {problem}", file=sys.stderr)
+            return EXIT_INPUT
     plots = not args.no_plots
     t0 = time.perf_counter()
     if args.jobs > 1 and len(scenes) > 1:
-        import multiprocessing
-        from concurrent.futures import ProcessPoolExecutor
-
-        ctx = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(max_workers=min(args.jobs, len(scenes)), mp_context=ctx) as pool:
-            futures = [pool.submit(_solve_one, s.source, args.out, plots, args.quiet)
-                       for s in scenes]
-            outcomes = [f.result() for f in futures]
+        outcomes = _solve_parallel(scenes, args, plots)
     else:
         outcomes = [_solve_one(scene, args.out, plots, args.quiet) for scene in scenes]
 
@@ -225,8 +276,12 @@ def _cmd_solve(args):
 
 def main(argv=None):
     """Entry point of the ``rodopt`` command; returns the exit status."""
+    import signal
+
     parser = build_parser()
     args = parser.parse_args(argv)
+    if argv is None:        # the command itself: SIGTERM unwinds like Ctrl-C (cleaning up)
+        signal.signal(signal.SIGTERM, _raise_interrupt)
     if getattr(args, "func", None) is None:
         parser.print_help()
         return EXIT_INPUT

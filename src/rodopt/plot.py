@@ -82,7 +82,7 @@ def overview(result):
     ax.plot(rest[:, 0], rest[:, 1], "--", lw=1.4, color=_COLORS["rest"],
             label="rest shape (k0, no gravity)")
     verify = result.get("verify")
-    if verify:
+    if verify and verify.get("equilibrium"):
         fw = _curve(verify["equilibrium"])
         ax.plot(fw[:, 0], fw[:, 1], ":", lw=1.6, color=_COLORS["forward"],
                 label=f"forward statics from the {verify.get('start', 'rest')} shape "

@@ -39,7 +39,10 @@ def load_csv(path, *, flip_y=False, scale=1.0, with_tangents=False):
     """Read a sketch from a CSV file of rows ``x, y`` (optionally ``x, y, tx, ty``).
 
     Commas, semicolons, tabs or spaces separate the columns; ``#`` starts a
-    comment; one header line of non-numbers is allowed.
+    comment; one header line of non-numbers is allowed. A file whose rows are
+    separated by semicolons with decimal commas (``0,0103;0,0107``, as some
+    spreadsheets write) is read as such: with a semicolon in its first data row,
+    commas are decimal points.
 
     Parameters
     ----------
@@ -68,8 +71,15 @@ def load_csv(path, *, flip_y=False, scale=1.0, with_tangents=False):
         text = path.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as exc:
         raise InputError(f"path: cannot read {str(path)!r} ({exc})") from None
+    data_lines = [ln.split("#", 1)[0] for ln in text.splitlines()]
+    first = next((ln for ln in data_lines if any(ch.isdigit() for ch in ln)), "")
+    decimal_comma = ";" in first and "," in first
     for lineno, line in enumerate(text.splitlines(), 1):
-        body = line.split("#", 1)[0].replace(",", " ").replace(";", " ").split()
+        body = line.split("#", 1)[0]
+        if decimal_comma:
+            body = body.replace(",", ".").replace(";", " ").split()
+        else:
+            body = body.replace(",", " ").replace(";", " ").split()
         if not body:
             continue
         try:

@@ -156,7 +156,12 @@ def read_sketch(spec, source="scene"):
         if tangents is not None:
             tangents = -tangents[::-1]
     if tangents is not None:
-        tangents = tangents / np.hypot(tangents[:, 0], tangents[:, 1])[:, None]
+        norm = np.hypot(tangents[:, 0], tangents[:, 1])
+        if not np.all(norm > 0):
+            i = int(np.argmin(norm))
+            raise SceneError(f"{source}: [sketch].tangents: expected non-zero vectors, got "
+                             f"{tangents[i].tolist()} at row {i}")
+        tangents = tangents / norm[:, None]
     return points, tangents
 
 
@@ -245,13 +250,21 @@ def _sweep(spline, material, EI, EI_c, count):
             "stable": list(cols[3])}
 
 
+def _one_line(exc):
+    return " ".join(str(exc).split())
+
+
 def _verify_stage(scene, spline, rest, material):
+    """Forward statics from the scene's start; a failure to converge is a verification
+    result (not verified, with the reason), not the end of the scene."""
     from ..statics import forward_statics
 
     initial = spline if scene.verify.start == "equilibrium" else None
     try:
         return forward_statics(spline.lengths, rest, material, theta0=spline.theta0,
                                origin=spline.origin, initial=initial, full_output=True)
+    except SolverError as exc:
+        return exc
     except RodoptError as exc:
         raise _rewrap(exc, f"{scene.source}: [verify]") from None
 
@@ -340,17 +353,25 @@ def solve_scene(scene, *, progress=None):
         tol = scene.verify.tolerance or 1e-6 * equilibrium.length
 
         def describe(fw):
-            err = float(np.max(np.hypot(*(fw.nodes() - equilibrium.nodes()).T)))
+            if isinstance(fw, SolverError):
+                return f"NOT VERIFIED: {_one_line(fw)}"
+            err = float(np.max(np.hypot(*(fw.equilibrium.nodes() - equilibrium.nodes()).T)))
             return (f"forward statics lands {err:.3g} m from the inverse equilibrium"
                     + ("" if err <= tol else f" (more than the tolerance {tol:.3g} m)"))
 
         fw = clock.stage("verify", lambda: _verify_stage(scene, equilibrium, rest, used),
-                         lambda r: describe(r.equilibrium))
-        forward, fstats = fw.equilibrium, fw.stats
-        err = np.hypot(*(forward.nodes() - equilibrium.nodes()).T)
-        verify = {"max_error": float(err.max()), "rms_error": float(np.sqrt(np.mean(err**2))),
-                  "tolerance": tol, "verified": bool(err.max() <= tol), "start": scene.verify.start,
-                  "equilibrium": _spline_dict(forward), "stats": fstats}
+                         describe)
+        if isinstance(fw, SolverError):
+            verify = {"max_error": None, "rms_error": None, "tolerance": tol, "verified": False,
+                      "start": scene.verify.start, "equilibrium": None,
+                      "error": _one_line(fw), "stats": to_json_value(fw.stats or {})}
+        else:
+            forward, fstats = fw.equilibrium, fw.stats
+            err = np.hypot(*(forward.nodes() - equilibrium.nodes()).T)
+            verify = {"max_error": float(err.max()), "rms_error": float(np.sqrt(np.mean(err**2))),
+                      "tolerance": tol, "verified": bool(err.max() <= tol),
+                      "start": scene.verify.start, "equilibrium": _spline_dict(forward),
+                      "stats": fstats}
 
     result = {
         "scene": scene.name,
@@ -392,11 +413,58 @@ def solve_scene(scene, *, progress=None):
 # writing
 
 
+#: The file that marks a folder as written by rodopt (only such a folder is replaced).
+MARKER = ".rodopt"
+
+
+def check_target(out_dir, name):
+    """Why ``out_dir/<name>`` cannot receive a scene's outputs, or None.
+
+    It may not exist yet, or be a folder that rodopt wrote (it holds
+    :data:`MARKER`); anything else belongs to the user and is never replaced.
+    ``out_dir`` must be writable (checked before any scene is solved).
+    """
+    final = Path(out_dir) / name
+    if final.is_symlink() or (final.exists() and not final.is_dir()):
+        return (f"{str(final)!r} exists and is not a folder rodopt wrote; remove it or choose "
+                "another --out")
+    if final.is_dir() and not (final / MARKER).is_file() and not _older_result(final):
+        return (f"{str(final)!r} exists and was not written by rodopt (no {MARKER} marker in "
+                "it); remove it or choose another --out")
+    probe = Path(out_dir)
+    while not probe.exists():
+        probe = probe.parent
+    if not os.access(probe, os.W_OK | os.X_OK):
+        return f"cannot write in {str(probe)!r} (permission denied)"
+    return None
+
+
+def _older_result(folder):
+    """A folder of a rodopt version before the marker: its result.json names the version."""
+    try:
+        return "rodopt_version" in json.loads((folder / "result.json").read_text(encoding="utf-8"))
+    except (OSError, ValueError, TypeError):
+        return False
+
+
+def remove_stale(out_dir, name):
+    """Remove the temporary folders of this scene left by a killed run (``.<name>.*.tmp|.old``)."""
+    if not Path(out_dir).is_dir():
+        return
+    for path in Path(out_dir).glob(f".{name}.*"):
+        if path.is_dir() and path.suffix in (".tmp", ".old"):
+            shutil.rmtree(path, ignore_errors=True)
+
+
 def write_outputs(run, out_dir, *, plots=True, progress=None):
     """Write ``out_dir/<name>/result.json`` and the pictures, atomically.
 
     Everything goes to a temporary folder inside ``out_dir`` first, which is
-    renamed to ``<name>`` once complete (replacing an earlier result).
+    renamed to ``<name>`` once complete, replacing an earlier result only if
+    rodopt wrote it (:func:`check_target`). An interruption (KeyboardInterrupt,
+    or SIGTERM under ``rodopt solve``) removes the temporary folder, so either
+    the old result or the new one is there; temporary folders of killed runs
+    are removed by the next run of the same scene.
 
     Returns
     -------
@@ -405,8 +473,12 @@ def write_outputs(run, out_dir, *, plots=True, progress=None):
     """
     out_dir = Path(out_dir)
     final = out_dir / run.scene.name
+    problem = check_target(out_dir, run.scene.name)
+    if problem:
+        raise InputError(f"--out: {problem}")
     try:
         out_dir.mkdir(parents=True, exist_ok=True)
+        remove_stale(out_dir, run.scene.name)
         tmp = Path(tempfile.mkdtemp(prefix=f".{run.scene.name}.", suffix=".tmp", dir=out_dir))
     except OSError as exc:
         raise InputError(f"--out: cannot create an output folder in {str(out_dir)!r} "
@@ -427,6 +499,8 @@ def write_outputs(run, out_dir, *, plots=True, progress=None):
         result["outputs"] = ["result.json"] + files
         text = json.dumps(result, indent=1, allow_nan=False)
         (tmp / "result.json").write_text(text + "\n", encoding="utf-8")
+        (tmp / MARKER).write_text(f"written by rodopt {result.get('rodopt_version', '')}\n",
+                                  encoding="utf-8")
         os.chmod(tmp, 0o755)
         old = None
         if final.exists():
