@@ -71,6 +71,10 @@ def clean_polyline(points, name="points"):
         repeated consecutive points (the message names the indices).
     """
     pts = V.real_array(name, points, ndim=2, shape=(None, 2), min_size=2)
+    span = float(np.max(np.abs(pts)))
+    if span > 1e150:
+        raise InputError(f"{name}: expected coordinates within 1e150 (float64 squares them), "
+                         f"got {span:.3g}; give the sketch in other units")
     seg = np.hypot(*np.diff(pts, axis=0).T)
     if not seg.any():
         raise InputError(f"{name}: expected a sketch of positive length, got a zero-length "
@@ -114,8 +118,11 @@ def estimate_noise(points, s):
     t = t / np.abs(t).max(axis=1, keepdims=True)
     basis = np.stack((np.ones_like(t), t, t * t, t * t * t), axis=-1)
     x = points[idx]
-    coef = np.linalg.solve(np.einsum("gki,gkj->gij", basis, basis),
-                           np.einsum("gki,gkd->gid", basis, x))
+    gram = np.einsum("gki,gkj->gij", basis, basis)
+    # a run whose arc lengths bunch up (a far outlier beside near points) makes the
+    # normal matrix singular: a relative 1e-12 ridge keeps every solve defined
+    gram += 1e-12 * np.trace(gram, axis1=1, axis2=2)[:, None, None] * np.eye(4)
+    coef = np.linalg.solve(gram, np.einsum("gki,gkd->gid", basis, x))
     r = x - np.einsum("gki,gid->gkd", basis, coef)
     return 1.8 * float(np.median(np.sqrt(np.sum(r * r, axis=(1, 2)) / 2.0)))
 
