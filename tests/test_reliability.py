@@ -209,8 +209,16 @@ def test_bench_help_names_every_formulation(capsys):
 def _solve_and_signal(models, out, sig, after, jobs):
     args = [sys.executable, "-m", "rodopt", "solve", *map(str, models), "--out", str(out),
             "--quiet", "--jobs", str(jobs)]
+    # the child gets the default SIGTERM disposition (a test runner may ignore it), and the
+    # signal comes once the first scene is written (rodopt is past its start-up then)
     proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            start_new_session=True)
+                            start_new_session=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGTERM, signal.SIG_DFL))
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and proc.poll() is None:
+        if out.is_dir() and any(p.is_dir() and not p.name.startswith(".") for p in out.iterdir()):
+            break
+        time.sleep(0.05)
     time.sleep(after)
     os.killpg(proc.pid, sig)            # as a terminal's Ctrl-C reaches the whole group
     tic = time.monotonic()
@@ -222,14 +230,14 @@ def _solve_and_signal(models, out, sig, after, jobs):
     return proc.returncode, err, time.monotonic() - tic
 
 
-@pytest.mark.parametrize("sig,jobs", [(signal.SIGINT, 2), (signal.SIGTERM, 1)],
+@pytest.mark.parametrize("sig,jobs,after", [(signal.SIGINT, 2, 0.5), (signal.SIGTERM, 1, 0.3)],
                          ids=["sigint-jobs2", "sigterm-one-process"])
-def test_signals_leave_no_temporary_folder(models_dir, tmp_path, sig, jobs):
+def test_signals_leave_no_temporary_folder(models_dir, tmp_path, sig, jobs, after):
     models = sorted(models_dir.glob("*.toml"))
     out = tmp_path / "o"
-    code, err, waited = _solve_and_signal(models, out, sig, 4.0, jobs)
+    code, err, waited = _solve_and_signal(models, out, sig, after, jobs)
     if code == 0:
-        pytest.skip("every scene was solved before the signal arrived")
+        pytest.skip(f"every scene was solved before the signal arrived ({err[-200:]!r})")
     assert code == 130 and "rodopt: interrupted" in err
     assert waited < 5.0
     assert not out.exists() or not temporary_folders(out)

@@ -83,6 +83,13 @@ def clean_polyline(points, name="points"):
         i = int(np.argmax(seg == 0))
         raise InputError(f"{name}: expected distinct consecutive points, got the repeated point "
                          f"{tuple(pts[i].tolist())} at indices {i} and {i + 1}; remove duplicates")
+    near = seg < 1e-14 * float(seg.sum())
+    if near.any():
+        i = int(np.argmax(near))
+        raise InputError(f"{name}: expected distinct consecutive points, got points {i} and "
+                         f"{i + 1} {seg[i]:.3g} apart, below 1e-14 of the sketch length "
+                         f"{float(seg.sum()):.3g} (float64 cannot tell them apart in the fit); "
+                         "remove near-duplicates")
     s = np.zeros(pts.shape[0])
     np.cumsum(seg, out=s[1:])
     return pts, s
@@ -115,9 +122,13 @@ def estimate_noise(points, s):
         return 0.0
     idx = np.arange(m - 4)[:, None] + np.arange(5)[None, :]
     t = s[idx] - s[idx[:, 2:3]]
-    t = t / np.abs(t).max(axis=1, keepdims=True)
+    scale = np.abs(t).max(axis=1, keepdims=True)
+    keep = scale[:, 0] > 0           # a run of repeated vertices (a subsample of one) has none
+    if not keep.any():
+        return 0.0
+    idx, t = idx[keep], t[keep] / scale[keep]
     basis = np.stack((np.ones_like(t), t, t * t, t * t * t), axis=-1)
-    x = points[idx]
+    x = points[idx] - points[idx[:, 2:3]]      # relative to the run's middle vertex
     gram = np.einsum("gki,gkj->gij", basis, basis)
     # a run whose arc lengths bunch up (a far outlier beside near points) makes the
     # normal matrix singular: a relative 1e-12 ridge keeps every solve defined

@@ -7,7 +7,7 @@ solver's failure; it collects candidate answers and returns the best one that
 passes the project's own verification:
 
 1. **baseline**: clipped closed form, settled from the (clipped) sketch;
-2. **nlp**: ``nlp-angles`` from the baseline, stability constrained when asked
+2. **nlp**: ``nlp-angles`` from the baseline settled from the sketch, stability constrained when asked
    (``stability="enforce"``); its last iterate is kept even when IPOPT stops
    without converging (``strict=False``): a stalled solve that verifies is an
    answer;
@@ -15,9 +15,9 @@ passes the project's own verification:
    iterate, an unstable equilibrium, rest curvatures off the bounds after the
    polish), its rest curvatures clipped to the bounds and settled from its shape:
    an exact, stable equilibrium near it;
-4. **nlp-stable**: when no candidate so far is a stable equilibrium the NLP
-   could improve on (the NLP's optimum was unstable), ``nlp-angles`` again with
-   the stability constraint from the best verified candidate.
+4. **nlp-stable**: when the NLP's answer is not the best verified candidate (its
+   optimum was unstable, it stalled, or a baseline is closer), ``nlp-angles`` again
+   with the stability constraint, from the best verified candidate.
 
 Verification (:func:`verify`) is independent of the solvers: rest curvatures
 inside their bounds, equilibrium curvatures inside theirs, every arc's moment
@@ -48,9 +48,11 @@ __all__ = ["Candidate", "solve_bounded", "verify", "snap", "settle", "equilibriu
            "clipped_angles"]
 
 #: IPOPT iterations of each NLP candidate unless the caller's options say otherwise:
-#: its last iterate is verified (or settled) anyway, and iterations beyond this
-#: were spent on stalls (battery: converged solves take 5 to 60).
-AUTO_MAX_ITER = 150
+#: ``clip(60000 / N, 150, 500)``, so that a stalled solve costs about the same at any
+#: N; its last iterate is verified (or settled) anyway. On the battery converged
+#: solves took 14 iterations (median), 125 (95th percentile), 7 of 297 over 150.
+def auto_max_iter(n):
+    return int(min(500, max(150, 60000 // max(n, 1))))
 #: Relative allowance on bounds for rounding (of ``max(1/L, |bound|)``).
 BOUND_RTOL = 1e-12
 #: Two verified candidates are the same answer when their nodes agree to this (in L).
@@ -222,7 +224,8 @@ def _run_nlp(problem, flags, start, collector, source):
 
     options = problem.options
     if "max_iter" not in options.ipopt:
-        options = dataclasses.replace(options, ipopt={**options.ipopt, "max_iter": AUTO_MAX_ITER})
+        options = dataclasses.replace(options, ipopt={**options.ipopt,
+                                                      "max_iter": auto_max_iter(problem.n)})
     form, built = get_formulation(Method.NLP_ANGLES.value, problem.n, flags, options)
     data = problem.data(problem.material.EI)
     q = problem.q
@@ -296,22 +299,21 @@ def solve_bounded(problem, start, tic):
                 col.settle_and_add(source, angles, k0)
             else:
                 col.add(source, angles, k0)
-    base = col.best()
-    if base is not None:
-        start = dict(start, angles=base.equilibrium.angles(), rest_curvatures=base.rest_curvatures)
-    # 2. the NLP from the best so far (stability constrained only when asked)
+    # 2. the NLP from the baseline settled from the sketch (nearest the sketch: the start
+    #    that needs the fewest iterations), else from the best candidate so far
     enforce = problem.stability == "enforce"
     flags = Flags(stability=enforce, curvature_bounds=problem.curvature_bounded)
+    first = next((c for c in col.items if c.source == "baseline" and c.verified), col.best())
+    if first is not None:
+        start = dict(start, angles=first.equilibrium.angles(), rest_curvatures=first.rest_curvatures)
     cand, nlp_stats, why = _run_nlp(problem, flags, start, col, "nlp")
     log.append(f"nlp: {'verified' if cand is not None and cand.verified else why}")
-    # 3. the NLP with the stability constraint, when the first NLP gave no verified answer
-    #    (its optimum was unstable, or it stalled where nothing verifies)
+    # 3. a second NLP, stability constrained, from the best verified candidate, when the
+    #    first gave no verified answer better than the candidates it started among
     best = col.best()
-    unstable_optimum = (cand is not None and cand.report is not None and not cand.report.stable
-                        and cand.score < (best.score if best else np.inf))
-    nlp_failed = cand is None or not cand.verified
-    if not enforce and (nlp_failed or unstable_optimum) and problem.stability != "any":
-        seed = best if best is not None else None
+    nlp_won = best is not None and "nlp" in best.source
+    if problem.stability != "any" and not nlp_won:
+        seed = best if best is not None else first
         s_start = dict(start) if seed is None else {
             "angles": seed.equilibrium.angles(), "rest_curvatures": seed.rest_curvatures, "EI": EI}
         cand2, stats2, why2 = _run_nlp(problem, Flags(stability=True,

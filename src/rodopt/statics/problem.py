@@ -27,6 +27,8 @@ METHODS = ("auto",) + tuple(m.value for m in Method)
 #: the margin), "any" (the nearest equilibrium regardless of stability, reported),
 #: "none" (closed form only, no analysis: ``stable`` and the eigenvalues are None).
 STABILITY = ("check", "enforce", "any", "none")
+#: Least relative margin of the stability constraint (see :meth:`InverseProblem.data`).
+MARGIN_FLOOR = 1e-6
 #: Values of ``stiffness``.
 STIFFNESS = ("given", "softest")
 
@@ -186,10 +188,16 @@ class InverseProblem:
         return self.rest_bounded or self.curvature_bounded
 
     def data(self, EI):
-        """The numbers of the NLP, with ``EI`` the given or reference stiffness."""
+        """The numbers of the NLP, with ``EI`` the given or reference stiffness.
+
+        A stability constraint asks for ``min_eigenvalue >= m' EI`` with
+        ``m' = max(m/(1+m), 1e-6)``: with ``m = 0`` an optimum on the constraint
+        would be singular, stable or not by rounding.
+        """
         s = self.spline
         return ProblemData(lengths=s.lengths, target=s.nodes(), target_angles=s.angles(),
                            theta0=s.theta0, EI=EI, q=self.q, rest_bounds=self.rest,
                            curvature_bounds=self.curvature, stiffness_bounds=self.stiffness_bounds,
                            smoothness=self.smoothness, tangent_weight=self.tangent_weight,
-                           margin=self.margin, shape_tolerance=self.shape_tolerance)
+                           margin=max(self.margin, MARGIN_FLOOR),
+                           shape_tolerance=self.shape_tolerance)

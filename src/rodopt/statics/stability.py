@@ -49,7 +49,7 @@ class StabilityReport:
     Attributes
     ----------
     stable : bool
-        Hessian positive definite (strict local minimum of E_p).
+        Hessian positive definite (strict local minimum of E_p): ``min_eigenvalue > 0``.
     min_eigenvalue : float
         Smallest eigenvalue of the curvature Hessian in the elastic metric
         (N m^2); ``EI - critical_stiffness`` whenever the latter is positive.
@@ -159,7 +159,10 @@ def report(lengths, g_diag, g_off, EI, q):
         mu = smallest_eigenvalue(g_diag, g_off, lengths) if q > 0 else 0.0
     except InputError:
         raise _out_of_range(lengths, EI, q) from None
-    return StabilityReport(stable=bool(np.all(pivots > 0)), min_eigenvalue=float(EI + mu),
+    # the eigenvalue in the elastic metric decides: it is well conditioned, while the
+    # node-angle pivots lose the stiffness of long arcs next to short ones (lengths
+    # 1e98 apart made a positive definite H look singular); they are reported as min_pivot
+    return StabilityReport(stable=bool(EI + mu > 0), min_eigenvalue=float(EI + mu),
                            critical_stiffness=float(max(0.0, -mu)),
                            min_pivot=float(np.min(pivots)))
 

@@ -12,6 +12,9 @@ from .base import SQP_DEFAULTS, Method, _stack_blocks
 __all__ = ["ReducedNLP"]
 
 
+#: qpOASES' error trace of a failed QP (the SQP reports the failure itself).
+_QPOASES_ERRORS = ("ERROR:  ",)
+
 #: qpOASES prints its licence banner (through ``sys.stdout``) when it is built.
 _QPOASES_BANNER = ("qpOASES", "Copyright (C) 2007-2015", "Christian Kirches",
                    "GNU Lesser General Public License", "useful, but WITHOUT ANY WARRANTY",
@@ -164,7 +167,9 @@ class ReducedNLP(Formulation):
             self._solver = self._nlpsol(*self._recipe)
             self._stale = False
         try:
-            sol = super().solve(data, start, strict=strict)
+            # qpOASES reports each failed QP on stdout even at printLevel "none"
+            with LineFilter("stdout", _QPOASES_ERRORS, drop_blank=True):
+                sol = super().solve(data, start, strict=strict)
         except (SolverError, InfeasibleError):
             self._stale = True
             raise
