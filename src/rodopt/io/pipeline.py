@@ -250,6 +250,20 @@ def _sweep(spline, material, EI, EI_c, count):
             "stable": list(cols[3])}
 
 
+#: At most this many sketch points are stored in result.json (evenly by index, the ends
+#: kept): the file stays proportional to the arcs, not to a dense input.
+MAX_STORED_POINTS = 5000
+
+
+def _stored_sketch(points, tangents):
+    total = len(points)
+    if total <= MAX_STORED_POINTS:
+        return {"points": points, "tangents": tangents, "points_total": total}
+    keep = np.unique(np.linspace(0, total - 1, MAX_STORED_POINTS).round().astype(int))
+    return {"points": points[keep], "tangents": None if tangents is None else tangents[keep],
+            "points_total": total, "points_stored": int(keep.size)}
+
+
 def _one_line(exc):
     return " ".join(str(exc).split())
 
@@ -390,8 +404,8 @@ def solve_scene(scene, *, progress=None):
         "min_eigenvalue": (float(inverse.min_eigenvalue) if want_stability else None),
         "residual": float(inverse.residual),
         "shape_error": float(getattr(inverse, "shape_error", 0.0) or 0.0),
-        "sketch": {"points": points, "tangents": tangents,
-                   "tangents_given": tangents is not None, "context": context},
+        "sketch": dict(_stored_sketch(points, tangents), tangents_given=tangents is not None,
+                       context=context),
         "fit": {"segments": spline.n_segments, "rms_error": float(fit.rms_error),
                 "rms_distance": float(fit.stats["rms_distance"]),
                 "max_error": float(fit.max_error), "spline": _spline_dict(spline),
