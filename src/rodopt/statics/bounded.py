@@ -81,6 +81,8 @@ class Candidate:
     report : StabilityReport or None
     stats : dict
         Solver statistics of the solve that produced it.
+    angles : ndarray, shape (N+1,)
+        The node angles as the solver gave them (the start of a later NLP).
     """
 
     source: str
@@ -92,6 +94,7 @@ class Candidate:
     reason: str
     report: object = None
     stats: dict = field(default_factory=dict)
+    angles: np.ndarray = None
 
     def summary(self, sketch):
         """Plain-Python summary: source, shape errors, objective, stability margin."""
@@ -200,7 +203,8 @@ class _Collector:
         cand = Candidate(source=source, equilibrium=eq, rest_curvatures=np.asarray(k0, float),
                          objective=objective(self.data, angles, np.asarray(k0, float)),
                          score=objective(self.data, angles, np.asarray(k0, float), tangent=False),
-                         verified=ok, reason=reason, report=report, stats=dict(stats or {}))
+                         verified=ok, reason=reason, report=report, stats=dict(stats or {}),
+                         angles=np.array(angles, dtype=float))
         self.items.append(cand)
         return cand
 
@@ -303,9 +307,10 @@ def solve_bounded(problem, start, tic):
     #    that needs the fewest iterations), else from the best candidate so far
     enforce = problem.stability == "enforce"
     flags = Flags(stability=enforce, curvature_bounds=problem.curvature_bounded)
-    first = next((c for c in col.items if c.source == "baseline" and c.verified), col.best())
+    # (settled from the sketch even when it misses the margin: the NLP is there to meet it)
+    first = next((c for c in col.items if c.source == "baseline"), col.best())
     if first is not None:
-        start = dict(start, angles=first.equilibrium.angles(), rest_curvatures=first.rest_curvatures)
+        start = dict(start, angles=first.angles, rest_curvatures=first.rest_curvatures)
     cand, nlp_stats, why = _run_nlp(problem, flags, start, col, "nlp")
     log.append(f"nlp: {'verified' if cand is not None and cand.verified else why}")
     # 3. a second NLP, stability constrained, from the best verified candidate, when the
@@ -315,7 +320,7 @@ def solve_bounded(problem, start, tic):
     if problem.stability != "any" and not nlp_won:
         seed = best if best is not None else first
         s_start = dict(start) if seed is None else {
-            "angles": seed.equilibrium.angles(), "rest_curvatures": seed.rest_curvatures, "EI": EI}
+            "angles": seed.angles, "rest_curvatures": seed.rest_curvatures, "EI": EI}
         cand2, stats2, why2 = _run_nlp(problem, Flags(stability=True,
                                                       curvature_bounds=problem.curvature_bounded),
                                        s_start, col, "nlp-stable")
