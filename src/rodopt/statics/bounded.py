@@ -161,16 +161,11 @@ def verify(problem, equilibrium, k0, material):
     """
     L = equilibrium.length
     rest, curv = problem.rest, problem.curvature
-    over = violation(k0, *rest)
-    allowance = BOUND_RTOL * max(1.0 / L, float(np.max(np.abs(np.where(
-        np.isfinite(np.concatenate(rest)), np.concatenate(rest), 0.0)), initial=0.0)))
-    if over > allowance:
+    over = _excess(k0, rest, BOUND_RTOL, L)
+    if over > 0:
         return False, f"rest curvatures leave their bounds by {over:.3g} 1/m", None
-    k = equilibrium.curvatures
-    over = violation(k, *curv)
-    curv_scale = max(1.0 / L, float(np.max(np.abs(np.where(
-        np.isfinite(np.concatenate(curv)), np.concatenate(curv), 0.0)), initial=0.0)))
-    if over > 1e-9 * curv_scale:
+    over = _excess(equilibrium.curvatures, curv, 1e-9, L)
+    if over > 0:
         return False, f"curvatures leave curvature_bounds by {over:.3g} 1/m", None
     ratio = residual_ratio(equilibrium.lengths, equilibrium.angles(), k0, material.EI, material.q)
     if not ratio <= RESIDUAL_TOL:
@@ -186,6 +181,18 @@ def verify(problem, equilibrium, k0, material):
             return False, (f"stable but below the margin (min eigenvalue "
                            f"{report.min_eigenvalue:.3g} < {need:.3g} N m^2)"), report
     return True, "", report
+
+
+def _excess(values, bounds, rtol, length):
+    """Largest violation of ``bounds`` beyond each entry's own allowance
+    ``rtol max(1/L, |lo_j|, |hi_j|)`` (finite sides), 0 when within (as :func:`snap`)."""
+    lo, hi = bounds
+    with np.errstate(invalid="ignore"):
+        size = np.maximum(np.where(np.isfinite(lo), np.abs(lo), 0.0),
+                          np.where(np.isfinite(hi), np.abs(hi), 0.0))
+        allow = rtol * np.maximum(1.0 / length, size)
+        excess = np.maximum(lo - values, values - hi) - allow
+    return float(np.max(np.where(np.isnan(excess), -np.inf, excess), initial=0.0))
 
 
 class _Collector:
