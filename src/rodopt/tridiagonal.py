@@ -70,9 +70,12 @@ def ldl_factor(diag, off, *, floor=None):
             break
         mj = off[j - 1] / prev
         m[j - 1] = mj
-        prev = diag[j] - mj * off[j - 1]
-        if floor is not None and prev < floor:
-            prev = floor
+        if floor is None:
+            prev = diag[j] - mj * off[j - 1]
+        else:
+            # (the same pivot, rounded as the interior-point start has always been: IPOPT's
+            # path on hard problems follows rounding-level changes of its start)
+            prev = max(diag[j] - off[j - 1] ** 2 / prev, floor)
         d[j] = prev
     return d, m
 

@@ -63,7 +63,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ...energy import (gradient_angles, hessian_angles)
+from ...energy import elastic_stiffness, gradient_angles, hessian_angles
+from ...tridiagonal import ldl_pivots
 from ..forward import check_equilibrium, moment_residual
 from ..._quiet import LineFilter
 from ...errors import InfeasibleError, InputError, SolverError
@@ -463,20 +464,14 @@ class Formulation:
         return x0
 
     def _warm_pivots(self, data, angles, EI):
+        """Scaled pivots of ``H - m' EI K`` at the start, each raised to at least 1e-3
+        (an interior start for the pivot variables, whose lower bound is 0)."""
         diag, off = hessian_angles(data.lengths, angles, EI, data.q)
-        inv = 1.0 / data.lengths
+        k_diag, k_off = elastic_stiffness(data.lengths)
         mfrac = data.margin / (1.0 + data.margin)
-        kd = inv.copy()
-        kd[:-1] += inv[1:]
         scale = data.length / (self.n * data.EI)
-        a_diag = (diag - mfrac * EI * kd) * scale
-        a_off = (off + mfrac * EI * inv[1:]) * scale
-        piv = np.empty(self.n)
-        prev = 1.0
-        for j in range(self.n):
-            piv[j] = a_diag[j] - (a_off[j - 1] ** 2 / prev if j else 0.0)
-            prev = piv[j] if piv[j] > 1e-3 else 1e-3
-            piv[j] = max(piv[j], 1e-3)
-        return piv
+        a_diag = (diag - mfrac * EI * k_diag) * scale
+        a_off = (off - mfrac * EI * k_off) * scale
+        return ldl_pivots(a_diag, a_off, floor=1e-3)
 
 
