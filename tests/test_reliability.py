@@ -243,3 +243,21 @@ def test_signals_leave_no_temporary_folder(models_dir, tmp_path, sig, jobs, afte
     assert not out.exists() or not temporary_folders(out)
     for folder in (out.iterdir() if out.exists() else []):
         assert (folder / "result.json").is_file() and (folder / ".rodopt").is_file()
+
+
+def test_a_million_point_sketch_is_decimated_and_fits_to_tolerance():
+    """Defect 15: the raw sketch is block-averaged to FitOptions.max_points (ends exact),
+    so the cost follows max_points; the fit still meets its tolerance."""
+    t = np.linspace(0.0, 1.0, 1_000_000)
+    points = np.column_stack((t, 0.2 * np.sin(3 * t)))
+    fit = rodopt.fit_arcs(points, tolerance=1e-4)
+    dec = fit.stats["decimated"]
+    assert dec["points"] == 1_000_000 and dec["kept"] <= 20000 and dec["block"] == 51
+    assert fit.max_error <= 1e-4
+    np.testing.assert_allclose(fit.spline.origin, points[0], atol=1e-4)   # the fit floats its ends
+    np.testing.assert_allclose(fit.spline.nodes()[-1], points[-1], atol=1e-4)
+    # the exact curve near the spline: a dense exact sample against the spline's samples
+    s = fit.spline.sample(4001)
+    assert np.max(np.abs(s[:, 1] - 0.2 * np.sin(3 * s[:, 0]))) <= 2e-4
+    small = rodopt.fit_arcs(points[::50], tolerance=1e-4)
+    assert small.stats["decimated"] is None

@@ -56,7 +56,7 @@ from .nlp import solve_bounded_linear, solve_refinement
 from ..geometry import ArcSpline
 from ..moments import rotated_moments
 from ..options import SolverOptions, thaw
-from .sketch import DEFAULT_CORNER_ANGLE, Sketch
+from .sketch import DEFAULT_CORNER_ANGLE, Sketch, check_tangent_directions, decimate
 
 __all__ = [
     "METHODS",
@@ -105,6 +105,14 @@ class FitOptions:
         ``tolerance`` (beyond it the bounded NLP needs gigabytes).
     error_samples : int
         Samples per arc (and per gate interval) when measuring ``max_error``.
+    max_points : int
+        A raw sketch with more points is first decimated to about this many:
+        means of consecutive blocks of ``ceil(M / max_points)`` points, the two end
+        points kept exactly (``stats["decimated"]`` records both counts). A block
+        mean moves a smooth curve by about ``kappa (block length)^2 / 8`` and
+        divides white noise by ``sqrt(block)``; the fit and its errors are then
+        measured on the decimated sketch, at a cost proportional to ``max_points``,
+        not to ``M`` (1e6 drawn points cost minutes and gigabytes otherwise).
     ipopt : dict
         IPOPT options overriding :data:`rodopt.fit.nlp.DEFAULT_IPOPT` (copied).
     """
@@ -116,6 +124,7 @@ class FitOptions:
     length_floor: float = 1e-6
     max_segments: int = MAX_SEGMENTS
     error_samples: int = 16
+    max_points: int = 20000
     ipopt: dict = field(default_factory=dict)
 
     def __post_init__(self):
@@ -124,6 +133,7 @@ class FitOptions:
         V.choice("corners", self.corners, ("split", "round"))
         for name in ("refine_samples", "max_segments", "error_samples"):
             _integer(name, getattr(self, name), 1)
+        _integer("max_points", self.max_points, 100)
         if not isinstance(self.ipopt, dict):
             raise InputError(f"ipopt: expected a dict of IPOPT options, got {self.ipopt!r}")
         object.__setattr__(self, "ipopt", dict(self.ipopt))
@@ -262,36 +272,6 @@ def _angles_from_tangents(tangents, m):
     raw = np.arctan2(t[:, 1], t[:, 0])
     turn = np.angle(np.exp(1j * np.diff(raw)))
     return raw[0] + np.concatenate(([0.0], np.cumsum(turn)))
-
-
-def _check_tangent_directions(points, angles):
-    """Given tangents must point along the stroke, from the first point to the last.
-
-    An arc from gate i to gate i+1 leaves along ``t_i`` and arrives along
-    ``t_{i+1}``, its chord half-way between: each tangent makes at most 90 degrees
-    with its chord unless the arc turns by more than half a circle. Tangents
-    against the stroke on most arcs (all reversed, say) would give a rod of
-    almost zero length that is meaningless, so they are refused; a few arcs
-    against it (swapped points) are left to the fit's length bounds.
-    """
-    chord = np.diff(points, axis=0)
-    length = np.hypot(chord[:, 0], chord[:, 1])
-    ok = length > 0
-    if not ok.any():
-        return
-    ux, uy = np.cos(angles), np.sin(angles)
-    start = (ux[:-1] * chord[:, 0] + uy[:-1] * chord[:, 1])
-    end = (ux[1:] * chord[:, 0] + uy[1:] * chord[:, 1])
-    against = np.flatnonzero(ok & ((start < 0) | (end < 0)))
-    if 2 * against.size > int(ok.sum()):
-        i = int(against[0])
-        which, dot = (i, start[i]) if start[i] < 0 else (i + 1, end[i])
-        angle = math.degrees(math.acos(max(-1.0, min(1.0, dot / length[i]))))
-        raise InputError(
-            f"tangents: the tangent at point {which} makes {angle:.0f} degrees with the chord "
-            f"from point {i} to point {i + 1} (at most 90 expected); tangents must point along "
-            f"the stroke, from the first point to the last ({against.size} of "
-            f"{int(ok.sum())} arcs affected)")
 
 
 def _lower_bounds(turning, min_length, max_curvature):
@@ -512,7 +492,7 @@ def fit_arcs(points, tangents=None, segments=None, *, tolerance=None, max_curvat
         if tolerance is not None:
             raise InputError("tolerance: not allowed with tangents (the points are the gates, "
                              "so N is fixed); give a raw sketch instead")
-        _check_tangent_directions(sketch.points, angles)
+        check_tangent_directions(sketch.points, angles)
         result = _fit_gates(_Gates(sketch.s, sketch.points, angles), sketch, refine_ok=False, **kw)
         history = None
     else:
@@ -520,6 +500,7 @@ def fit_arcs(points, tangents=None, segments=None, *, tolerance=None, max_curvat
             raise InputError(f"segments, tolerance: expected exactly one for a raw sketch, got "
                              f"segments={segments!r}, tolerance={tolerance!r}")
         t_sk = time.perf_counter()
+        points, decimated = decimate(points, options.max_points)
         sketch = Sketch(points, window=options.smoothing, corner_angle=options.corner_angle)
         t_sketch = time.perf_counter() - t_sk
 
@@ -536,6 +517,7 @@ def fit_arcs(points, tangents=None, segments=None, *, tolerance=None, max_curvat
     stats = dict(result.stats)
     if tangents is None:
         stats["timings"] = dict(stats["timings"], sketch=t_sketch)
+        stats["decimated"] = decimated
     if history is not None:
         stats["tolerance_search"] = history
     for key, value in _STATS_DEFAULTS.items():

@@ -31,6 +31,8 @@ from .. import _validate as V
 from ..errors import InputError
 
 __all__ = [
+    "decimate",
+    "check_tangent_directions",
     "DEFAULT_CORNER_ANGLE",
     "Sketch",
     "clean_polyline",
@@ -539,3 +541,48 @@ class Sketch:
         for arc, corner in zip(corner_arcs, self.corners):
             points[arc] = points[arc + 1] = corner["point"]
         return s, points, angles
+
+
+def decimate(points, max_points):
+    """Block means of a raw sketch longer than ``max_points`` (ends kept): (points, counts or None)."""
+    pts = V.real_array("points", points, ndim=2, shape=(None, 2), min_size=2)
+    m = pts.shape[0]
+    if m <= max_points:
+        return pts, None
+    block = -(-(m - 2) // (max_points - 2))
+    inner = pts[1:-1]
+    starts = np.arange(0, inner.shape[0], block)
+    sums = np.add.reduceat(inner, starts, axis=0)
+    sizes = np.diff(np.append(starts, inner.shape[0]))[:, None]
+    out = np.vstack((pts[:1], sums / sizes, pts[-1:]))
+    return out, {"points": int(m), "kept": int(out.shape[0]), "block": int(block)}
+
+
+def check_tangent_directions(points, angles):
+    """Given tangents must point along the stroke, from the first point to the last.
+
+    An arc from gate i to gate i+1 leaves along ``t_i`` and arrives along
+    ``t_{i+1}``, its chord half-way between: each tangent makes at most 90 degrees
+    with its chord unless the arc turns by more than half a circle. Tangents
+    against the stroke on most arcs (all reversed, say) would give a rod of
+    almost zero length that is meaningless, so they are refused; a few arcs
+    against it (swapped points) are left to the fit's length bounds.
+    """
+    chord = np.diff(points, axis=0)
+    length = np.hypot(chord[:, 0], chord[:, 1])
+    ok = length > 0
+    if not ok.any():
+        return
+    ux, uy = np.cos(angles), np.sin(angles)
+    start = (ux[:-1] * chord[:, 0] + uy[:-1] * chord[:, 1])
+    end = (ux[1:] * chord[:, 0] + uy[1:] * chord[:, 1])
+    against = np.flatnonzero(ok & ((start < 0) | (end < 0)))
+    if 2 * against.size > int(ok.sum()):
+        i = int(against[0])
+        which, dot = (i, start[i]) if start[i] < 0 else (i + 1, end[i])
+        angle = math.degrees(math.acos(max(-1.0, min(1.0, dot / length[i]))))
+        raise InputError(
+            f"tangents: the tangent at point {which} makes {angle:.0f} degrees with the chord "
+            f"from point {i} to point {i + 1} (at most 90 expected); tangents must point along "
+            f"the stroke, from the first point to the last ({against.size} of "
+            f"{int(ok.sum())} arcs affected)")
