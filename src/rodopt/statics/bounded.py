@@ -6,11 +6,14 @@ the bounds, settled by forward statics. So ``method="auto"`` never stops at a
 solver's failure; it collects candidate answers and returns the best one that
 passes the project's own verification:
 
-1. **baseline**: clipped closed form, settled from the (clipped) sketch;
-2. **nlp**: ``nlp-angles`` from the baseline settled from the sketch, stability constrained when asked
-   (``stability="enforce"``); its last iterate is kept even when IPOPT stops
-   without converging (``strict=False``): a stalled solve that verifies is an
-   answer;
+1. **baseline**: clipped closed form, settled from the (clipped) sketch and from
+   its own rest shape; with curvature bounds also the clipped sketch and the rod
+   turning down as fast as the bounds allow, each with its closed-form ``k0``;
+2. **nlp**: ``nlp-angles`` from the baseline settled from the sketch (exactly
+   the start of ``method="nlp-angles"``), stability constrained when asked
+   (``stability="enforce"``), at most :func:`auto_max_iter` iterations; its last
+   iterate is kept even when IPOPT stops without converging (``strict=False``):
+   a stalled solve that verifies is an answer;
 3. **settled nlp**: when the NLP's answer is not itself verified (a stalled
    iterate, an unstable equilibrium, rest curvatures off the bounds after the
    polish), its rest curvatures clipped to the bounds and settled from its shape:
@@ -26,7 +29,8 @@ imbalance at most ``RESIDUAL_TOL`` times its moment scale
 margin with ``stability="enforce"``). Candidates are ranked by their squared
 node distances to the sketch plus the smoothness term
 (:func:`rodopt.statics.objective.objective` without the node-angle regulariser),
-evaluated here for every one. Nothing depends on earlier calls: IPOPT starts afresh every solve.
+evaluated here for every one. Nothing depends on earlier calls: IPOPT starts
+afresh every solve.
 """
 
 import dataclasses
@@ -45,13 +49,14 @@ from .problem import violation
 from .stability import stability_report
 
 __all__ = ["Candidate", "solve_bounded", "verify", "snap", "settle", "equilibrium_start",
-           "clipped_angles"]
+           "clipped_angles", "auto_max_iter"]
 
 #: IPOPT iterations of each NLP candidate unless the caller's options say otherwise:
 #: ``clip(60000 / N, 150, 500)``, so that a stalled solve costs about the same at any
 #: N; its last iterate is verified (or settled) anyway. On the battery converged
 #: solves took 14 iterations (median), 125 (95th percentile), 7 of 297 over 150.
 def auto_max_iter(n):
+    """IPOPT's iteration limit for an ``auto`` NLP candidate of ``n`` arcs."""
     return int(min(500, max(150, 60000 // max(n, 1))))
 #: Relative allowance on bounds for rounding (of ``max(1/L, |bound|)``).
 BOUND_RTOL = 1e-12
