@@ -14,7 +14,6 @@ import json
 import math
 import os
 import string
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -150,30 +149,27 @@ def test_fit_arcs_on_random_points(m, data):
     assert math.isfinite(fit.max_error) and math.isfinite(fit.rms_error)
 
 
-@given(blob=st.binary(max_size=400))
-def test_load_csv_on_random_bytes(tmp_path_factory, blob):
-    count("load_csv bytes")
-    path = tmp_path_factory.mktemp("csv") / "s.csv"
-    path.write_bytes(blob)
+def check_loader(loader, path, data):
+    """``loader(path)`` of a file holding ``data``: one clean error line, or finite (M, 2) points."""
+    path.write_bytes(data)
     try:
-        points = rodopt.load_csv(path)
+        points = loader(path)
     except rodopt.RodoptError as exc:
         one_line_naming_a_field(exc)
         return
     assert points.ndim == 2 and points.shape[1] == 2 and np.all(np.isfinite(points))
 
 
+@given(blob=st.binary(max_size=400))
+def test_load_csv_on_random_bytes(tmp_path_factory, blob):
+    count("load_csv bytes")
+    check_loader(rodopt.load_csv, tmp_path_factory.mktemp("csv") / "s.csv", blob)
+
+
 @given(text=st.text(alphabet=string.digits + " ,;.-e\n#x", max_size=300))
 def test_load_csv_on_random_numeric_text(tmp_path_factory, text):
     count("load_csv text")
-    path = tmp_path_factory.mktemp("csv") / "s.csv"
-    path.write_text(text)
-    try:
-        points = rodopt.load_csv(path)
-    except rodopt.RodoptError as exc:
-        one_line_naming_a_field(exc)
-        return
-    assert np.all(np.isfinite(points))
+    check_loader(rodopt.load_csv, tmp_path_factory.mktemp("csv") / "s.csv", text.encode())
 
 
 @given(blob=st.one_of(st.binary(max_size=300), st.text(max_size=300).map(str.encode),
@@ -183,14 +179,7 @@ def test_load_csv_on_random_numeric_text(tmp_path_factory, text):
 def test_load_svg_on_random_bytes(tmp_path_factory, blob):
     pytest.importorskip("svgpathtools")
     count("load_svg bytes")
-    path = tmp_path_factory.mktemp("svg") / "s.svg"
-    path.write_bytes(blob)
-    try:
-        points = rodopt.load_svg(path)
-    except rodopt.RodoptError as exc:
-        one_line_naming_a_field(exc)
-        return
-    assert np.all(np.isfinite(points))
+    check_loader(rodopt.load_svg, tmp_path_factory.mktemp("svg") / "s.svg", blob)
 
 
 # -- scene files through the command line --------------------------------------------

@@ -109,6 +109,24 @@ def _min_eigenvalue(matrix):
     return float(eigh(matrix, eigvals_only=True, subset_by_index=[0, 0])[0])
 
 
+def _bound_verdict(check, symbol, values, pair, total, rms, rounding=0.0):
+    """The failed Verdict of ``values`` against the bounds ``pair``, or None.
+
+    Allowance per entry: ``BOUND_RTOL max(|bound|, 1/L)`` plus ``rounding``.
+    """
+    lo, hi = _bound_arrays(pair, values.size)
+    with np.errstate(invalid="ignore"):
+        allow = BOUND_RTOL * np.maximum(1.0 / total, np.nan_to_num(
+            np.maximum(np.abs(lo), np.abs(hi)), posinf=0.0)) + rounding
+    bad = _worst_violation(values, lo, hi, allow)
+    if bad is None:
+        return None
+    j, excess = bad
+    return Verdict(False, f"{check}: {symbol}[{j}] = {values[j]:.6g} outside by {excess:.3g} "
+                          f"({excess * total:.3g}/L, {_relative(excess, values[j], total):.3g} "
+                          "relative)", rms)
+
+
 def check_answer(problem, equilibrium, rest_curvatures):
     """Check an answer ``(equilibrium, k0)`` against the problem, trusting nothing it reports.
 
@@ -150,29 +168,15 @@ def check_answer(problem, equilibrium, rest_curvatures):
     if k0.shape != (n,) or not np.all(np.isfinite(k0)):
         return Verdict(False, "rest-bounds: k0 not finite of shape (N,)", rms)
     kw = problem.kwargs
-    lo, hi = _bound_arrays(kw.get("rest_curvature_bounds"), n)
-    with np.errstate(invalid="ignore"):
-        allow = BOUND_RTOL * np.maximum(1.0 / total, np.nan_to_num(
-            np.maximum(np.abs(lo), np.abs(hi)), posinf=0.0))
-    bad = _worst_violation(k0, lo, hi, allow)
+    bad = _bound_verdict("rest-bounds", "k0", k0, kw.get("rest_curvature_bounds"), total, rms)
     if bad is not None:
-        j, excess = bad
-        return Verdict(False, f"rest-bounds: k0[{j}] = {k0[j]:.6g} outside by {excess:.3g} "
-                              f"({excess * total:.3g}/L, {_relative(excess, k0[j], total):.3g} "
-                              "relative)", rms)
+        return bad
     k = np.asarray(equilibrium.curvatures)
-    lo, hi = _bound_arrays(kw.get("curvature_bounds"), n)
     theta_max = float(np.max(np.abs(equilibrium.angles())))
-    with np.errstate(invalid="ignore"):
-        allow = (BOUND_RTOL * np.maximum(1.0 / total, np.nan_to_num(
-            np.maximum(np.abs(lo), np.abs(hi)), posinf=0.0))
-            + 8 * np.finfo(float).eps * (1.0 + theta_max) / equilibrium.lengths)
-    bad = _worst_violation(k, lo, hi, allow)
+    bad = _bound_verdict("curvature-bounds", "k", k, kw.get("curvature_bounds"), total, rms,
+                         8 * np.finfo(float).eps * (1.0 + theta_max) / equilibrium.lengths)
     if bad is not None:
-        j, excess = bad
-        return Verdict(False, f"curvature-bounds: k[{j}] = {k[j]:.6g} outside by {excess:.3g} "
-                              f"({excess * total:.3g}/L, {_relative(excess, k[j], total):.3g} "
-                              "relative)", rms)
+        return bad
     grad = rodopt.energy.gradient(equilibrium, k0, mat)
     moment = np.abs(grad) / equilibrium.lengths
     # per arc: the terms that cancel in the imbalance are EI k, EI k0 and q L^2

@@ -60,6 +60,9 @@ def auto_max_iter(n):
     return int(min(500, max(150, 60000 // max(n, 1))))
 #: Relative allowance on bounds for rounding (of ``max(1/L, |bound|)``).
 BOUND_RTOL = 1e-12
+#: Relative allowance on curvature bounds (the curvatures are differences of node
+#: angles over lengths, rounded far above the rest curvatures' 1e-12).
+CURVATURE_RTOL = 1e-9
 #: Two verified candidates are the same answer when their nodes agree to this (in L).
 DISTINCT_RTOL = 1e-6
 
@@ -169,7 +172,7 @@ def verify(problem, equilibrium, k0, material):
     over = _excess(k0, rest, BOUND_RTOL, L)
     if over > 0:
         return False, f"rest curvatures leave their bounds by {over:.3g} 1/m", None
-    over = _excess(equilibrium.curvatures, curv, 1e-9, L)
+    over = _excess(equilibrium.curvatures, curv, CURVATURE_RTOL, L)
     if over > 0:
         return False, f"curvatures leave curvature_bounds by {over:.3g} 1/m", None
     ratio = residual_ratio(equilibrium.lengths, equilibrium.angles(), k0, material.EI, material.q)
@@ -188,16 +191,21 @@ def verify(problem, equilibrium, k0, material):
     return True, "", report
 
 
-def _excess(values, bounds, rtol, length):
-    """Largest violation of ``bounds`` beyond each entry's own allowance
-    ``rtol max(1/L, |lo_j|, |hi_j|)`` (finite sides), 0 when within (as :func:`snap`)."""
+def _excess_by_entry(values, bounds, rtol, length):
+    """Each entry's violation of ``bounds`` beyond its own allowance
+    ``rtol max(1/L, |lo_j|, |hi_j|)`` (finite sides; as :func:`snap`); <= 0 within."""
     lo, hi = bounds
     with np.errstate(invalid="ignore"):
         size = np.maximum(np.where(np.isfinite(lo), np.abs(lo), 0.0),
                           np.where(np.isfinite(hi), np.abs(hi), 0.0))
         allow = rtol * np.maximum(1.0 / length, size)
         excess = np.maximum(lo - values, values - hi) - allow
-    return float(np.max(np.where(np.isnan(excess), -np.inf, excess), initial=0.0))
+    return np.where(np.isnan(excess), -np.inf, excess)
+
+
+def _excess(values, bounds, rtol, length):
+    """The largest of :func:`_excess_by_entry`, 0 when every entry is within."""
+    return float(np.max(_excess_by_entry(values, bounds, rtol, length), initial=0.0))
 
 
 class _Collector:
@@ -234,6 +242,23 @@ class _Collector:
         return min(ok, key=lambda c: c.score) if ok else None
 
 
+def polish(problem, sol, build_time):
+    """An NLP's answer as an exact equilibrium: ``(equilibrium, k0, stats)``.
+
+    ``k0`` is the closed form of the NLP's shape (:func:`equilibrium_rest_curvatures`),
+    its rounding-level bound violations (<= 1e-12 relative) snapped onto the bound;
+    ``stats`` are the solver's with ``build_time``, ``objective``,
+    ``nlp_moment_residual`` (before the polish) and ``polish_change``.
+    """
+    spline = problem.spline
+    eq = ArcSpline.from_angles(spline.lengths, sol.angles, spline.origin)
+    k0 = snap(equilibrium_rest_curvatures(eq, sol.EI, problem.q), problem.rest, eq.length)
+    stats = dict(sol.stats, build_time=build_time, objective=sol.objective,
+                 nlp_moment_residual=sol.stats["moment_residual"],
+                 polish_change=float(np.max(np.abs(k0 - sol.rest_curvatures))))
+    return eq, k0, stats
+
+
 def _run_nlp(problem, flags, start, collector, source):
     """One ``nlp-angles`` solve from ``start``; its polished answer, or its settled one."""
     from .formulations import get_formulation
@@ -244,19 +269,12 @@ def _run_nlp(problem, flags, start, collector, source):
                                                       "max_iter": auto_max_iter(problem.n)})
     form, built = get_formulation(Method.NLP_ANGLES.value, problem.n, flags, options)
     data = problem.data(problem.material.EI)
-    q = problem.q
     try:
         sol = form.solve(data, start, strict=False)
     except SolverError as exc:
         stats = dict(exc.stats or {}, build_time=form.build_time if built else 0.0)
         return None, stats, str(exc)
-    stats = dict(sol.stats, build_time=form.build_time if built else 0.0, objective=sol.objective,
-                 nlp_moment_residual=sol.stats["moment_residual"])
-    eq = ArcSpline.from_angles(problem.spline.lengths, sol.angles, problem.spline.origin)
-    # polish: the rest curvatures that make the NLP's shape an exact equilibrium,
-    # then rounding-level bound violations (<= 1e-12 relative) snapped onto the bound
-    k0 = snap(equilibrium_rest_curvatures(eq, sol.EI, q), problem.rest, eq.length)
-    stats["polish_change"] = float(np.max(np.abs(k0 - sol.rest_curvatures)))
+    _, k0, stats = polish(problem, sol, form.build_time if built else 0.0)
     cand = collector.add(source, sol.angles, k0, stats)
     if not cand.verified:
         settled = collector.settle_and_add(f"settled {source}", sol.angles, sol.rest_curvatures,
@@ -388,8 +406,8 @@ def _conflict(problem, candidates, reasons):
     lo, hi = problem.curvature
     arcs = set()
     for c in candidates:
-        k = c.equilibrium.curvatures
-        arcs.update(np.flatnonzero((k < lo - 1e-9 * np.abs(lo)) | (k > hi + 1e-9 * np.abs(hi)))
+        arcs.update(np.flatnonzero(_excess_by_entry(c.equilibrium.curvatures, problem.curvature,
+                                                    CURVATURE_RTOL, c.equilibrium.length) > 0)
                     .tolist())
     shown = sorted(arcs)[:8]
     detail = ", ".join(f"arc {j} needs k in [{lo[j]:.6g}, {hi[j]:.6g}]" for j in shown)

@@ -37,11 +37,11 @@ from ..geometry import ArcSpline, node_angles
 from ..material import check_material
 
 __all__ = ["forward_statics", "ForwardResult", "newton_statics", "moment_residual", "moment_scale",
-           "moment_scales", "residual_ratio",
+           "moment_scales", "moments", "residual_ratio",
            "check_equilibrium", "RESIDUAL_TOL"]
 
 
-def _moments(lengths, angles, rest_curvatures, EI, q):
+def moments(lengths, angles, rest_curvatures, EI, q):
     """Per-arc moment imbalance ``dE_p/dk_j / l_j`` (N m), shape (N,)."""
     grad = gradient_angles(lengths, angles, rest_curvatures, EI, q)
     return np.cumsum(grad[::-1])[::-1]
@@ -61,14 +61,13 @@ def moment_scales(lengths, angles, rest_curvatures, EI, q):
 
 def residual_ratio(lengths, angles, rest_curvatures, EI, q):
     """``max_j |dE_p/dk_j / l_j| / scale_j``: the scale-aware equilibrium residual."""
-    m = _moments(lengths, angles, rest_curvatures, EI, q)
+    m = moments(lengths, angles, rest_curvatures, EI, q)
     return float(np.max(np.abs(m) / moment_scales(lengths, angles, rest_curvatures, EI, q)))
 
 
 def moment_residual(lengths, angles, rest_curvatures, EI, q):
     """``max_j |dE_p/dk_j| / l_j``: the largest bending-moment imbalance (N m)."""
-    grad = gradient_angles(lengths, angles, rest_curvatures, EI, q)
-    return float(np.max(np.abs(np.cumsum(grad[::-1])[::-1])))
+    return float(np.max(np.abs(moments(lengths, angles, rest_curvatures, EI, q))))
 
 
 #: An equilibrium is accepted when every arc's moment imbalance is at most
@@ -89,8 +88,9 @@ def check_equilibrium(label, status, lengths, angles, rest_curvatures, EI, q, st
     :data:`RESIDUAL_TOL` times its moment scale; else raises SolverError
     naming ``label`` and the solver's ``status``.
     """
-    res = moment_residual(lengths, angles, rest_curvatures, EI, q)
-    ratio = residual_ratio(lengths, angles, rest_curvatures, EI, q)
+    m = np.abs(moments(lengths, angles, rest_curvatures, EI, q))
+    res = float(np.max(m))
+    ratio = float(np.max(m / moment_scales(lengths, angles, rest_curvatures, EI, q)))
     if not ratio <= RESIDUAL_TOL:
         raise SolverError(f"{label} reports {status} but the equilibrium residual max |dE_p/dk|/l "
                           f"is {res:.3g} N m ({ratio:.3g} of the moment scale q L^2 + "

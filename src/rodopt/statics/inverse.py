@@ -20,22 +20,17 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..energy import equilibrium_rest_curvatures, gradient_angles
+from ..energy import equilibrium_rest_curvatures
 from ..errors import InfeasibleError, InputError
 from ..geometry import ArcSpline
 from ..material import Material
-from .bounded import clipped_angles, equilibrium_start, snap, solve_bounded
-from .forward import moment_scales
+from .bounded import clipped_angles, equilibrium_start, polish, solve_bounded
+from .forward import moment_scales, moments
 from .formulations.base import Flags, Method
 from .problem import InverseProblem, violation
 from .stability import closed_form_with_stability, critical_stiffness, stability_report
 
 __all__ = ["InverseResult", "inverse_statics"]
-
-#: The stats keys every result of rodopt carries.
-STATS_KEYS = ("method", "solver", "status", "success", "iterations", "build_time",
-              "solve_time", "wall_time")
-
 
 @dataclass(frozen=True)
 class InverseResult:
@@ -118,10 +113,9 @@ def _finish(problem, equilibrium, k0, material, stats, tic, report=None, alterna
     residual; the stability report is reused when the strategy already has it.
     """
     spline = problem.spline
-    lengths = equilibrium.lengths
-    grad = gradient_angles(lengths, equilibrium.angles(), k0, material.EI, material.q)
-    moments = np.cumsum(grad[::-1])[::-1]          # dE_p/dk_j / l_j
-    moment = float(np.max(np.abs(moments)))
+    lengths, angles = equilibrium.lengths, equilibrium.angles()
+    imbalance = moments(lengths, angles, k0, material.EI, material.q)     # dE_p/dk_j / l_j
+    moment = float(np.max(np.abs(imbalance)))
     if problem.stability == "none":
         report = None
     elif report is None:
@@ -130,14 +124,14 @@ def _finish(problem, equilibrium, k0, material, stats, tic, report=None, alterna
     out = {"success": True, "solve_time": 0.0}
     out.update(stats)
     out.update(shape_rms=float(np.sqrt(np.mean(dist**2))), moment_residual=moment,
-               relative_moment_residual=float(np.max(np.abs(moments) / moment_scales(
-                   lengths, equilibrium.angles(), k0, material.EI, material.q))),
+               relative_moment_residual=float(np.max(np.abs(imbalance) / moment_scales(
+                   lengths, angles, k0, material.EI, material.q))),
                bounded=problem.bounded, wall_time=time.perf_counter() - tic)
     if report is not None:
         out["min_pivot"] = report.min_pivot
     return InverseResult(
         rest_curvatures=k0, equilibrium=equilibrium,
-        residual=float(np.max(np.abs(lengths * moments))),
+        residual=float(np.max(np.abs(lengths * imbalance))),
         stable=None if report is None else report.stable,
         min_eigenvalue=None if report is None else report.min_eigenvalue,
         critical_stiffness=None if report is None else report.critical_stiffness,
@@ -381,17 +375,8 @@ def _solve_nlp(problem, flags, start, data_EI, tic):
         start = equilibrium_start(spline, start, q)
     sol = form.solve(data, start)
     mat = problem.material.with_EI(sol.EI)
-    equilibrium = ArcSpline.from_angles(spline.lengths, sol.angles, spline.origin)
-    # polish: the rest curvatures that make the NLP's shape an exact equilibrium,
-    # then rounding-level bound violations (<= 1e-12 relative) snapped onto the bound
-    k0 = snap(equilibrium_rest_curvatures(equilibrium, sol.EI, q), rest, equilibrium.length)
-    stats = dict(sol.stats)
-    stats.update(build_time=form.build_time if built else 0.0,
-                 nlp_moment_residual=sol.stats["moment_residual"],
-                 polish_change=float(np.max(np.abs(k0 - sol.rest_curvatures))),
-                 bound_violation=max(violation(k0, *rest),
-                                     violation(equilibrium.curvatures, *curv)),
-                 objective=sol.objective)
+    equilibrium, k0, stats = polish(problem, sol, form.build_time if built else 0.0)
+    stats["bound_violation"] = max(violation(k0, *rest), violation(equilibrium.curvatures, *curv))
     result = _finish(problem, equilibrium, k0, mat, stats, tic)
     if flags.softest and problem.stiffness_bounds[0] == 0.0 and result.critical_stiffness == 0.0:
         # the NLP only drove EI towards 0: no least EI exists (as with shape_tolerance = 0)
