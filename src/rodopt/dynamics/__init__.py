@@ -1,0 +1,15 @@
+"""Dynamics of the clamped super-circle: the rod held, pulled, shaken, released.
+
+:func:`simulate` integrates the same discrete model as statics (exactly the
+same ``E_p``, the arcs' exact kinetic energy) with the midpoint variational
+integrator; :class:`Trajectory` holds the frames. :mod:`.modes` gives the
+linearised natural frequencies, :mod:`.animate` the GIF and plots,
+:mod:`.elastica` the hand-over of the rest shape to PyElastica.
+"""
+
+from .modes import mass_matrix, natural_frequencies
+from .simulate import INTEGRATORS, reference_frequency, simulate
+from .trajectory import Trajectory
+
+__all__ = ["simulate", "Trajectory", "reference_frequency", "INTEGRATORS", "mass_matrix",
+           "natural_frequencies"]

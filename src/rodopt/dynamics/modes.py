@@ -1,0 +1,102 @@
+"""Small motions about a shape: the consistent mass matrix and natural frequencies."""
+
+import functools
+
+import numpy as np
+
+from ..energy import hessian_angles
+from ..errors import InputError
+from ..geometry import ArcSpline
+from ..material import check_material
+from ..moments import rotated_moments
+from ..tridiagonal import to_dense
+from .model import data_size, lagrangian, state_size
+
+__all__ = ["mass_matrix", "natural_frequencies"]
+
+
+@functools.lru_cache(maxsize=16)
+def _local_mass(n):
+    """``(x, P, a) -> M_x``: the banded mass matrix of the local coordinates."""
+    import casadi
+
+    m = state_size(n)
+    x, xdot = casadi.SX.sym("x", m), casadi.SX.sym("xdot", m)
+    P = casadi.SX.sym("P", data_size(n))
+    a = casadi.SX.sym("a")
+    T, _, _ = lagrangian(casadi, x, xdot, P, n, a, 0.0, casadi.DM.zeros(2), casadi.DM.zeros(2))
+    M = casadi.jacobian(casadi.gradient(T, xdot), xdot)
+    return casadi.Function("local_mass", [x, P, a], [casadi.substitute(M, xdot, casadi.DM.zeros(m))])
+
+
+def _node_jacobian(lengths, angles):
+    """``d z_i / d theta_m`` for inner nodes i = 1..N-1 and m = 1..N: (N-1, N) twice."""
+    n = lengths.size
+    (p0, q0), (p1, q1) = rotated_moments(angles[:-1], np.diff(angles), 1)
+    # d chord_j / d theta_j = i l e^{iu} (C0 - C1); d chord_j / d theta_{j+1} = i l e^{iu} C1
+    du = np.column_stack((-lengths * (p0 - p1), lengths * (q0 - q1)))
+    dv = np.column_stack((-lengths * p1, lengths * q1))
+    step = np.zeros((n, n, 2))           # step[j, m-1]: d chord_j / d theta_m
+    idx = np.arange(n)
+    step[idx, idx] += dv
+    step[idx[1:], idx[:-1]] += du[1:]
+    cum = np.cumsum(step, axis=0)[:-1]   # z_i = z_0 + sum_{j<i} chord_j, i = 1..N-1
+    return cum[:, :, 0], cum[:, :, 1]
+
+
+def mass_matrix(spline, rhoS):
+    """Consistent mass matrix in node-angle rates at the shape ``spline``.
+
+    ``T = 1/2 v^T M v`` for node-angle rates ``v = dtheta_{1..N}/dt`` with a
+    still clamp: the arcs' exact kinetic energy (no lumping).
+
+    Parameters
+    ----------
+    spline : ArcSpline
+    rhoS : float
+        Mass per unit length (kg/m), positive.
+
+    Returns
+    -------
+    ndarray, shape (N, N), symmetric positive definite (kg m^2).
+    """
+    if not isinstance(spline, ArcSpline):
+        raise InputError(f"spline: expected an ArcSpline, got {type(spline).__name__}")
+    if not (isinstance(rhoS, (int, float)) and np.isfinite(rhoS) and rhoS > 0):
+        raise InputError(f"rhoS: expected a positive mass per length, got {rhoS!r}")
+    lengths, angles, nodes = spline.lengths, spline.angles(), spline.nodes()
+    n = lengths.size
+    x = np.r_[angles[1:], nodes[1:-1, 0], nodes[1:-1, 1]]
+    P = np.zeros(data_size(n))
+    P[:n], P[2 * n + 1] = lengths, rhoS
+    Mx = np.asarray(_local_mass(n)(x, P, angles[0]).full())
+    A = np.zeros((state_size(n), n))
+    A[:n] = np.eye(n)
+    if n > 1:
+        A[n:2 * n - 1], A[2 * n - 1:] = _node_jacobian(lengths, angles)
+    M = A.T @ Mx @ A
+    return 0.5 * (M + M.T)
+
+
+def natural_frequencies(spline, material):
+    """Natural angular frequencies of small motions about ``spline`` (rad/s).
+
+    The generalised eigenvalues ``lambda`` of ``(H, M)`` (``H`` the
+    node-angle Hessian of ``E_p``, which does not depend on the rest
+    curvatures; ``M`` :func:`mass_matrix`), as ``omega = sqrt(lambda)``. At an
+    equilibrium these are the frequencies of the linearised motion; an
+    unstable direction (``lambda < 0``) is returned as ``-sqrt(-lambda)``, its
+    growth rate (1/s) with a minus sign.
+
+    Returns
+    -------
+    ndarray, shape (N,), ascending.
+    """
+    check_material(material, context="natural_frequencies")
+    M = mass_matrix(spline, material.rhoS)
+    diag, off = hessian_angles(spline.lengths, spline.angles(), material.EI, material.q)
+    H = to_dense(diag, off)
+    C = np.linalg.cholesky(M)
+    Ci = np.linalg.inv(C)
+    lam = np.linalg.eigvalsh(Ci @ H @ Ci.T)
+    return np.sign(lam) * np.sqrt(np.abs(lam))
