@@ -83,7 +83,9 @@ def _unpack(P, n):
 
 
 def _parts(casadi, x, n):
-    return x[0:n], x[n:2 * n - 1], x[2 * n - 1:3 * n - 2]
+    # CasADi slices of length 0 are 1 x 0, which vertcat rejects: make them 0 x 1
+    cut = [x[0:n], x[n:2 * n - 1], x[2 * n - 1:3 * n - 2]]
+    return [casadi.reshape(c, c.numel(), 1) for c in cut]
 
 
 def _with_clamp(casadi, theta, zx, zy, a, b):
@@ -92,6 +94,8 @@ def _with_clamp(casadi, theta, zx, zy, a, b):
 
 def chord_constraints(casadi, x, a, b, lengths, n):
     """``c_i = z_{i+1} - z_i - chord_i`` for i = 0..N-2, stacked (x's then y's)."""
+    if n == 1:
+        return casadi.SX(0, 1)
     theta, zx, zy = _with_clamp(casadi, *_parts(casadi, x, n), a, b)
     (p0, q0), = rotated_moments(theta[:-2], theta[1:-1] - theta[:-2], 0)
     l = lengths[:-1]
@@ -114,6 +118,13 @@ def lagrangian(casadi, x, xdot, P, n, a, adot, b, bdot):
     V = casadi.sum1(0.5 * EI * strain * strain / lengths) + gravity
     tip = (zx[-1] + lengths[-1] * q0[-1], zy[-1] + lengths[-1] * p0[-1])
     return T, V, T - V + force[0] * tip[0] + force[1] * tip[1]
+
+
+def _take(x, idx):
+    """``x[idx]`` as a column, empty (0 x 1) for no indices."""
+    if len(idx) == 0:
+        return _casadi().SX(0, 1)
+    return x[[int(i) for i in idx]]
 
 
 def _scales(P, n):
@@ -152,8 +163,8 @@ def residual_functions(n):
     P = casadi.SX.sym("P", data_size(n))
     lengths, _, _, _, _, h, a0, a1, b0, b1, _, c = _unpack(P, n)
     L, mom, imp = _scales(P, n)
-    x1 = casadi.vertcat(w[lay.theta], L * w[lay.zx], L * w[lay.zy])
-    lam = imp * casadi.vertcat(w[lay.lx], w[lay.ly])
+    x1 = casadi.vertcat(_take(w, lay.theta), L * _take(w, lay.zx), L * _take(w, lay.zy))
+    lam = imp * casadi.vertcat(_take(w, lay.lx), _take(w, lay.ly))
 
     xm_s, v_s = casadi.SX.sym("xm", m), casadi.SX.sym("v", m)
     am, adot = 0.5 * (a0 + a1), (a1 - a0) / h

@@ -13,7 +13,7 @@ from .model import Layout, energy_function, momentum_function, reduced_rates, st
 from .modes import _local_mass, _node_jacobian
 from .trajectory import Trajectory
 
-__all__ = ["simulate", "reference_frequency", "INTEGRATORS", "MAX_STEPS", "STEPS_PER_PERIOD"]
+__all__ = ["simulate", "reference_frequency", "default_step", "INTEGRATORS", "MAX_STEPS", "STEPS_PER_PERIOD"]
 
 #: Integrators offered (see :mod:`rodopt.dynamics.model`).
 INTEGRATORS = ("midpoint",)
@@ -38,6 +38,23 @@ def reference_frequency(length, material):
     :func:`rodopt.dynamics.natural_frequencies`).
     """
     return math.sqrt(_BEAM * material.EI / (material.rhoS * length**4) + _CHAIN * material.g / length)
+
+
+def default_step(lengths, material, force=0.0):
+    """The default time step (s): ``T_ref / STEPS_PER_PERIOD``, and at most half the
+    time a tension wave takes to cross the shortest arc.
+
+    The chord constraints' forces act at the step's start (a variational,
+    symplectic scheme), which makes the tension's geometric stiffness
+    explicit: stable for ``h < 2 l / c`` with the wave speed ``c =
+    sqrt(tension / rhoS)``, the tension being at most the weight ``q L`` plus a
+    tip force.
+    """
+    L = float(np.sum(lengths))
+    period = 2.0 * math.pi / reference_frequency(L, material)
+    wave = math.sqrt(material.g * L + force / material.rhoS)
+    cfl = 0.2 * float(np.min(lengths)) / wave if wave > 0 else math.inf
+    return min(period / STEPS_PER_PERIOD, cfl)
 
 
 def _rod(rod, rest_curvatures, material, theta0, origin, start):
@@ -182,8 +199,10 @@ def simulate(rod, rest_curvatures=None, material=None, *, theta0=0.0, origin=(0.
     duration = V.real_scalar("duration", duration, positive=True)
     omega = reference_frequency(L, material)
     period = 2.0 * math.pi / omega
+    force = np.zeros(2) if tip_force is None else V.point2("tip_force", tip_force)
+    force_scale = float(np.hypot(*force))
     if dt is None:
-        steps = max(1, math.ceil(duration / (period / STEPS_PER_PERIOD)))
+        steps = max(1, math.ceil(duration / default_step(lengths, material, force_scale)))
     else:
         dt = V.real_scalar("dt", dt, positive=True)
         if dt > duration:
@@ -194,7 +213,6 @@ def simulate(rod, rest_curvatures=None, material=None, *, theta0=0.0, origin=(0.
                          f"at most {MAX_STEPS}")
     h = duration / steps
     zeta = V.real_scalar("damping", damping, nonnegative=True)
-    force = np.zeros(2) if tip_force is None else V.point2("tip_force", tip_force)
     if force_until is not None:
         if tip_force is None:
             raise InputError(f"force_until: given ({force_until}) without a tip_force")
