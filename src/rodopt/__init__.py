@@ -11,6 +11,7 @@ Data flow, and the subpackage that owns each stage::
       -> forward_statics            rodopt.statics.forward   -> verification: k0 -> shape
       -> scene / pipeline / plot    rodopt.io, rodopt.plot   -> result.json, pictures
       -> cli                        rodopt.cli               -> ``rodopt solve``, ``rodopt bench``
+    many sketches x a grid          rodopt.study             -> one table (``rodopt study``)
 
 The model core sits at the top: :mod:`rodopt.geometry` (ArcSpline),
 :mod:`rodopt.moments`, :mod:`rodopt.energy`, :mod:`rodopt.paper`,
@@ -32,6 +33,17 @@ from .fit import FitOptions, FitResult, fit_arcs
 from .io import Scene, load_csv, load_scene, load_svg, load_svg_path, run_scene, solve_scene
 from .statics import (InverseResult, StabilityReport, critical_stiffness, forward_statics,
                       inverse_statics, stability_report)
+
+
+def __getattr__(name):
+    """``rodopt.study`` (the subpackage) and ``rodopt.Study``, imported on first use."""
+    if name in ("study", "Study"):
+        import importlib
+
+        # not "from . import study": that looks the name up here first, recursing
+        study = importlib.import_module(".study", __name__)
+        return study if name == "study" else study.Study
+    raise AttributeError(f"module 'rodopt' has no attribute {name!r}")
 
 
 def clear_solver_caches():
@@ -79,4 +91,6 @@ __all__ = [
     "load_csv",
     "load_svg",
     "load_svg_path",
+    "study",
+    "Study",
 ]

@@ -12,6 +12,7 @@ __all__ = [
     "InfeasibleError",
     "SolverError",
     "SceneError",
+    "StudyError",
 ]
 
 
@@ -43,3 +44,7 @@ class SolverError(RodoptError):
 
 class SceneError(InputError):
     """A scene file is malformed; the message names the file and the field."""
+
+
+class StudyError(SceneError):
+    """A study file or its sources are malformed; the message names the file and the field."""
