@@ -3,6 +3,7 @@
 ::
 
     rodopt solve SCENE... --out DIR [--quiet] [--jobs N] [--no-plots]
+    rodopt study STUDY.toml --out DIR [--jobs N] [--scheduler ADDRESS] [--limit N] [--force]
 
 Exit status: 0 success; 2 bad input (a scene, its files, infeasible bounds:
 one line ``rodopt: error: FILE: [table].field: ...`` on stderr, no
@@ -81,6 +82,7 @@ def build_parser():
     solve.add_argument("--no-plots", action="store_true",
                        help="write result.json only, no pictures")
     solve.set_defaults(func=_cmd_solve)
+    _add_study(sub)
     if importlib.util.find_spec("rodopt.bench") is not None:
         from .bench import harness as bench
 
@@ -272,6 +274,63 @@ def _cmd_solve(args):
                   f", EI_c {_g(rows[0]['EI_c'])} N m^2, residual {_g(rows[0]['residual'])}, "
                   f"fit rms {_g(rows[0]['fit_rms'])} m -> {rows[0]['folder']}")
     return code
+
+
+# ---------------------------------------------------------------------------
+# study
+
+
+def _add_study(sub):
+    study = sub.add_parser(
+        "study", help="run a study: sketches times a parameter grid, one table",
+        description="Solve every sketch of the study's sources at every point of its grid and "
+                    "write DIR/table.parquet and DIR/table.csv (one row per case: inputs, "
+                    "outputs, timings, status, error), DIR/study.json and the pictures of its "
+                    "[output] table. A rerun skips the cases already in the table.",
+        epilog="Study files are documented in docs/studies.md. Exit status: 0 done (failed "
+               "cases are rows with their error), 2 bad study, source, grid, scheduler or "
+               "--out (one line on stderr, nothing written), 130 interrupted (finished "
+               "chunks kept; rerun to resume).")
+    study.add_argument("study", metavar="STUDY", help="study file (TOML)")
+    study.add_argument("--out", "-o", required=True, metavar="DIR", help="output folder")
+    study.add_argument("--jobs", "-j", type=_jobs, default=1, metavar="N",
+                       help="worker processes on this machine (default 1)")
+    study.add_argument("--scheduler", metavar="ADDRESS",
+                       help="run on a Dask distributed cluster, e.g. tcp://HOST:8786 "
+                            "(--jobs is then ignored)")
+    study.add_argument("--timeout", type=float, default=10.0, metavar="S",
+                       help="seconds to wait for the scheduler (default 10)")
+    study.add_argument("--limit", type=_jobs, metavar="N",
+                       help="run only the first N cases (try a study before the whole)")
+    study.add_argument("--force", action="store_true",
+                       help="allow studies of more than 1,000,000 cases")
+    study.add_argument("--no-plots", action="store_true", help="write the table only")
+    study.add_argument("--quiet", "-q", action="store_true",
+                       help="no progress bar and no summary line")
+    study.set_defaults(func=_cmd_study)
+
+
+def _cmd_study(args):
+    from .study import Study
+
+    if not str(args.out).strip():
+        print("rodopt: error: --out: expected a folder name, got an empty string",
+              file=sys.stderr)
+        return EXIT_INPUT
+    if not args.timeout > 0:
+        print(f"rodopt: error: --timeout: expected a positive number, got {args.timeout}",
+              file=sys.stderr)
+        return EXIT_INPUT
+    study = Study.load(args.study)
+    result = study.run(args.out, jobs=args.jobs, scheduler=args.scheduler, limit=args.limit,
+                       force=args.force, progress=not args.quiet, plots=not args.no_plots,
+                       timeout=args.timeout)
+    if not args.quiet:
+        counts = ", ".join(f"{n} {s}" for s, n in sorted(result.counts.items()))
+        print(f"{study.spec.name}: {result.table.num_rows} of {result.cases} cases in the table "
+              f"({counts}); {result.ran} run now, {result.reused} already done, in "
+              f"{result.wall_time:.1f} s -> {os.path.join(args.out, 'table.parquet')}")
+    return 0
 
 
 def main(argv=None):

@@ -22,21 +22,22 @@ from .._version import __version__
 from ..errors import InfeasibleError, RodoptError, SolverError
 
 __all__ = ["DEFAULTS", "INPUT_COLUMNS", "OUTPUT_COLUMNS", "TIMING_COLUMNS", "case_inputs",
-           "case_key", "run_case", "run_chunk"]
+           "case_key", "run_case", "run_chunk", "stop_between_cases"]
 
 #: Values of the parameters that neither the grid nor a scene set.
-DEFAULTS = {"g": 9.81, "method": "auto", "stability": "check", "stiffness": "given",
-            "stability_margin": 0.01}
+DEFAULTS = {"g": 9.81, "corners": "split", "method": "auto", "stability": "check",
+            "stiffness": "given", "stability_margin": 0.01}
 
 #: Input columns, in table order (``rest_lo``/``rest_hi`` are ``rest_curvature_bounds``).
 INPUT_COLUMNS = ("source", "sketch", "glyph", "points", "EI", "rhoS", "g", "young", "radius",
-                 "density", "segments", "tolerance", "rest_lo", "rest_hi", "curvature_lo",
-                 "curvature_hi", "method", "stability", "stiffness", "stability_margin")
+                 "density", "segments", "tolerance", "corners", "rest_lo", "rest_hi",
+                 "curvature_lo", "curvature_hi", "method", "stability", "stiffness",
+                 "stability_margin")
 #: Output columns.
 OUTPUT_COLUMNS = ("status", "error", "stable", "EI_used", "critical_stiffness",
                   "stiffness_ratio", "ec_per_weight", "min_eigenvalue", "shape_error",
                   "residual", "k0_min", "k0_max", "n_arcs", "length", "fit_rms", "fit_max",
-                  "corners", "method_used", "iterations")
+                  "fit_corners", "method_used", "iterations")
 #: Wall times (s): they differ between runs by nature; every other column does not.
 TIMING_COLUMNS = ("time_fit", "time_statics", "time_case")
 
@@ -62,6 +63,7 @@ def case_inputs(sketch, point):
         "young": _f(params.get("young")), "radius": _f(params.get("radius")),
         "density": _f(params.get("density")),
         "segments": params.get("segments"), "tolerance": _f(params.get("tolerance")),
+        "corners": params["corners"],
         "rest_lo": None if rest is None else float(rest[0]),
         "rest_hi": None if rest is None else float(rest[1]),
         "curvature_lo": None if curv is None else float(curv[0]),
@@ -97,18 +99,20 @@ def _bounds(lo, hi):
 
 
 def _solve(inputs, points, row):
-    from ..fit.arcs import fit_arcs
+    from ..fit.arcs import FitOptions, fit_arcs
     from ..material import Material
     from ..statics.inverse import inverse_statics
 
     t0 = time.perf_counter()
-    fit = fit_arcs(points, segments=inputs["segments"], tolerance=inputs["tolerance"])
+    options = None if inputs["corners"] == "split" else FitOptions(corners=inputs["corners"])
+    fit = fit_arcs(points, segments=inputs["segments"], tolerance=inputs["tolerance"],
+                   options=options)
     t1 = time.perf_counter()
     row["time_fit"] = t1 - t0
     spline = fit.spline
     row.update(n_arcs=int(spline.n_segments), length=float(spline.length),
                fit_rms=_finite(fit.rms_error), fit_max=_finite(fit.max_error),
-               corners=len(fit.stats.get("corners") or []))
+               fit_corners=len(fit.stats.get("corners") or []))
     softest = inputs["stiffness"] == "softest"
     material = Material(EI=None if softest else inputs["EI"], rhoS=inputs["rhoS"], g=inputs["g"])
     res = inverse_statics(spline, material,
@@ -177,6 +181,20 @@ def _line(exc):
     return " ".join(str(exc).split())
 
 
+#: Set by :func:`stop_between_cases`: the next case boundary raises KeyboardInterrupt.
+_STOP = {"requested": False}
+
+
+def stop_between_cases(signum=None, frame=None):
+    """Signal handler: stop at the next case boundary, never inside a solve.
+
+    IPOPT catches a KeyboardInterrupt raised inside it and reports a failed solve;
+    the row of a case interrupted that way would be a wrong ``solver-failed``.
+    With this handler the interrupted case's row is dropped and the chunk stops.
+    """
+    _STOP["requested"] = True
+
+
 def run_chunk(chunk):
     """Rows of a chunk: a list of ``(index, key, inputs, points, error)`` tuples.
 
@@ -184,8 +202,18 @@ def run_chunk(chunk):
     -------
     (rows, seconds) : list of dict, float
         ``seconds`` is the chunk's wall time in the worker (for overhead accounting).
+
+    Raises
+    ------
+    KeyboardInterrupt
+        After :func:`stop_between_cases` was called (the case it interrupted is dropped).
     """
     t0 = time.perf_counter()
-    rows = [run_case(inputs, points, error, index, key)
-            for index, key, inputs, points, error in chunk]
+    rows = []
+    for index, key, inputs, points, error in chunk:
+        row = run_case(inputs, points, error, index, key)
+        if _STOP["requested"]:
+            _STOP["requested"] = False
+            raise KeyboardInterrupt
+        rows.append(row)
     return rows, time.perf_counter() - t0

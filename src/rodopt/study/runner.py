@@ -8,9 +8,11 @@ case ran: each case is solved from its inputs alone (solvers cached per
 process are rebuilt or reused, never warm-started from another case).
 """
 
+import contextlib
 import json
 import os
 import signal
+import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -18,7 +20,7 @@ from pathlib import Path
 from .._version import __version__
 from ..errors import StudyError
 from . import table as T
-from .case import case_inputs, case_key, run_chunk
+from .case import case_inputs, case_key, run_chunk, stop_between_cases
 from .spec import MAX_CASES, expand_grid, grid_size, load_study
 from .sources import load_source
 
@@ -216,8 +218,9 @@ class Study:
                 elif jobs > 1 and len(chunks) > 1:
                     _run_pool(chunks, jobs, sink)
                 else:
-                    for chunk in chunks:
-                        sink(run_chunk(chunk)[0])
+                    with _stop_at_case_boundaries():
+                        for chunk in chunks:
+                            sink(run_chunk(chunk)[0])
             finally:
                 if bar is not None:
                     bar.close()
@@ -284,6 +287,21 @@ def _bar(progress, total, initial):
 
     return tqdm(total=total, initial=initial, unit="case", mininterval=0.5, smoothing=0.05,
                 dynamic_ncols=True)
+
+
+@contextlib.contextmanager
+def _stop_at_case_boundaries():
+    """SIGINT and SIGTERM stop the serial run between two cases (see
+    :func:`~rodopt.study.case.stop_between_cases`); the old handlers come back after."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = {s: signal.signal(s, stop_between_cases) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for sig, handler in old.items():
+            signal.signal(sig, handler)
 
 
 def _init_worker():
@@ -356,7 +374,7 @@ def _run_dask(client, chunks, sink):
     live = {client.submit(run_chunk, c, pure=False) for _, c in zip(range(2 * workers), queue)}
     if not live:
         return
-    flow = as_completed(list(live))
+    flow = as_completed(list(live), loop=client.loop)
     try:
         for future in flow:
             live.discard(future)

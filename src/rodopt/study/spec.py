@@ -34,7 +34,7 @@ MAX_CASES = 1_000_000
 SOURCE_KINDS = ("hershey", "scenes", "folder")
 #: Grid parameters, in the order they vary (the last fastest).
 GRID_KEYS = ("EI", "young", "radius", "density", "rhoS", "g", "segments", "tolerance",
-             "rest_curvature_bounds", "curvature_bounds", "method", "stability", "stiffness",
+             "corners", "rest_curvature_bounds", "curvature_bounds", "method", "stability", "stiffness",
              "stability_margin")
 _SECTION = ("young", "radius", "density")
 _STABILITY = ("check", "enforce", "any")
@@ -143,6 +143,7 @@ _PARSERS = {
     "g": lambda t, k: t.real(k, nonnegative=True),
     "segments": lambda t, k: t.integer(k, minimum=1, maximum=MAX_SEGMENTS),
     "tolerance": lambda t, k: t.real(k, positive=True),
+    "corners": lambda t, k: t.string(k, options=("split", "round")),
     "rest_curvature_bounds": _bounds,
     "curvature_bounds": _bounds,
     "method": lambda t, k: t.string(k, options=STATICS_METHODS),

@@ -24,9 +24,9 @@ __all__ = ["COLUMNS", "schema", "column_names", "write_part", "done_keys", "cons
 
 TABLE, CSV, PARTS = "table.parquet", "table.csv", "parts"
 
-_TYPES = {"points": "int64", "segments": "int64", "n_arcs": "int64", "corners": "int64",
-          "iterations": "int64", "index": "int64", "stable": "bool",
-          **{c: "string" for c in ("source", "sketch", "glyph", "method", "stability",
+_TYPES = {"points": "int64", "segments": "int64", "n_arcs": "int64",
+          "fit_corners": "int64", "iterations": "int64", "index": "int64", "stable": "bool",
+          **{c: "string" for c in ("source", "sketch", "glyph", "corners", "method", "stability",
                                    "stiffness", "status", "error", "method_used", "key",
                                    "rodopt_version")}}
 #: Every column, in table order.
