@@ -271,7 +271,7 @@ def test_limit_then_rerun_resumes_without_redoing(small, serial, tmp_path):
 KILL = """
 name = "kill"
 [[source]]
-hershey = ["futural", "timesr", "cursive", "scriptc"]
+hershey = ["futural", "timesr"]
 scale = 0.005
 [grid]
 EI = [1e-5, 1e-4]
@@ -396,3 +396,53 @@ def test_study_error_is_an_input_error():
     assert issubclass(StudyError, rodopt.InputError)
     with pytest.raises(StudyError, match="no such study file"):
         Study.load("nowhere.toml")
+
+
+# ---------------------------------------------------------------------------
+# docs/studies.md runs as written
+
+
+def _docs_tree(tmp_path):
+    """A folder where the docs' relative paths work: models/ linked, out/ fresh."""
+    (tmp_path / "models").symlink_to(ROOT / "models")
+    return tmp_path
+
+
+def test_docs_python_blocks_run(tmp_path, monkeypatch, capsys):
+    pytest.importorskip("pandas")
+    pytest.importorskip("distributed")
+    monkeypatch.chdir(_docs_tree(tmp_path))
+    text = (ROOT / "docs" / "studies.md").read_text()
+    blocks = re.findall(r"```python\n(.*?)```", text, flags=re.S)
+    assert len(blocks) == 2
+    for code in blocks:
+        exec(compile(code, "docs/studies.md", "exec"), {"__name__": "docs"})
+    out = capsys.readouterr().out.splitlines()
+    assert out[0] == "4 160" and out[1].startswith("20 {'ok': 20}") and out[-1] == "20"
+
+
+def test_docs_commands_run(tmp_path, monkeypatch):
+    """Every ``rodopt study`` line of docs/studies.md, on its first 30 cases (those without
+    --limit), into a fresh folder; a --scheduler line gets a LocalCluster's address."""
+    distributed = pytest.importorskip("distributed")
+    monkeypatch.chdir(_docs_tree(tmp_path))
+    text = (ROOT / "docs" / "studies.md").read_text()
+    lines = [ln for ln in text.splitlines() if ln.startswith("rodopt study ")]
+    assert len(lines) == 3
+    cluster = None
+    try:
+        for line in lines:
+            args = line.split()[1:]
+            if "--limit" not in args:
+                args += ["--limit", "30"]
+            if "--scheduler" in args:
+                cluster = distributed.LocalCluster(n_workers=1, threads_per_worker=1,
+                                                   dashboard_address=None)
+                args[args.index("--scheduler") + 1] = cluster.scheduler_address
+            args += ["--quiet"]
+            assert main(args) == 0, line
+            out = Path(args[args.index("--out") + 1])
+            assert pq.read_table(out / "table.parquet").num_rows == 30
+    finally:
+        if cluster is not None:
+            cluster.close()

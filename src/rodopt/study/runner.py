@@ -195,40 +195,18 @@ class Study:
         if not isinstance(jobs, int) or isinstance(jobs, bool) or jobs < 1:
             raise StudyError(f"--jobs: expected a positive integer, got {jobs!r}")
         T._pa()
-        cases = self.cases(force=force)
-        out = Path(out)
-        _check_out(out, self.spec.name)
-        client, own = (_connect(scheduler, timeout) if scheduler is not None else (None, False))
+        # the workers start (importing the solvers) while the cases are planned
+        pool = _Pool(jobs) if scheduler is None and jobs > 1 else None
         try:
-            done = T.done_keys(out) if out.is_dir() else set()
-            chosen = cases if limit is None else cases[:limit]
-            todo = [c for c in chosen if c.key not in done]
-            out.mkdir(parents=True, exist_ok=True)
-            (out / MARKER).write_text(f"{self.spec.name}\n", encoding="utf-8")
-            chunks = _chunks(todo, self.spec.chunk)
-            bar = _bar(progress, len(chosen), len(chosen) - len(todo))
-            try:
-                def sink(rows):
-                    T.write_part(out, rows)
-                    if bar is not None:
-                        bar.update(len(rows))
-
-                if client is not None:
-                    _run_dask(client, chunks, sink)
-                elif jobs > 1 and len(chunks) > 1:
-                    _run_pool(chunks, jobs, sink)
-                else:
-                    with _stop_at_case_boundaries():
-                        for chunk in chunks:
-                            sink(run_chunk(chunk)[0])
-            finally:
-                if bar is not None:
-                    bar.close()
-                # whatever finished is merged, also on an interruption
-                merged = T.consolidate(out, {c.key: c.index for c in cases})
-        finally:
-            if own:
-                client.close()
+            cases, chosen, todo, merged = self._run(out, pool, scheduler, limit, force,
+                                                    progress, timeout)
+        except BaseException:
+            if pool is not None:
+                pool.kill()
+            raise
+        if pool is not None:
+            pool.close()
+        out = Path(out)
         counts = {}
         for status in merged.column("status").to_pylist():
             counts[status] = counts.get(status, 0) + 1
@@ -242,6 +220,44 @@ class Study:
 
             draw_study(self.spec, merged, self.sketches(), out / "plots")
         return result
+
+
+    def _run(self, out, pool, scheduler, limit, force, progress, timeout):
+        cases = self.cases(force=force)
+        out = Path(out)
+        _check_out(out, self.spec.name)
+        client, own = (_connect(scheduler, timeout) if scheduler is not None else (None, False))
+        try:
+            done = T.done_keys(out) if out.is_dir() else set()
+            chosen = cases if limit is None else cases[:limit]
+            todo = [c for c in chosen if c.key not in done]
+            out.mkdir(parents=True, exist_ok=True)
+            (out / MARKER).write_text(f"{self.spec.name}\n", encoding="utf-8")
+            chunks = _chunks(todo, self.spec.chunk)
+            bar = _bar(progress and todo, len(chosen), len(chosen) - len(todo))
+            try:
+                def sink(rows):
+                    T.write_part(out, rows)
+                    if bar is not None:
+                        bar.update(len(rows))
+
+                if client is not None:
+                    _run_dask(client, chunks, sink)
+                elif pool is not None and len(chunks) > 1:
+                    pool.run(chunks, sink)
+                else:
+                    with _stop_at_case_boundaries():
+                        for chunk in chunks:
+                            sink(run_chunk(chunk)[0])
+            finally:
+                if bar is not None:
+                    bar.close()
+                # whatever finished is merged, also on an interruption
+                merged = T.consolidate(out, {c.key: c.index for c in cases})
+        finally:
+            if own:
+                client.close()
+        return cases, chosen, todo, merged
 
 
 def run_study(study, out, **options):
@@ -311,19 +327,32 @@ def _init_worker():
     from ..statics import inverse  # noqa: F401
 
 
-def _run_pool(chunks, jobs, sink):
-    """Chunks on a process pool, at most 2 per worker in flight (memory stays flat)."""
-    import multiprocessing
-    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+def _ready():
+    return os.getpid()
 
-    pool = ProcessPoolExecutor(max_workers=min(jobs, len(chunks)),
-                               mp_context=multiprocessing.get_context("spawn"),
-                               initializer=_init_worker)
-    try:
+
+class _Pool:
+    """A process pool of ``jobs`` workers, started at once; chunks at most 2 per worker
+    in flight (memory stays flat)."""
+
+    def __init__(self, jobs):
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
+
+        self.jobs = jobs
+        self.pool = ProcessPoolExecutor(max_workers=jobs,
+                                        mp_context=multiprocessing.get_context("spawn"),
+                                        initializer=_init_worker)
+        for _ in range(jobs):       # spawns the workers now, not at the first chunk
+            self.pool.submit(_ready)
+
+    def run(self, chunks, sink):
+        from concurrent.futures import FIRST_COMPLETED, wait
+
         pending, queue = set(), iter(chunks)
         for chunk in queue:
-            pending.add(pool.submit(run_chunk, chunk))
-            if len(pending) >= 2 * jobs:
+            pending.add(self.pool.submit(run_chunk, chunk))
+            if len(pending) >= 2 * self.jobs:
                 break
         while pending:
             finished, pending = wait(pending, return_when=FIRST_COMPLETED)
@@ -331,18 +360,21 @@ def _run_pool(chunks, jobs, sink):
                 sink(future.result()[0])
                 nxt = next(queue, None)
                 if nxt is not None:
-                    pending.add(pool.submit(run_chunk, nxt))
-    except BaseException:
-        workers = list(getattr(pool, "_processes", {}).values())
-        pool.shutdown(wait=False, cancel_futures=True)
-        for proc in workers:
+                    pending.add(self.pool.submit(run_chunk, nxt))
+
+    def kill(self):
+        """Stop now (an interruption or an error): workers terminated, then killed."""
+        procs = list((getattr(self.pool, "_processes", None) or {}).values())
+        self.pool.shutdown(wait=False, cancel_futures=True)
+        for proc in procs:
             proc.terminate()
-        for proc in workers:
+        for proc in procs:
             proc.join(1.0)
             if proc.is_alive():
                 proc.kill()
-        raise
-    pool.shutdown(wait=True)
+
+    def close(self):
+        self.pool.shutdown(wait=True)
 
 
 def _connect(scheduler, timeout):

@@ -81,24 +81,30 @@ def _part_files(out_dir):
     return sorted(parts.glob("part-*.parquet"))
 
 
-def _read(path, columns=None):
-    _, pq = _pa()
-    return pq.read_table(path, columns=columns, schema=schema())
+def _read(paths, columns=None):
+    """The rows of several Parquet files as one table (read in parallel by pyarrow)."""
+    _pa()
+    import pyarrow.dataset as ds
+
+    if not paths:
+        return schema().empty_table().select(columns) if columns else schema().empty_table()
+    data = ds.dataset([str(p) for p in paths], schema=schema(), format="parquet")
+    return data.to_table(columns=columns)
+
+
+def _files(out_dir):
+    table = Path(out_dir) / TABLE
+    return ([table] if table.is_file() else []) + _part_files(out_dir)
 
 
 def done_keys(out_dir):
     """Keys of the rows already in ``DIR`` (table and parts): a set of str."""
-    keys = set()
-    table = Path(out_dir) / TABLE
-    files = ([table] if table.is_file() else []) + _part_files(out_dir)
-    for path in files:
-        keys.update(_read(path, ["key"]).column("key").to_pylist())
-    return keys
+    return set(_read(_files(out_dir), ["key"]).column("key").to_pylist())
 
 
 def read_table(out_dir):
     """The consolidated table of ``DIR`` as a pyarrow Table."""
-    return _read(Path(out_dir) / TABLE)
+    return _read([Path(out_dir) / TABLE])
 
 
 def consolidate(out_dir, order):
@@ -122,9 +128,8 @@ def consolidate(out_dir, order):
 
     out_dir = Path(out_dir)
     parts = _part_files(out_dir)
-    tables = ([_read(out_dir / TABLE)] if (out_dir / TABLE).is_file() else [])
-    tables += [_read(p) for p in parts]
-    merged = pa.concat_tables(tables) if tables else schema().empty_table()
+    # the old table first: a key found twice keeps its first row
+    merged = _read(([out_dir / TABLE] if (out_dir / TABLE).is_file() else []) + parts)
     keys = merged.column("key").to_pylist()
     seen, keep, index = set(), [], []
     for i, key in enumerate(keys):
