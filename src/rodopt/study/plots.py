@@ -72,36 +72,42 @@ def plot_output(table, x, y, ax=None):
         mid = [float(np.median(a)) for a in arrays]
         lo = [float(np.percentile(a, 25)) for a in arrays]
         hi = [float(np.percentile(a, 75)) for a in arrays]
-        label = f"{y} (median, quartiles)"
+        label = f"{y} (median, IQR)"
     numeric = all(isinstance(k, (int, float)) and not isinstance(k, bool) for k in keys)
     if numeric:
         kx = np.asarray(keys, dtype=float)
         ax.plot(kx, mid, "o-")
         if lo is not None:
             ax.fill_between(kx, lo, hi, alpha=0.25)
-        if kx.min() > 0 and kx.max() > 100 * kx.min():
+        if kx.min() > 0 and kx.max() >= 8 * kx.min():     # a doubling grid or wider
             ax.set_xscale("log")
     else:
         pos = np.arange(len(keys))
         err = None if lo is None else [np.subtract(mid, lo), np.subtract(hi, mid)]
         ax.bar(pos, mid, yerr=err, capsize=2)
         ax.set_xticks(pos, [str(k) for k in keys], rotation=60, ha="right", fontsize=7)
-    vals = np.asarray([v for v in (hi or mid) + (lo or mid) if v is not None], dtype=float)
-    if not boolean and vals.size and vals.min() > 0 and vals.max() > 1000 * vals.min():
+    vals = np.asarray(mid + (hi or []) + (lo or []), dtype=float)
+    vals = vals[vals > 0]
+    if not boolean and vals.size and vals.max() > 100 * vals.min():
+        # values of many decades: log axis over at most six of them (zeros are not drawn)
         ax.set_yscale("log")
+        ax.set_ylim(bottom=max(vals.min(), 1e-6 * vals.max()) / 2)
     ax.set(xlabel=x, ylabel=label)
     ax.grid(True, alpha=0.3)
     return ax
 
 
 def _ranked(table):
-    """(sketch id, median ec_per_weight) of every sketch with an ok row, softest first."""
-    ids, status, ec = _columns(table, "sketch", "status", "ec_per_weight")
-    per = {}
-    for i, s, e in zip(ids, status, ec):
+    """(sketch id, median ec_per_weight) of every sketch with an ok row, softest first;
+    ties (many strokes hang with any rod: EI_c = 0) longest stroke first."""
+    ids, status, ec, length = _columns(table, "sketch", "status", "ec_per_weight", "length")
+    per, longest = {}, {}
+    for i, s, e, n in zip(ids, status, ec, length):
         if s == "ok" and e is not None:
             per.setdefault(i, []).append(e)
-    return sorted(((k, float(np.median(v))) for k, v in per.items()), key=lambda t: (t[1], t[0]))
+            longest[i] = max(longest.get(i, 0.0), n or 0.0)
+    ranked = [(k, float(np.median(v))) for k, v in per.items()]
+    return sorted(ranked, key=lambda t: (t[1], -longest[t[0]], t[0]))
 
 
 def gallery(table, sketches, count=5):
@@ -140,7 +146,8 @@ def gallery(table, sketches, count=5):
             ax.plot(pts[:, 0], pts[:, 1], "-", color="tab:blue" if r == 0 else "tab:red", lw=2)
             ax.plot(pts[0, 0], pts[0, 1], "ko", ms=4)
             ax.set_aspect("equal", adjustable="datalim")
-            ax.set_title(f"{name}\nEI_c/q {value:.2g} m³", fontsize=7)
+            label = "EI_c = 0: any rod" if value == 0 else f"EI_c/q {value:.2g} m³"
+            ax.set_title(f"{name}\n{label}", fontsize=7)
         axes[r][0].text(-0.1, 0.5, title, transform=axes[r][0].transAxes, rotation=90,
                         ha="right", va="center", fontsize=8)
     return fig

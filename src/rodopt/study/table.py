@@ -63,7 +63,9 @@ def write_part(out_dir, rows):
     pa, pq = _pa()
     parts = Path(out_dir) / PARTS
     parts.mkdir(parents=True, exist_ok=True)
-    table = pa.Table.from_pylist(rows, schema=schema())
+    names = schema().names
+    # column lists, not from_pylist: ten times faster on rows of ~50 keys
+    table = pa.Table.from_pydict({c: [r[c] for r in rows] for c in names}, schema=schema())
     first = min(r["index"] for r in rows)
     name = f"part-{first:09d}-{uuid.uuid4().hex[:8]}.parquet"
     tmp = parts / f".{name}.tmp"
