@@ -171,10 +171,14 @@ def main():
         report["speedup"] = round(pooled["cases_per_s"] / serial["cases_per_s"], 2)
         print("2 workers:", json.dumps(pooled), "speed-up", report["speedup"], flush=True)
         if not args.skip_dask:
+            import dask as dask_config
             from distributed import LocalCluster
 
-            with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                              dashboard_address=None) as cluster:
+            # Dask's statistical profiler samples every worker thread each 10 ms: with
+            # cases of a few ms of Python it costs 1.5 to 1.9 times the case time
+            with dask_config.config.set({"distributed.worker.profile.enabled": False}), \
+                    LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                 dashboard_address=None) as cluster:
                 dask, table3 = timed_run(path, tmp / "dask", scheduler=cluster.scheduler_address)
             dask["equal_to_serial"] = values(table3) == reference
             report["dask_2"] = dask

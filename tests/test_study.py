@@ -137,6 +137,13 @@ def test_cases_are_sketch_major_and_keys_distinct(small):
      'segments = 4\n', r"\[grid\]\.EI: expected a positive number, got -1"),
     ('[[source]]\nhershey = "futural"\nscale = 0.005\n[grid]\nEI = 1e-4\nrhoS = 0.01\n'
      'segments = 4\nmethod = "nlp-angels"\n', r"\[grid\]\.method: .*did you mean 'nlp-angles'"),
+    ('[[source]]\nhershey = []\nscale = 0.005\n[grid]\nEI = 1e-4\nrhoS = 0.01\nsegments = 4\n',
+     r"\[source\.0\]\.hershey: expected a font name, a list of them or \"\*\", got \[\]"),
+    ('output = 3\n[[source]]\nhershey = "futural"\nscale = 0.005\n[grid]\nEI = 1e-4\n'
+     'rhoS = 0.01\nsegments = 4\n', r"\[output\]: expected a table, got 3"),
+    ('[[source]]\nhershey = "futural"\nscale = 0.005\n[grid]\nEI = 1e-4\nrhoS = 0.01\n'
+     'segments = 4\n[output]\nplots = [["EI", "stabel"]]\n',
+     r"\[output\]\.plots: unknown column 'stabel'.*did you mean 'stable'"),
 ])
 def test_bad_study_one_line_exit_2_nothing_written(tmp_path, capsys, body, message):
     path = _write(tmp_path, body)

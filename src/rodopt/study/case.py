@@ -22,7 +22,7 @@ from .._version import __version__
 from ..errors import InfeasibleError, RodoptError, SolverError
 
 __all__ = ["DEFAULTS", "INPUT_COLUMNS", "OUTPUT_COLUMNS", "TIMING_COLUMNS", "case_inputs",
-           "case_key", "run_case", "run_chunk", "stop_between_cases"]
+           "case_key", "run_case", "run_chunk", "stop_between_cases", "reset_stop"]
 
 #: Values of the parameters that neither the grid nor a scene set.
 DEFAULTS = {"g": 9.81, "corners": "split", "method": "auto", "stability": "check",
@@ -49,7 +49,7 @@ def case_inputs(sketch, point):
     if "segments" in point or "tolerance" in point:     # N comes from one place
         params.pop("segments", None)
         params.pop("tolerance", None)
-    if "EI" in point and "young" not in point:           # a given EI replaces a section
+    if ("EI" in point or "rhoS" in point) and "young" not in point:   # replaces a section
         for key in ("young", "radius", "density"):
             params.pop(key, None)
     params.update(point)
@@ -193,6 +193,11 @@ def stop_between_cases(signum=None, frame=None):
     With this handler the interrupted case's row is dropped and the chunk stops.
     """
     _STOP["requested"] = True
+
+
+def reset_stop():
+    """Forget a stop request (at the start and end of a serial run)."""
+    _STOP["requested"] = False
 
 
 def run_chunk(chunk):

@@ -20,7 +20,7 @@ from pathlib import Path
 from .._version import __version__
 from ..errors import StudyError
 from . import table as T
-from .case import case_inputs, case_key, run_chunk, stop_between_cases
+from .case import case_inputs, case_key, reset_stop, run_chunk, stop_between_cases
 from .spec import MAX_CASES, expand_grid, grid_size, load_study
 from .sources import load_source
 
@@ -312,12 +312,14 @@ def _stop_at_case_boundaries():
     if threading.current_thread() is not threading.main_thread():
         yield
         return
+    reset_stop()
     old = {s: signal.signal(s, stop_between_cases) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
         yield
     finally:
         for sig, handler in old.items():
             signal.signal(sig, handler)
+        reset_stop()
 
 
 def _init_worker():

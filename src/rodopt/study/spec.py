@@ -206,6 +206,8 @@ def _source_table(source, i, data, base):
         from .sources import hershey_fonts
 
         fonts = t.strings("hershey", None, options=("*",) + hershey_fonts())
+        if not fonts:
+            raise t.expected("hershey", "a font name, a list of them or \"*\"", [])
         fonts = hershey_fonts() if "*" in fonts else fonts
         if "scale" not in data:
             raise t.error("scale", "missing (metres per Hershey unit, e.g. 0.005: a capital "
@@ -249,10 +251,16 @@ def _shorthand(source, i, text, base):
                      f"{', '.join(SOURCE_KINDS)})")
 
 
+def _table(source, data, name, allowed):
+    raw = data.get(name, {})
+    if not isinstance(raw, dict):
+        raise StudyError(f"{source}: [{name}]: expected a table, got {V.short(raw, 40)}")
+    return Table(source, name, raw, allowed)
+
+
 def _output(source, data):
-    raw = data.get("output", {})
-    t = Table(source, "output", raw if isinstance(raw, dict) else {"": raw},
-              ("plots", "gallery"))
+    t = _table(source, data, "output", ("plots", "gallery"))
+    raw = t.data
     plots = raw.get("plots", [])
     if (not isinstance(plots, list)
             or not all(isinstance(p, list) and len(p) == 2 and all(isinstance(c, str) for c in p)
@@ -301,8 +309,7 @@ def parse_study(data, source, folder=None):
     raw = raw if isinstance(raw, list) else [raw]
     sources = tuple(_shorthand(source, i, item, base) for i, item in enumerate(raw))
     grid = _grid(source, data, all(s.kind == "scenes" for s in sources))
-    run = data.get("run", {})
-    rt = Table(source, "run", run if isinstance(run, dict) else {"": run}, ("chunk",))
+    rt = _table(source, data, "run", ("chunk",))
     plots, gallery = _output(source, data)
     return StudySpec(name=name, description=description, source=source, sources=sources,
                      grid=grid, chunk=rt.integer("chunk", 64, minimum=1, maximum=100_000),
