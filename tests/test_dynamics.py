@@ -278,3 +278,13 @@ def test_reference_frequency_limits():
     assert reference_frequency(1.0, mat) == pytest.approx(BEAM**2 * 2.0)
     chain = rodopt.Material(EI=1e-30, rhoS=0.5, g=9.81)
     assert reference_frequency(2.0, chain) == pytest.approx(1.2024 * math.sqrt(9.81 / 2.0), rel=1e-4)
+
+
+def test_dynamics_doc_code_runs(repo_root):
+    import re
+
+    text = (repo_root / "docs" / "dynamics.md").read_text()
+    blocks = re.findall(r"```python\n(.*?)```", text, flags=re.S)
+    assert blocks
+    for code in blocks:
+        exec(compile(code, "docs/dynamics.md", "exec"), {"__name__": "doc"})

@@ -10,6 +10,7 @@ Data flow, and the subpackage that owns each stage::
          critical_stiffness
       -> forward_statics            rodopt.statics.forward   -> verification: k0 -> shape
       -> scene / pipeline / plot    rodopt.io, rodopt.plot   -> result.json, pictures
+      -> simulate                   rodopt.dynamics          -> the rod in motion (Trajectory)
       -> cli                        rodopt.cli               -> ``rodopt solve``, ``rodopt bench``
     many sketches x a grid          rodopt.study             -> one table (``rodopt study``)
 
@@ -31,6 +32,7 @@ from .material import Material
 from .options import SolverOptions
 from .fit import FitOptions, FitResult, fit_arcs
 from .io import Scene, load_csv, load_scene, load_svg, load_svg_path, run_scene, solve_scene
+from .dynamics import Trajectory, simulate
 from .statics import (InverseResult, StabilityReport, critical_stiffness, forward_statics,
                       inverse_statics, stability_report)
 
@@ -61,6 +63,8 @@ def clear_solver_caches():
 
 
 __all__ = [
+    "simulate",
+    "Trajectory",
     "__version__",
     "ArcSpline",
     "Material",

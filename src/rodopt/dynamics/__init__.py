@@ -2,9 +2,10 @@
 
 :func:`simulate` integrates the same discrete model as statics (exactly the
 same ``E_p``, the arcs' exact kinetic energy) with the midpoint variational
-integrator; :class:`Trajectory` holds the frames. :mod:`.modes` gives the
-linearised natural frequencies, :mod:`.animate` the GIF and plots,
-:mod:`.elastica` the hand-over of the rest shape to PyElastica.
+integrator; :class:`Trajectory` holds the frames. :mod:`.kinetic` is the arcs' exact
+kinetic energy, :mod:`.model` the Lagrangian in local coordinates and the
+compiled step, :mod:`.modes` the consistent mass matrix and the linearised
+natural frequencies.
 """
 
 from .modes import mass_matrix, natural_frequencies
