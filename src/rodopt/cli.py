@@ -3,6 +3,7 @@
 ::
 
     rodopt solve SCENE... --out DIR [--quiet] [--jobs N] [--no-plots]
+    rodopt serve [--host 127.0.0.1] [--port 8000] [--open] [--workers N] [--time-limit S]
 
 Exit status: 0 success; 2 bad input (a scene, its files, infeasible bounds:
 one line ``rodopt: error: FILE: [table].field: ...`` on stderr, no
@@ -81,6 +82,7 @@ def build_parser():
     solve.add_argument("--no-plots", action="store_true",
                        help="write result.json only, no pictures")
     solve.set_defaults(func=_cmd_solve)
+    _add_serve(sub)
     if importlib.util.find_spec("rodopt.bench") is not None:
         from .bench import harness as bench
 
@@ -272,6 +274,62 @@ def _cmd_solve(args):
                   f", EI_c {_g(rows[0]['EI_c'])} N m^2, residual {_g(rows[0]['residual'])}, "
                   f"fit rms {_g(rows[0]['fit_rms'])} m -> {rows[0]['folder']}")
     return code
+
+
+# ---------------------------------------------------------------------------
+# serve
+
+
+def _port(text):
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer 0..65535, got {text!r}") from None
+    if not 0 <= value <= 65535:
+        raise argparse.ArgumentTypeError(f"expected an integer 0..65535, got {value}")
+    return value
+
+
+def _seconds(text):
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}") from None
+    if not value > 0 or value == float("inf"):
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}")
+    return value
+
+
+def _add_serve(sub):
+    serve = sub.add_parser(
+        "serve", help="the drawing page: draw a stroke in the browser and watch the rod hang",
+        description="A local web server with the drawing page (GET /) and its solve API "
+                    "(POST /api/solve: the tables of a scene as JSON, the JSON of result.json "
+                    "back). Needs the serve extra: pip install 'rodopt[serve]'.",
+        epilog="docs/serve.md documents the page and the API. Listening on anything but "
+               "127.0.0.1 or localhost prints a warning: other machines could run solves.")
+    serve.add_argument("--host", default="127.0.0.1",
+                       help="interface to listen on (default 127.0.0.1: this machine only)")
+    serve.add_argument("--port", type=_port, default=8000,
+                       help="TCP port (default 8000; 0 picks a free one)")
+    serve.add_argument("--open", action="store_true", help="open the page in the web browser")
+    serve.add_argument("--workers", type=_jobs, default=2, metavar="N",
+                       help="solver processes, solves that can run at once (default 2)")
+    serve.add_argument("--time-limit", type=_seconds, default=10.0, metavar="S",
+                       help="seconds one solve may take before it is stopped (default 10)")
+    serve.set_defaults(func=_cmd_serve)
+
+
+def _cmd_serve(args):
+    if importlib.util.find_spec("starlette") is None or importlib.util.find_spec("uvicorn") is None:
+        print("rodopt: error: serve: needs Starlette and uvicorn: pip install 'rodopt[serve]'",
+              file=sys.stderr)
+        return EXIT_INPUT
+    from .serve.server import serve
+
+    serve(args.host, args.port, open_browser=args.open, workers=args.workers,
+          time_limit=args.time_limit)
+    return 0
 
 
 def main(argv=None):

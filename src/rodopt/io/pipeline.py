@@ -35,7 +35,7 @@ from ..geometry import ArcSpline
 from .scene import Scene, load_scene
 
 __all__ = ["SceneRun", "solve_scene", "write_outputs", "run_scene", "to_json_value",
-           "read_sketch"]
+           "read_sketch", "result_document"]
 
 
 @dataclass(frozen=True)
@@ -498,19 +498,17 @@ def write_outputs(run, out_dir, *, plots=True, progress=None):
         raise InputError(f"--out: cannot create an output folder in {str(out_dir)!r} "
                          f"({exc.strerror or exc})") from None
     try:
-        result = dict(run.result)
-        files = []
+        files, timings = [], {}
         if plots and run.scene.output.plots:
             from .. import plot
 
             t0 = time.perf_counter()
-            files = plot.draw(result, tmp, run.scene.output.plots, run.scene.output.formats,
+            files = plot.draw(run.result, tmp, run.scene.output.plots, run.scene.output.formats,
                               dpi=run.scene.output.dpi)
-            dt = time.perf_counter() - t0
-            result["timings"] = dict(result["timings"], plots=dt)
+            timings["plots"] = dt = time.perf_counter() - t0
             if progress is not None:
                 progress(run.scene.name, "plots", dt, ", ".join(files))
-        result["outputs"] = ["result.json"] + files
+        result = result_document(run, files, timings)
         text = json.dumps(result, indent=1, allow_nan=False)
         (tmp / "result.json").write_text(text + "\n", encoding="utf-8")
         (tmp / MARKER).write_text(f"written by rodopt {result.get('rodopt_version', '')}\n",
@@ -530,6 +528,24 @@ def write_outputs(run, out_dir, *, plots=True, progress=None):
         shutil.rmtree(tmp, ignore_errors=True)
         raise
     return final
+
+
+def result_document(run, files=(), timings=None):
+    """The dict written as ``result.json``: ``run.result`` with its ``outputs``.
+
+    Parameters
+    ----------
+    run : SceneRun
+    files : sequence of str
+        Pictures written beside ``result.json`` (listed after it in ``outputs``).
+    timings : dict, optional
+        Extra stage times (s) added to ``timings`` (the plots).
+    """
+    result = dict(run.result)
+    if timings:
+        result["timings"] = dict(result["timings"], **timings)
+    result["outputs"] = ["result.json"] + list(files)
+    return result
 
 
 def run_scene(scene, out_dir, *, plots=True, progress=None):
