@@ -78,11 +78,15 @@ class Worker:
         except (EOFError, OSError):
             raise WorkerDied("the solver process ended in the middle of the solve") from None
 
-    async def solve(self, data):
-        """``(status, body bytes)`` of ``data`` (cancellation propagates to the caller)."""
+    async def ready(self):
+        """Wait until the process has started and solved its warm-up scene."""
         if not self._ready:
             await self._receive()
             self._ready = True
+
+    async def solve(self, data):
+        """``(status, body bytes)`` of ``data`` (cancellation propagates to the caller)."""
+        await self.ready()
         self.conn.send(data)
         return await self._receive()
 
@@ -161,6 +165,17 @@ class WorkerPool:
         worker = await _take(self._idle, cancel)
         if worker is None:
             raise Cancelled("superseded while waiting for a solver")
+        try:        # a fresh process starts outside the time limit
+            started = await _first(worker.ready(), cancel)
+        except WorkerDied:
+            self._replace(worker)
+            raise
+        except BaseException:
+            self._idle.put_nowait(worker)
+            raise
+        if not started:
+            self._idle.put_nowait(worker)
+            raise Cancelled("superseded while a solver was starting")
         t0 = time.perf_counter()
         task = asyncio.ensure_future(worker.solve(data))
         waiters = {task} | ({asyncio.ensure_future(cancel.wait())} if cancel is not None else set())
@@ -217,3 +232,24 @@ async def _take(queue, cancel):
         queue.put_nowait(task.result())     # taken as the cancel came: give it back
         return None
     return task.result()
+
+
+async def _first(awaitable, cancel):
+    """True once ``awaitable`` is done, False if ``cancel`` is set first (it is then cancelled)."""
+    task = asyncio.ensure_future(awaitable)
+    if cancel is None:
+        await task
+        return True
+    stop = asyncio.ensure_future(cancel.wait())
+    try:
+        await asyncio.wait({task, stop}, return_when=asyncio.FIRST_COMPLETED)
+    except BaseException:
+        task.cancel()
+        raise
+    finally:
+        stop.cancel()
+    if task.done():
+        task.result()
+        return True
+    task.cancel()
+    return False

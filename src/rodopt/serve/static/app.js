@@ -285,6 +285,13 @@
   }
 
   const g3 = (x) => (x === null || x === undefined ? "-" : Number(x).toPrecision(3));
+  // a length for the status line: m, mm or um, three digits
+  const len = (x) => {
+    if (x === null || x === undefined) return "-";
+    const a = Math.abs(x);
+    if (a === 0 || a >= 0.1) return `${g3(x)} m`;
+    return a >= 1e-4 ? `${g3(x * 1e3)} mm` : `${g3(x * 1e6)} um`;
+  };
 
   function renderStatus() {
     const el = $("status");
@@ -307,8 +314,8 @@
       const ratio = r.critical_stiffness > 0 ? ` (${(r.material.EI / r.critical_stiffness).toFixed(2)}x)` : "";
       parts.push(`EI ${g3(r.material.EI)} vs EI_c ${g3(r.critical_stiffness)} N m^2${ratio}`);
     }
-    parts.push(`shape error ${g3(r.shape_error)} m`);
-    parts.push(`fit rms ${g3(r.fit.rms_distance)} m, ${r.fit.segments} arcs`);
+    parts.push(`shape error ${len(r.shape_error)}`);
+    parts.push(`fit rms ${len(r.fit.rms_distance)}, ${r.fit.segments} arcs`);
     parts.push(`method ${r.solver && r.solver.method ? r.solver.method : "?"}`);
     parts.push(`solve ${(r.timings.total * 1e3).toFixed(1)} ms`);
     if (state.roundTrip !== null) parts.push(`round trip ${state.roundTrip.toFixed(1)} ms`);
