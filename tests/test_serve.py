@@ -493,3 +493,253 @@ def fuzz_case(rng, i):
         return b"sketch=1&material=2", {}
     return "{\"sketch\": {\"points\": [[0, 0], [1, 1]]}, \"x\": \"\u00e9\ud800\"}".encode(
         "utf-8", "surrogatepass"), JSON
+
+
+# ---------------------------------------------------------------------------
+# the page in a real browser (Debian's Chromium, selenium, the system chromedriver)
+
+
+def _browser_or_skip():
+    try:
+        from selenium import webdriver  # noqa: F401
+    except ImportError:
+        pytest.skip("selenium is not installed (pip install -e '.[test]')")
+    chromium = next((p for p in (shutil.which("chromium"), "/usr/bin/chromium") if p and
+                     os.path.exists(p)), None)
+    driver = next((p for p in (shutil.which("chromedriver"), "/usr/bin/chromedriver") if p and
+                   os.path.exists(p)), None)
+    if chromium is None or driver is None:
+        pytest.skip("no Chromium and chromedriver on this machine "
+                    "(apt-get install chromium chromium-driver; .ci/run does)")
+    return chromium, driver
+
+
+@pytest.fixture(scope="module")
+def browser(server, tmp_path_factory):
+    chromium, driver = _browser_or_skip()
+    os.environ.setdefault("SE_OFFLINE", "true")      # selenium manager: download nothing
+    from selenium import webdriver
+    from selenium.webdriver.chrome.service import Service
+
+    options = webdriver.ChromeOptions()
+    options.binary_location = chromium
+    for arg in ("--headless=new", "--no-sandbox", "--disable-gpu", "--disable-quic",
+                "--no-first-run", "--disable-background-networking", "--disable-component-update",
+                "--disable-sync", "--window-size=1280,800", "--disable-dev-shm-usage"):
+        options.add_argument(arg)
+    options.add_argument(f"--user-data-dir={tmp_path_factory.mktemp('chromium-profile')}")
+    downloads = tmp_path_factory.mktemp("downloads")
+    options.add_experimental_option("prefs", {
+        "download.default_directory": str(downloads), "download.prompt_for_download": False,
+        # "Export scene" saves two files; Chrome asks a person once to allow that
+        "profile.default_content_setting_values.automatic_downloads": 1})
+    d = webdriver.Chrome(options=options, service=Service(driver))
+    d.downloads = downloads
+    try:
+        yield d
+    finally:
+        d.quit()
+
+
+@pytest.fixture
+def page(browser, server):
+    browser.get(server.url)
+    browser.execute_script("return document.readyState")
+    return browser
+
+
+def _box(d):
+    return d.execute_script("const b = document.getElementById('canvas').getBoundingClientRect();"
+                            "return [b.left, b.top];")
+
+
+def draw(d, points, pointer="mouse"):
+    """A stroke of real input events through the browser (points in canvas pixels)."""
+    left, top = _box(d)
+    pts = [(left + x, top + y) for x, y in points]
+    if pointer == "touch":
+        send = lambda kind, p: d.execute_cdp_cmd("Input.dispatchTouchEvent", {  # noqa: E731
+            "type": kind, "touchPoints": [] if kind == "touchEnd" else [{"x": p[0], "y": p[1]}]})
+        send("touchStart", pts[0])
+        for p in pts[1:]:
+            send("touchMove", p)
+        send("touchEnd", pts[-1])
+        return
+    def send(kind, p):
+        d.execute_cdp_cmd("Input.dispatchMouseEvent", {
+            "type": kind, "x": p[0], "y": p[1], "button": "left", "clickCount": 1,
+            "buttons": 0 if kind == "mouseReleased" else 1, "pointerType": pointer,
+            "force": 0.5})
+    send("mousePressed", pts[0])
+    for p in pts[1:]:
+        send("mouseMoved", p)
+    send("mouseReleased", pts[-1])
+
+
+def state(d):
+    return d.execute_script("const s = window.rodoptPage.state; return {result: s.result, "
+                            "body: s.body, points: s.points, latency: s.latency, error: s.error, "
+                            "shownSeq: s.shownSeq, penUpSeq: s.penUpSeq, solves: s.solves, "
+                            "status: document.getElementById('status').textContent};")
+
+
+def wait(d, condition, what, timeout=60):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        s = state(d)
+        if s["error"]:
+            raise AssertionError(f"page error while waiting for {what}: {s['error']}")
+        if condition(s):
+            return s
+        time.sleep(0.05)
+    raise AssertionError(f"timed out waiting for {what}: {state(d)['status']}")
+
+
+def after_pen_up(s):
+    return s["latency"] is not None and s["shownSeq"] >= (s["penUpSeq"] or 1 << 40)
+
+
+def polyline(d, element):
+    text = d.execute_script(f"return document.getElementById('{element}').getAttribute('points')")
+    return np.array([[float(v) for v in p.split(",")] for p in text.split()])
+
+
+def set_input(d, element, value):
+    d.execute_script("const el = document.getElementById(arguments[0]);"
+                     "if (el.type === 'checkbox') el.checked = arguments[1]; else el.value = arguments[1];"
+                     "el.dispatchEvent(new Event('change'));", element, value)
+
+
+def test_browser_stroke_is_stable_and_drawn_as_the_api_answers(page, server):
+    points = stroke(300)
+    draw(page, points)
+    s = wait(page, after_pen_up, "the result of the pen-up")
+    assert s["status"].startswith("stable | EI 0.0100 vs EI_c")
+    assert len(s["body"]["sketch"]["points"]) == 300 and s["result"]["fit"]["segments"] == 60
+    np.testing.assert_allclose(s["body"]["sketch"]["points"], points, atol=0.011)
+    # the API, asked independently with the page's request, gives the result the page holds
+    status, text = server.post(s["body"])
+    assert status == 200
+    api = json.loads(text)
+    check_result(api)
+    assert api["equilibrium"] == s["result"]["equilibrium"]
+    # and the page draws that equilibrium: node i is point 8 i of its polyline, in pixels
+    nodes_px = np.asarray(api["equilibrium"]["nodes"]) / 0.001 * [1, -1]
+    drawn = polyline(page, "equilibrium")
+    per_arc = page.execute_script("return window.rodoptPage.SAMPLES_PER_ARC")
+    assert drawn.shape == (60 * per_arc + 1, 2)
+    np.testing.assert_allclose(drawn[::per_arc], nodes_px, atol=0.006)
+    # the equilibrium is the drawn stroke (no bound is active): within the fit error
+    assert np.max(np.abs(drawn[::per_arc] - nodes_px)) < 0.01
+    rest = polyline(page, "rest")
+    rest_px = np.asarray(api["rest_shape"]["nodes"]) / 0.001 * [1, -1]
+    np.testing.assert_allclose(rest[::per_arc], rest_px, atol=0.006)
+    assert page.execute_script("return document.querySelectorAll('#clamp line').length") == 6
+    with_latency = f"pen-up to drawn result: {s['latency']:.1f} ms (300 points, 60 arcs)"
+    print(f"\n{with_latency}; {s['solves']} solves while drawing and at pen-up")
+    assert f"pen-up to result {s['latency']:.1f} ms" in s["status"]
+
+
+@pytest.mark.parametrize("pointer", ["pen", "touch"])
+def test_browser_pen_and_touch_draw_too(page, pointer):
+    draw(page, stroke(80, seed=3), pointer)
+    s = wait(page, after_pen_up, f"a {pointer} stroke")
+    assert len(s["points"]) == 80 and s["result"]["stable"] is True
+
+
+def test_browser_bound_change_re_solves(page):
+    draw(page, stroke(200))
+    free = wait(page, after_pen_up, "the unbounded result")
+    k0 = np.asarray(free["result"]["rest_curvatures"])
+    cap = float(np.round(0.6 * np.max(np.abs(k0)), 3))
+    seq = free["shownSeq"]
+    set_input(page, "k0-min", -cap)
+    set_input(page, "k0-max", cap)
+    set_input(page, "bounded", True)
+    s = wait(page, lambda s: s["shownSeq"] > seq and s["result"] and
+             s["result"]["statics"]["rest_curvature_bounds"] == [-cap, cap], "the bounded result")
+    bounded = np.asarray(s["result"]["rest_curvatures"])
+    assert np.max(np.abs(bounded)) <= cap * (1 + 1e-6)
+    assert s["result"]["shape_error"] > 0 and s["result"]["stable"] is True
+    assert s["result"]["solver"]["method"] != "closed-form"
+    assert "method " + s["result"]["solver"]["method"] in s["status"]
+    set_input(page, "bounded", False)
+
+
+def test_browser_export_is_a_scene_rodopt_solve_reproduces(page, tmp_path):
+    draw(page, stroke(150, seed=5))
+    set_input(page, "segments", 40)
+    s = wait(page, lambda s: s["result"] and s["result"]["fit"]["segments"] == 40
+             and s["latency"] is not None, "the 40-arc result")
+    files = page.execute_script("return window.rodoptPage.exportFiles()")
+    assert set(files) == {"scene.toml", "sketch.csv", "result.json"}
+    for name, text in files.items():
+        (tmp_path / name).write_text(text)
+    assert json.loads(files["result.json"]) == s["result"]
+    r = subprocess.run([sys.executable, "-m", "rodopt", "solve", str(tmp_path / "scene.toml"),
+                        "--out", str(tmp_path / "out"), "--no-plots", "-q"],
+                       capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    again = json.loads((tmp_path / "out" / "sketch" / "result.json").read_text())
+    for key in ("lengths", "rest_curvatures", "curvatures", "stable", "critical_stiffness"):
+        np.testing.assert_allclose(again[key], s["result"][key], rtol=1e-12, atol=0)
+    np.testing.assert_allclose(again["equilibrium"]["nodes"], s["result"]["equilibrium"]["nodes"],
+                               rtol=0, atol=1e-12)
+    # the buttons download the same files
+    for name in ("scene.toml", "sketch.csv", "result.json"):
+        (page.downloads / name).unlink(missing_ok=True)
+    page.find_element("id", "export-scene").click()
+    page.find_element("id", "export-result").click()
+    deadline = time.monotonic() + 20
+    while time.monotonic() < deadline and not all(
+            (page.downloads / n).is_file() for n in ("scene.toml", "sketch.csv", "result.json")):
+        time.sleep(0.1)
+    for name in ("scene.toml", "sketch.csv"):
+        assert (page.downloads / name).read_text() == files[name]
+    set_input(page, "segments", 60)
+
+
+def test_browser_undo_clear_and_play(page):
+    play = page.find_element("id", "play")
+    assert not play.is_enabled() and play.get_attribute("title") == "needs dynamics (issue 12)"
+    draw(page, stroke(100, seed=7))
+    first = wait(page, after_pen_up, "the first stroke")
+    page.find_element("id", "clear").click()
+    s = state(page)
+    assert s["points"] == [] and s["result"] is None and s["status"] == "Draw a stroke to start."
+    assert polyline(page, "equilibrium").size == 0 if page.execute_script(
+        "return document.getElementById('equilibrium').getAttribute('points')") else True
+    page.find_element("id", "undo").click()
+    s = wait(page, lambda s: s["result"] is not None, "the stroke brought back")
+    assert s["points"] == first["points"]
+    assert s["result"]["equilibrium"] == first["result"]["equilibrium"]
+
+
+def test_browser_screenshot_tail_over_a_character(page, tmp_path):
+    """The paper's teaser in the page: a cat drawn as a dropped picture, its tail drawn over it.
+
+    Saved to docs/img/serve.png when RODOPT_UPDATE_SCREENSHOT=1.
+    """
+    svg = (ROOT / "models" / "data" / "cat.svg").read_text()
+    svg = svg.replace('width="600mm" height="420mm"', 'width="600" height="420"')
+    svg = re.sub(r'<path id="tail".*?/>', "", svg, flags=re.S)
+    picture = tmp_path / "cat.svg"
+    picture.write_text(svg)
+    page.find_element("id", "background").send_keys(str(picture))
+    page.execute_script("document.getElementById('picture').getAttribute('href')")
+    tail = rodopt.load_svg(ROOT / "models" / "data" / "cat.svg", "tail", samples=120, flip_y=False)
+    set_input(page, "EI", 0.0065)
+    set_input(page, "rhoS", 0.08)
+    set_input(page, "segments", 16)
+    draw(page, np.round(tail, 2))
+    s = wait(page, after_pen_up, "the tail")
+    assert s["status"].startswith("stable") and s["result"]["fit"]["segments"] == 16
+    assert page.execute_script("return document.getElementById('picture')"
+                               ".getAttribute('visibility')") == "visible"
+    shot = tmp_path / "serve.png"
+    page.save_screenshot(str(shot))
+    assert shot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    if os.environ.get("RODOPT_UPDATE_SCREENSHOT") == "1":
+        shutil.copy(shot, ROOT / "docs" / "img" / "serve.png")
+    for name, value in (("EI", 0.01), ("rhoS", 0.05), ("segments", 60)):
+        set_input(page, name, value)

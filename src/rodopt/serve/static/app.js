@@ -289,7 +289,8 @@
   const len = (x) => {
     if (x === null || x === undefined) return "-";
     const a = Math.abs(x);
-    if (a === 0 || a >= 0.1) return `${g3(x)} m`;
+    if (a === 0) return "0 m";
+    if (a >= 0.1) return `${g3(x)} m`;
     return a >= 1e-4 ? `${g3(x * 1e3)} mm` : `${g3(x * 1e6)} um`;
   };
 
