@@ -88,12 +88,16 @@ def arc_distance(q, start, theta, phi, length, end=None, cos_sin=None):
 
 def segment_distance(q, a, b):
     """Distance from points ``q`` (..., 2) to segments ``[a, b]`` (..., 2)."""
-    ab = b - a
-    aq = q - a
-    den = np.einsum("...i,...i->...", ab, ab)
-    t = np.clip(np.einsum("...i,...i->...", aq, ab) / np.where(den > 0, den, 1.0), 0.0, 1.0)
-    r = aq - t[..., None] * ab
-    return np.hypot(r[..., 0], r[..., 1])
+    return _segment_distance(q[..., 0], q[..., 1], a[..., 0], a[..., 1], b[..., 0], b[..., 1])
+
+
+def _segment_distance(qx, qy, ax, ay, bx, by):
+    """:func:`segment_distance` on coordinate arrays (broadcast; contiguous, so fast)."""
+    abx, aby = bx - ax, by - ay
+    aqx, aqy = qx - ax, qy - ay
+    den = abx * abx + aby * aby
+    t = np.clip((aqx * abx + aqy * aby) / np.where(den > 0, den, 1.0), 0.0, 1.0)
+    return np.hypot(aqx - t * abx, aqy - t * aby)
 
 
 def _windows(gate_s, sketch_s, n_arcs, reach):
@@ -165,6 +169,9 @@ def localized_hausdorff(spline, sketch_points, sketch_s, gate_s, *, per_arc=16, 
     u = np.linspace(0.0, 1.0, per_arc + 1)
     pts = arc_points(nodes[:-1, None, :], theta[:-1, None], phi[:, None], lengths[:, None],
                      u[None, :])
+    px, py = np.ascontiguousarray(pts[..., 0]), np.ascontiguousarray(pts[..., 1])
+    xs = np.ascontiguousarray(sketch_points[:, 0])
+    ys = np.ascontiguousarray(sketch_points[:, 1])
     lo, hi = _windows(gate_s, sketch_s, n, reach)
     width = int((hi - lo).max())
     to_sketch = 0.0
@@ -174,9 +181,9 @@ def localized_hausdorff(spline, sketch_points, sketch_s, gate_s, *, per_arc=16, 
         k = lo[sl, None] + np.arange(width)[None, :]
         valid = k < hi[sl, None]
         k = np.where(valid, k, lo[sl, None])
-        a = sketch_points[k][:, None, :, :]
-        b = sketch_points[k + 1][:, None, :, :]
-        dist = segment_distance(pts[sl, :, None, :], a, b)
+        ax, ay = xs[k][:, None, :], ys[k][:, None, :]
+        bx, by = xs[k + 1][:, None, :], ys[k + 1][:, None, :]
+        dist = _segment_distance(px[sl, :, None], py[sl, :, None], ax, ay, bx, by)
         dist = np.where(valid[:, None, :], dist, np.inf).min(axis=2)
         to_sketch = max(to_sketch, float(dist.max()))
     return max(to_spline, to_sketch), rms_sketch

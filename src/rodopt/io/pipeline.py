@@ -64,8 +64,12 @@ def to_json_value(value):
     if isinstance(value, dict):
         return {str(k): to_json_value(v) for k, v in value.items()}
     if isinstance(value, (list, tuple)):
+        if all(type(v) is float and v - v == 0.0 for v in value):   # finite floats only
+            return list(value)
         return [to_json_value(v) for v in value]
     if isinstance(value, np.ndarray):
+        if value.dtype.kind in "biu" or (value.dtype.kind == "f" and np.isfinite(value).all()):
+            return value.tolist()       # plain bools, ints, finite floats: nothing to map
         return to_json_value(value.tolist())
     if isinstance(value, (bool, np.bool_)):
         return bool(value)
@@ -197,8 +201,8 @@ def _stats(obj):
 
 def _spline_dict(spline):
     data = spline.to_dict()
-    data["nodes"] = spline.nodes().tolist()
-    data["angles"] = spline.angles().tolist()
+    data["nodes"] = spline.nodes()      # arrays: to_json_value converts each in one call
+    data["angles"] = spline.angles()
     return data
 
 
