@@ -231,3 +231,20 @@ def test_noisy_input_is_smoothed_but_errors_use_the_raw_points():
     assert sk.length == pytest.approx(math.pi, rel=0.02)           # the smoothed one is not
     fit = rodopt.fit_arcs(raw, segments=16)
     assert 0.02 < fit.max_error < 0.06   # against the raw noisy points: about 3 sigma
+
+
+@pytest.mark.parametrize("samples", [9, 41, 65])
+def test_window_sums_are_the_three_operand_einsum_bitwise(samples):
+    """The smoothing's normal equations: the faster per-entry sums are the same numbers."""
+    from rodopt.fit.sketch import _window_sums
+
+    rng = np.random.default_rng(samples)
+    weight = rng.random((300, samples)) + 1e-3
+    tau = rng.uniform(-1.0, 1.0, (300, samples))
+    basis = np.stack((np.ones_like(tau), tau, tau * tau), axis=-1)
+    x = rng.normal(size=(300, samples, 2)) * 1e3
+    weighted = weight[..., None] * basis
+    np.testing.assert_array_equal(_window_sums(weighted, basis),
+                                  np.einsum("gk,gki,gkj->gij", weight, basis, basis))
+    np.testing.assert_array_equal(_window_sums(weighted, x),
+                                  np.einsum("gk,gki,gkd->gid", weight, basis, x))

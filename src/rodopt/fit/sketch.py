@@ -224,13 +224,29 @@ def _local_quadratic(points, s_vertices, s, lo, hi, window, samples):
     tau = (t - s[:, None]) / scale[:, None]
     weight = (1.0 - np.clip(np.abs(t - s[:, None]) / window, 0.0, 1.0) ** 3) ** 3 + 1e-3
     basis = np.stack((np.ones_like(tau), tau, tau * tau), axis=-1)
-    normal = np.einsum("gk,gki,gkj->gij", weight, basis, basis)
+    weighted = weight[..., None] * basis
+    normal = _window_sums(weighted, basis)
     normal += 1e-12 * np.trace(normal, axis1=1, axis2=2)[:, None, None] * np.eye(3)
     # fit relative to a point of each window: the ridge term above then biases
     # nothing at the scale of the coordinates (translation invariance)
     ref = x[:, samples // 2, :]
-    coef = np.linalg.solve(normal, np.einsum("gk,gki,gkd->gid", weight, basis, x - ref[:, None, :]))
+    coef = np.linalg.solve(normal, _window_sums(weighted, x - ref[:, None, :]))
     return coef[:, 0, :] + ref, coef[:, 1, :], scale
+
+
+def _window_sums(a, b):
+    """``out[g, i, j] = sum_k a[g, k, i] b[g, k, j]``, summed in order over ``k``.
+
+    The same numbers as ``np.einsum("gk,gki,gkj->gij", w, basis, basis)`` with
+    ``a = w[..., None] * basis`` (that three-operand einsum multiplies and sums
+    in this order too), about three times faster: one two-operand einsum per
+    entry, over strided columns (``tests/test_sketch.py`` checks the equality).
+    """
+    out = np.empty((a.shape[0], a.shape[2], b.shape[2]))
+    for i in range(a.shape[2]):
+        for j in range(b.shape[2]):
+            out[:, i, j] = np.einsum("gk,gk->g", a[:, :, i], b[:, :, j])
+    return out
 
 
 def _window_samples(window, spacing):

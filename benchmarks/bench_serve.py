@@ -1,0 +1,138 @@
+"""Benchmark of ``rodopt serve`` at pointer rate: the solve of one stroke, in and out of the server.
+
+Not a test. Run from the repository root::
+
+    python3 benchmarks/bench_serve.py            # all three parts
+    python3 benchmarks/bench_serve.py --core     # the library calls only (no serve extra needed)
+
+Three parts, each the median (and the best) of ``--repeat`` warm calls:
+
+* ``core``: a hand-like stroke of 400 points (pixels, y down, 1 px = 1 mm) fitted with
+  100 arcs (:func:`rodopt.fit_arcs`), then :func:`rodopt.inverse_statics` (closed form with
+  the stability check and the critical stiffness), as the page's solve runs them;
+* ``answer``: :func:`rodopt.serve.solve.answer`, a parsed request body to the bytes of
+  result.json (scene validation, the pipeline, JSON), for that stroke and for a 300-point
+  stroke with 60 arcs;
+* ``http``: ``POST /api/solve`` round trips to a ``rodopt serve`` process (one kept-alive
+  connection), for the 300-point, 60-arc stroke.
+
+Writes ``benchmarks/results_serve.json``. The pen-up-to-drawn-result latency in the browser
+is measured by ``tests/test_serve.py`` (printed with ``-s``).
+"""
+
+import os
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")   # steadier timings on a shared machine
+
+import argparse
+import http.client
+import json
+import platform
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+import rodopt
+
+HERE = Path(__file__).resolve().parent
+
+
+def stroke(n, seed=0):
+    """The stroke of tests/test_serve.py: a sagging curve with a little wobble, in pixels."""
+    rng = np.random.default_rng(seed)
+    t = np.linspace(0.0, 1.0, n)
+    x = 120 + 420 * t
+    y = 140 + 160 * np.sin(2.6 * t) + 2.0 * np.sin(31 * t) + rng.normal(0, 0.2, n)
+    return np.round(np.c_[x, y], 2)
+
+
+def body(n, segments):
+    return {"sketch": {"points": stroke(n).tolist(), "flip_y": True, "scale": 0.001},
+            "fit": {"segments": segments}, "material": {"EI": 0.01, "rhoS": 0.05},
+            "statics": {"stability": "check"}}
+
+
+def timed(fn, repeat):
+    fn()
+    times = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return {"median_ms": 1e3 * float(np.median(times)), "best_ms": 1e3 * float(np.min(times))}
+
+
+def core(repeat):
+    points = stroke(400) * [0.001, -0.001]
+    mat = rodopt.Material(EI=0.01, rhoS=0.05)
+    fit = rodopt.fit_arcs(points, segments=100)
+
+    def both():
+        f = rodopt.fit_arcs(points, segments=100)
+        return rodopt.inverse_statics(f.spline, mat)
+
+    assert both().stable
+    return {"fit": timed(lambda: rodopt.fit_arcs(points, segments=100), repeat),
+            "inverse_and_stability": timed(lambda: rodopt.inverse_statics(fit.spline, mat), repeat),
+            "total": timed(both, repeat)}
+
+
+def answer(repeat):
+    from rodopt.serve.solve import answer as solve
+
+    out = {}
+    for n, segments in ((400, 100), (300, 60)):
+        data = body(n, segments)
+        assert solve(data)[0] == 200
+        out[f"{n}_points_{segments}_arcs"] = timed(lambda: solve(data), repeat)
+    return out
+
+
+def served(repeat):
+    proc = subprocess.Popen([sys.executable, "-m", "rodopt", "serve", "--port", "0",
+                             "--workers", "1"], stderr=subprocess.PIPE, text=True)
+    try:
+        line = proc.stderr.readline()
+        port = int(line.split("http://127.0.0.1:")[1].split("/")[0])
+        text = json.dumps(body(300, 60))
+        conn = http.client.HTTPConnection("127.0.0.1", port, timeout=60)
+
+        def post():
+            conn.request("POST", "/api/solve", body=text,
+                         headers={"Content-Type": "application/json"})
+            r = conn.getresponse()
+            r.read()
+            assert r.status == 200, r.status
+
+        for _ in range(30):       # the solver process warms up outside the timing
+            post()
+        result = {"300_points_60_arcs": timed(post, repeat)}
+        conn.close()
+        return result
+    finally:
+        proc.terminate()
+        proc.wait(15)
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeat", type=int, default=300)
+    parser.add_argument("--core", action="store_true", help="the library calls only")
+    args = parser.parse_args()
+    results = {"machine": f"{platform.machine()}, {os.cpu_count()} cores, "
+                          f"load {os.getloadavg()[0]:.2f}",
+               "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
+               "core": core(args.repeat)}
+    if not args.core:
+        results["answer"] = answer(args.repeat)
+        results["http"] = served(args.repeat)
+    print(json.dumps(results, indent=1))
+    if not args.core:
+        (HERE / "results_serve.json").write_text(json.dumps(results, indent=1) + "\n")
+
+
+if __name__ == "__main__":
+    main()
