@@ -7,9 +7,11 @@ Not a test. Run from the repository root::
 
 Three parts, each the median (and the best) of ``--repeat`` warm calls:
 
-* ``core``: a hand-like stroke of 400 points (pixels, y down, 1 px = 1 mm) fitted with
-  100 arcs (:func:`rodopt.fit_arcs`), then :func:`rodopt.inverse_statics` (closed form with
-  the stability check and the critical stiffness), as the page's solve runs them;
+* ``core``: a stroke of 400 points (pixels, y down, 1 px = 1 mm) fitted with 100 arcs
+  (:func:`rodopt.fit_arcs`), then :func:`rodopt.inverse_statics` (closed form with the
+  stability check and the critical stiffness), as the page's solve runs them; ``hand``: with
+  a wobble and 0.2 px noise, which the fit smooths first (two local-quadratic passes);
+  ``smooth``: the same curve without them;
 * ``answer``: :func:`rodopt.serve.solve.answer`, a parsed request body to the bytes of
   result.json (scene validation, the pipeline, JSON), for that stroke and for a 300-point
   stroke with 60 arcs;
@@ -36,16 +38,22 @@ from pathlib import Path
 import numpy as np
 
 import rodopt
+import rodopt.fit.sketch
 
 HERE = Path(__file__).resolve().parent
 
 
-def stroke(n, seed=0):
-    """The stroke of tests/test_serve.py: a sagging curve with a little wobble, in pixels."""
+def stroke(n, seed=0, hand=True):
+    """The stroke of tests/test_serve.py: a sagging curve with a little wobble, in pixels.
+
+    ``hand=False``: the same curve without wobble and noise (the fit then smooths nothing).
+    """
     rng = np.random.default_rng(seed)
     t = np.linspace(0.0, 1.0, n)
     x = 120 + 420 * t
-    y = 140 + 160 * np.sin(2.6 * t) + 2.0 * np.sin(31 * t) + rng.normal(0, 0.2, n)
+    y = 140 + 160 * np.sin(2.6 * t)
+    if hand:
+        y = y + 2.0 * np.sin(31 * t) + rng.normal(0, 0.2, n)
     return np.round(np.c_[x, y], 2)
 
 
@@ -66,18 +74,24 @@ def timed(fn, repeat):
 
 
 def core(repeat):
-    points = stroke(400) * [0.001, -0.001]
     mat = rodopt.Material(EI=0.01, rhoS=0.05)
-    fit = rodopt.fit_arcs(points, segments=100)
+    out = {}
+    for name, hand in (("hand", True), ("smooth", False)):
+        points = stroke(400, hand=hand) * [0.001, -0.001]
+        fit = rodopt.fit_arcs(points, segments=100)
 
-    def both():
-        f = rodopt.fit_arcs(points, segments=100)
-        return rodopt.inverse_statics(f.spline, mat)
+        def both():
+            f = rodopt.fit_arcs(points, segments=100)
+            return rodopt.inverse_statics(f.spline, mat)
 
-    assert both().stable
-    return {"fit": timed(lambda: rodopt.fit_arcs(points, segments=100), repeat),
-            "inverse_and_stability": timed(lambda: rodopt.inverse_statics(fit.spline, mat), repeat),
-            "total": timed(both, repeat)}
+        assert both().stable
+        out[name] = {"smoothed": bool(fit.stats.get("window") and
+                                      rodopt.fit.sketch.Sketch(points).denoised),
+                     "fit": timed(lambda: rodopt.fit_arcs(points, segments=100), repeat),
+                     "inverse_and_stability": timed(
+                         lambda: rodopt.inverse_statics(fit.spline, mat), repeat),
+                     "total": timed(both, repeat)}
+    return out
 
 
 def answer(repeat):

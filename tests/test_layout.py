@@ -30,11 +30,11 @@ MAX_LINES = 600
 MIN_SUBPACKAGES = 3
 MAX_TOP_MODULES = 16
 #: Loaded by ``import rodopt`` only when a function needs them.
-HEAVY = ("scipy", "mpmath", "matplotlib", "casadi")
+HEAVY = ("scipy", "mpmath", "matplotlib", "casadi", "starlette", "uvicorn")
 #: The only module outside rodopt.bench allowed to import it (lazily, for ``rodopt bench``).
 BENCH_IMPORTERS = ("rodopt.cli",)
 #: The only modules outside rodopt.io allowed to import it.
-IO_IMPORTERS = ("rodopt", "rodopt.cli")
+IO_IMPORTERS = ("rodopt", "rodopt.cli", "rodopt.serve.solve")
 #: Top-level modules that are entry points, not model core: they may import subpackages.
 ENTRY_POINTS = ("rodopt.__main__", "rodopt.cli")
 #: Modules (dotted names) known to lack ``__all__``: to be fixed, not extended.

@@ -743,3 +743,56 @@ def test_browser_screenshot_tail_over_a_character(page, tmp_path):
         shutil.copy(shot, ROOT / "docs" / "img" / "serve.png")
     for name, value in (("EI", 0.01), ("rhoS", 0.05), ("segments", 60)):
         set_input(page, name, value)
+
+
+# ---------------------------------------------------------------------------
+# the commands and code of docs/serve.md
+
+
+def test_docs_python_example_runs_against_the_server(server, capsys):
+    text = (ROOT / "docs" / "serve.md").read_text()
+    blocks = re.findall(r"```python\n(.*?)```", text, flags=re.S)
+    assert len(blocks) == 1 and "127.0.0.1:8000" in blocks[0]
+    exec(compile(blocks[0].replace("127.0.0.1:8000", f"127.0.0.1:{server.port}"),
+                 "docs/serve.md", "exec"), {"__name__": "docs"})
+    stable, ei_c, nodes = capsys.readouterr().out.split()
+    assert stable == "True" and float(ei_c) > 0 and nodes == "9"
+
+
+def test_docs_commands_run(tmp_path):
+    """``rodopt serve`` and its options line, as docs/serve.md writes them (free ports)."""
+    text = (ROOT / "docs" / "serve.md").read_text()
+    commands = [line for block in re.findall(r"```sh\n(.*?)```", text, flags=re.S)
+                for line in block.splitlines()]
+    assert commands == ['pip install -e ".[serve]"', "rodopt serve",
+                        "rodopt serve --port 8001 --open --workers 2 --time-limit 10"]
+    # the serve extra is part of the test extra, so the test install has it
+    try:
+        import tomllib
+    except ImportError:       # Python 3.10
+        import tomli as tomllib
+
+    extras = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["optional-dependencies"]
+    assert set(extras["serve"]) <= set(extras["test"])
+    exe = Path(sys.executable).with_name("rodopt")
+    opened = tmp_path / "opened.txt"
+    opener = tmp_path / "opener.sh"
+    opener.write_text(f'#!/bin/sh\necho "$1" > {opened}\n')
+    opener.chmod(0o755)
+    for command in commands[1:]:
+        port = free_port()
+        args = command.split()[1:] + ([] if "--port" in command else ["--port", "8000"])
+        args[args.index("--port") + 1] = str(port)
+        proc = subprocess.Popen([str(exe), *args], stderr=subprocess.PIPE, text=True,
+                                env=dict(os.environ, BROWSER=str(opener)))
+        try:
+            assert proc.stderr.readline() == f"rodopt serve: http://127.0.0.1:{port}/ (Ctrl-C stops)\n"
+            if "--open" in command:
+                deadline = time.monotonic() + 30
+                while time.monotonic() < deadline and not opened.exists():
+                    time.sleep(0.1)
+                assert opened.read_text().strip() == f"http://127.0.0.1:{port}/"
+        finally:
+            proc.terminate()
+            proc.wait(15)
+            proc.stderr.close()

@@ -235,13 +235,8 @@ def _local_quadratic(points, s_vertices, s, lo, hi, window, samples):
 
 
 def _window_sums(a, b):
-    """``out[g, i, j] = sum_k a[g, k, i] b[g, k, j]``, summed in order over ``k``.
-
-    The same numbers as ``np.einsum("gk,gki,gkj->gij", w, basis, basis)`` with
-    ``a = w[..., None] * basis`` (that three-operand einsum multiplies and sums
-    in this order too), about three times faster: one two-operand einsum per
-    entry, over strided columns (``tests/test_sketch.py`` checks the equality).
-    """
+    """``sum_k a[g, k, i] b[g, k, j]``: bitwise ``einsum("gk,gki,gkj->gij", w, basis, basis)``
+    for ``a = w[..., None] * basis``, 3x faster (checked in ``tests/test_sketch.py``)."""
     out = np.empty((a.shape[0], a.shape[2], b.shape[2]))
     for i in range(a.shape[2]):
         for j in range(b.shape[2]):
