@@ -635,8 +635,10 @@ def test_browser_stroke_is_stable_and_drawn_as_the_api_answers(page, server):
     rest_px = np.asarray(api["rest_shape"]["nodes"]) / 0.001 * [1, -1]
     np.testing.assert_allclose(rest[::per_arc], rest_px, atol=0.006)
     assert page.execute_script("return document.querySelectorAll('#clamp line').length") == 6
-    with_latency = f"pen-up to drawn result: {s['latency']:.1f} ms (300 points, 60 arcs)"
-    print(f"\n{with_latency}; {s['solves']} solves while drawing and at pen-up")
+    trip = page.execute_script("return window.rodoptPage.state.roundTrip")
+    print(f"\npen-up to drawn result: {s['latency']:.1f} ms (300 points, 60 arcs; round trip "
+          f"{trip:.1f} ms, solve {1e3 * s['result']['timings']['total']:.1f} ms); "
+          f"{s['solves']} solves while drawing and at pen-up")
     assert f"pen-up to result {s['latency']:.1f} ms" in s["status"]
 
 

@@ -13,8 +13,9 @@ converge; 503 past the time limit. Every error body is ``{"error": "..."}``.
 
 Latest request wins: a page sends ``?client=ID&seq=N`` (N increasing). A
 request of the same client with a larger N supersedes the older one: the
-older is answered 409 at once, and if it was being solved its solver process
-is stopped and replaced; a request whose N is not larger than the last one
+older is answered 409 at once; if it was being solved, the solve may finish
+within half a second (its answer dropped), else its solver process is stopped
+and replaced; a request whose N is not larger than the last one
 seen is answered 409 without being solved.
 """
 

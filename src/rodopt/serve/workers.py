@@ -3,9 +3,10 @@
 Each :class:`Worker` is a process (started with ``spawn``) that keeps its own
 compiled solvers warm and answers one request body at a time over a pipe.
 The server's event loop waits on the pipe without blocking; a solve that
-runs past the time limit, or whose answer nobody wants any more (superseded
-by a newer request of the same page), is stopped by ending its process, and
-a fresh one takes its place in the pool.
+runs past the time limit is stopped by ending its process, and a fresh one
+takes its place in the pool. A solve whose answer nobody wants any more
+(superseded by a newer request of the same page) may finish within a short
+grace period, so its process stays warm; past it, it is stopped too.
 """
 
 import asyncio
@@ -113,11 +114,17 @@ class WorkerPool:
         Number of processes (solves that can run at once).
     time_limit : float
         Seconds a solve may take; past it the solve is stopped (:class:`TimeLimit`).
+    grace : float
+        Seconds a superseded solve may go on (its answer unused) before its process is
+        stopped: a solve that ends soon keeps its warm process; a long one does not hold
+        it (the newer request runs on another process meanwhile).
     """
 
-    def __init__(self, size=2, time_limit=10.0):
+    def __init__(self, size=2, time_limit=10.0, grace=0.5):
         self.size = int(size)
         self.time_limit = float(time_limit)
+        self.grace = min(float(grace), self.time_limit)
+        self._draining = set()
         self._ctx = multiprocessing.get_context("spawn")
         self._idle = None
         self._all = set()
@@ -197,14 +204,28 @@ class WorkerPool:
                 raise
             self._idle.put_nowait(worker)
             return status, body, time.perf_counter() - t0
+        if done:        # superseded: the answer goes unused; a solve about to end keeps its process
+            self._draining.add(asyncio.ensure_future(self._drain(worker, task)))
+            raise Cancelled("superseded while solving")
         task.cancel()
         self._replace(worker)
-        if done:
-            raise Cancelled("superseded while solving")
         raise TimeLimit(f"the solve took longer than the time limit of {self.time_limit:g} s")
+
+    async def _drain(self, worker, task):
+        """Let a superseded solve finish within :attr:`grace` (the process stays warm), else stop it."""
+        try:
+            await asyncio.wait_for(task, self.grace)
+        except (asyncio.TimeoutError, WorkerDied):
+            self._replace(worker)
+        else:
+            self._idle.put_nowait(worker)
+        finally:
+            self._draining.discard(asyncio.current_task())
 
     def close(self):
         """Stop every process."""
+        for task in list(self._draining):
+            task.cancel()
         for worker in list(self._all):
             worker.stop()
         self._all.clear()
