@@ -798,3 +798,19 @@ def test_docs_commands_run(tmp_path):
             proc.terminate()
             proc.wait(15)
             proc.stderr.close()
+
+
+def test_browser_section_material_and_tolerance_fit(page):
+    set_input(page, "material-mode", "section")
+    set_input(page, "fit-mode", "tolerance")
+    set_input(page, "tolerance", 0.0005)
+    draw(page, stroke(120, seed=11))
+    s = wait(page, after_pen_up, "the section and tolerance result")
+    r = s["result"]
+    assert s["body"]["material"] == {"g": 9.81, "young": 3e9, "radius": 0.003, "density": 1150}
+    assert r["material"]["section"] == {"young": 3e9, "radius": 0.003, "density": 1150}
+    assert r["material"]["EI"] == pytest.approx(3e9 * math.pi * 0.003 ** 4 / 4, rel=1e-12)
+    assert "segments" not in s["body"]["fit"] and r["fit"]["max_error"] <= 0.0005
+    assert page.find_element("id", "EI").is_displayed() is False
+    set_input(page, "material-mode", "stiffness")
+    set_input(page, "fit-mode", "segments")

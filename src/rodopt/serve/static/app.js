@@ -84,6 +84,8 @@
     const t1 = performance.now();
     if (response && response.status === 409) { afterAnswer(); return; }   // superseded
     if (seq < state.shownSeq) { afterAnswer(); return; }                    // an older answer
+    // a half-drawn stroke may not fit yet (too short for the arcs asked): keep the last picture
+    if (reason === "drag" && !(response && response.ok)) { afterAnswer(); return; }
     state.shownSeq = seq;
     state.roundTrip = t1 - t0;
     if (response && response.ok) {
