@@ -235,7 +235,7 @@ def test_a_request_not_newer_than_the_last_is_409(client):
 
 
 def test_solver_failure_is_422():
-    """A solver that does not converge: 422, one line (an NLP with one iteration allowed)."""
+    """The status of each error class: a solver that did not converge is 422, the rest 400."""
     from rodopt.serve.solve import status_of
 
     assert status_of(rodopt.SolverError("x")) == 422
