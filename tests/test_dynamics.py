@@ -160,34 +160,33 @@ def test_simulated_period_matches_the_eigenvalue_and_the_continuum():
     assert abs(measured / (2 * math.pi / (BEAM**2 * math.sqrt(EI / rhoS))) - 1) < 1e-3
 
 
-@pytest.mark.xfail(strict=True, reason="known defect (issue 12 note): the constrained midpoint "
-                   "scheme pumps energy at the 1e-5 L level in long runs, so damped motion "
-                   "stalls above 1e-6 L and energy errors grow with amplitude")
 def test_energy_is_conserved_without_damping(curl):
+    """Released from the first mode shape (tip moved ~7 % of L), ten periods."""
     spline, material, result = curl
-    start = rodopt.ArcSpline(spline.lengths, spline.curvatures * 0.95, spline.theta0)
-    period = 2 * math.pi / natural_frequencies(spline, material)[0]
-    traj = simulate(result, start=start, duration=10 * period, dt=period / 100)
+    M = mass_matrix(spline, material.rhoS)
+    H = rodopt.tridiagonal.to_dense(*rodopt.energy.hessian_angles(
+        spline.lengths, spline.angles(), material.EI, material.q))
+    lam, vec = np.linalg.eig(np.linalg.solve(M, H))
+    first = np.argmin(lam.real)
+    mode = vec[:, first].real / np.max(np.abs(vec[:, first].real))
+    period = 2 * math.pi / math.sqrt(lam[first].real)
+    start = rodopt.ArcSpline.from_angles(spline.lengths, spline.angles() + np.r_[0.0, 0.1 * mode])
+    traj = simulate(result, start=start, duration=10 * period, dt=period / 50)
     E = traj.energy()
-    E_eq = rodopt.energy.potential(spline, result.rest_curvatures, material)
-    excess = E[0] - E_eq
-    assert excess > 0
-    # bounded, no secular drift over ten periods (measured: 1.6 % of the excess at
-    # 100 steps a period, falling as dt^2; the issue's 1e-3 needs ~400)
-    assert np.max(np.abs(E - E[0])) < 3e-2 * excess
-    assert abs(np.mean(E[-100:]) - np.mean(E[:100])) < 1e-2 * excess
+    excess = E[0] - rodopt.energy.potential(spline, result.rest_curvatures, material)
+    assert excess > 0 and traj.deviation(spline).max() > 0.05
+    assert np.max(np.abs(E - E[0])) < 1e-3 * excess
 
 
-@pytest.mark.xfail(strict=True, reason="known defect (issue 12 note): the constrained midpoint "
-                   "scheme pumps energy at the 1e-5 L level in long runs, so damped motion "
-                   "stalls above 1e-6 L and energy errors grow with amplitude")
 def test_released_straight_rod_settles_on_forward_statics():
     n = 20
     lengths = np.full(n, 0.05)
     k0 = np.full(n, 1.0)
     mat = rodopt.Material(EI=0.05, rhoS=0.2)
     straight = rodopt.ArcSpline(lengths, np.zeros(n))
-    traj = simulate(lengths, k0, mat, start=straight, duration=15.0, damping=0.6)
+    # a sudden release rings every stiff mode: the L-stable integrator lets it settle
+    traj = simulate(lengths, k0, mat, start=straight, duration=15.0, damping=0.6,
+                    integrator="euler")
     eq = rodopt.forward_statics(lengths, k0, mat, initial=straight)
     assert np.max(np.linalg.norm(traj.spline(-1).nodes() - eq.nodes(), axis=1)) < 1e-6 * 1.0
     assert traj.deviation(eq)[0] > 0.1
@@ -195,7 +194,8 @@ def test_released_straight_rod_settles_on_forward_statics():
 
 def test_pulled_and_released_rod_comes_back_to_the_sketch(curl):
     spline, _, result = curl
-    traj = simulate(result, duration=12.0, tip_force=(0.0, -2.0), force_until=1.0, damping=0.6)
+    traj = simulate(result, duration=12.0, tip_force=(0.0, -2.0), force_until=1.0, damping=0.6,
+                    integrator="euler")
     dev = traj.deviation(spline)
     assert dev[np.searchsorted(traj.t, 1.0)] > 0.01
     assert dev[-1] < 1e-6 * spline.length
@@ -221,7 +221,7 @@ def test_a_shaken_clamp_moves_the_rod_and_damping_brings_it_back(curl):
         a = 0.05 * math.sin(2 * math.pi * 2.0 * t) if t < 1.0 else 0.0
         return (a, 0.0, spline.theta0)
 
-    traj = simulate(result, duration=15.0, base_motion=shake, damping=0.6)
+    traj = simulate(result, duration=15.0, base_motion=shake, damping=0.6, integrator="euler")
     dev = traj.deviation(spline)
     assert dev.max() > 0.02
     assert dev[-1] < 1e-6
@@ -288,3 +288,12 @@ def test_dynamics_doc_code_runs(repo_root):
     assert blocks
     for code in blocks:
         exec(compile(code, "docs/dynamics.md", "exec"), {"__name__": "doc"})
+
+
+def test_the_two_mass_matrix_paths_agree():
+    from rodopt.dynamics.modes import reduced_mass
+
+    spline = rodopt.ArcSpline(np.full(7, 0.15), np.linspace(-3, 4, 7), theta0=0.4)
+    direct = reduced_mass(spline.lengths, spline.angles(), 1.3)
+    pulled_back = reduced_mass(spline.lengths, spline.angles(), 1.3, nodes=spline.nodes())
+    np.testing.assert_allclose(direct, pulled_back, rtol=0, atol=1e-15 * np.abs(direct).max())

@@ -10,9 +10,10 @@ from ..geometry import ArcSpline
 from ..material import check_material
 from ..moments import rotated_moments
 from ..tridiagonal import to_dense
+from .kinetic import kinetic_energy
 from .model import data_size, lagrangian, state_size
 
-__all__ = ["mass_matrix", "natural_frequencies"]
+__all__ = ["mass_matrix", "reduced_mass", "natural_frequencies"]
 
 
 @functools.lru_cache(maxsize=16)
@@ -64,8 +65,41 @@ def mass_matrix(spline, rhoS):
         raise InputError(f"spline: expected an ArcSpline, got {type(spline).__name__}")
     if not (isinstance(rhoS, (int, float)) and np.isfinite(rhoS) and rhoS > 0):
         raise InputError(f"rhoS: expected a positive mass per length, got {rhoS!r}")
-    lengths, angles, nodes = spline.lengths, spline.angles(), spline.nodes()
+    return reduced_mass(spline.lengths, spline.angles(), rhoS)
+
+
+#: Up to this many arcs the mass matrix is one compiled Hessian of T (O(N^2)
+#: expression nodes: 76 thousand at N = 50, 0.3 ms); above, A^T M_x A.
+DIRECT_MASS_MAX = 200
+
+
+@functools.lru_cache(maxsize=16)
+def _direct_mass(n):
+    """``(angles (N+1), lengths, rhoS) -> d2T/dv2`` (N, N), compiled."""
+    import casadi
+
+    a, v = casadi.SX.sym("a", n + 1), casadi.SX.sym("v", n)
+    lengths, rhoS = casadi.SX.sym("l", n), casadi.SX.sym("rhoS")
+    T = kinetic_energy(lengths, a, casadi.vertcat(0.0, v), casadi.DM.zeros(2), rhoS)
+    M = casadi.substitute(casadi.jacobian(casadi.gradient(T, v), v), v, casadi.DM.zeros(n))
+    return casadi.Function("mass", [a, lengths, rhoS], [M])
+
+
+def reduced_mass(lengths, angles, rhoS, nodes=None):
+    """:func:`mass_matrix` from arc lengths and the N+1 node angles (numpy, no checks).
+
+    Up to :data:`DIRECT_MASS_MAX` arcs the Hessian of the reduced kinetic
+    energy; above, ``M = A^T M_x A``: the banded mass matrix of the local
+    coordinates (node angles and inner node positions,
+    :func:`rodopt.dynamics.model.lagrangian`) pulled back by ``A = dx/dq``.
+    The two agree to rounding (tested).
+    """
     n = lengths.size
+    if n <= DIRECT_MASS_MAX and nodes is None:
+        M = np.asarray(_direct_mass(n)(angles, lengths, rhoS))
+        return 0.5 * (M + M.T)
+    if nodes is None:
+        nodes = ArcSpline.from_angles(lengths, angles).nodes()
     x = np.r_[angles[1:], nodes[1:-1, 0], nodes[1:-1, 1]]
     P = np.zeros(data_size(n))
     P[:n], P[2 * n + 1] = lengths, rhoS

@@ -9,20 +9,25 @@ from .. import _validate as V
 from ..errors import InputError, SolverError
 from ..geometry import ArcSpline
 from ..material import check_material
-from .model import Layout, energy_function, momentum_function, reduced_rates, step_function
-from .modes import _local_mass, _node_jacobian
+from ..energy import hessian_angles, potential_angles
+from ..tridiagonal import to_dense
+from .kinetic import kinetic_energy
+from .modes import _local_mass, reduced_mass
+from .reduced import SCHEMES, momentum, step_residual
 from .trajectory import Trajectory
 
 __all__ = ["simulate", "reference_frequency", "default_step", "INTEGRATORS", "MAX_STEPS", "STEPS_PER_PERIOD"]
 
-#: Integrators offered (see :mod:`rodopt.dynamics.model`).
-INTEGRATORS = ("midpoint",)
+#: Integrators offered (see :mod:`rodopt.dynamics.reduced`).
+INTEGRATORS = tuple(SCHEMES)
 #: Default time steps per reference period ``2 pi / reference_frequency``.
 STEPS_PER_PERIOD = 50
 #: Most time steps one call may take.
 MAX_STEPS = 2_000_000
 # A step whose Newton fails is split in two, at most this many times.
 _MAX_SPLITS = 8
+# Newton on the step residual: iterations, and the step (rad) that ends it.
+_NEWTON_ITER, _NEWTON_TOL = 40, 1e-13
 # omega_1^2 of the clamped-free beam (1.8751^4 EI / rhoS L^4) and of the
 # hanging heavy chain ((j_01 / 2)^2 g / L).
 _BEAM, _CHAIN = 1.8751040687119611 ** 4, (2.404825557695773 / 2.0) ** 2
@@ -40,21 +45,15 @@ def reference_frequency(length, material):
     return math.sqrt(_BEAM * material.EI / (material.rhoS * length**4) + _CHAIN * material.g / length)
 
 
-def default_step(lengths, material, force=0.0):
-    """The default time step (s): ``T_ref / STEPS_PER_PERIOD``, and at most half the
-    time a tension wave takes to cross the shortest arc.
+def default_step(lengths, material):
+    """The default time step (s): ``T_ref / STEPS_PER_PERIOD``, ``T_ref = 2 pi / omega_ref``.
 
-    The chord constraints' forces act at the step's start (a variational,
-    symplectic scheme), which makes the tension's geometric stiffness
-    explicit: stable for ``h < 2 l / c`` with the wave speed ``c =
-    sqrt(tension / rhoS)``, the tension being at most the weight ``q L`` plus a
-    tip force.
+    At 50 steps a period the midpoint rule's phase error in the reference mode
+    is ``(2 pi / 50)^2 / 24``, about 7e-4 (measured energy error of a
+    first-mode swing: 1.3e-4 of its energy, tests/test_dynamics.py).
     """
     L = float(np.sum(lengths))
-    period = 2.0 * math.pi / reference_frequency(L, material)
-    wave = math.sqrt(material.g * L + force / material.rhoS)
-    cfl = 0.2 * float(np.min(lengths)) / wave if wave > 0 else math.inf
-    return min(period / STEPS_PER_PERIOD, cfl)
+    return 2.0 * math.pi / reference_frequency(L, material) / STEPS_PER_PERIOD
 
 
 def _rod(rod, rest_curvatures, material, theta0, origin, start):
@@ -130,9 +129,10 @@ def simulate(rod, rest_curvatures=None, material=None, *, theta0=0.0, origin=(0.
     node, exactly the potential ``E_p`` of :mod:`rodopt.energy` (an
     inverse-statics result is an exact equilibrium), and the exact kinetic
     energy of the arcs (consistent mass, :mod:`rodopt.dynamics.kinetic`).
-    Time stepping is the midpoint variational integrator in local
-    coordinates with Newton on a banded matrix (:mod:`rodopt.dynamics.model`):
-    second order, symplectic, no numerical dissipation.
+    Time stepping (:mod:`rodopt.dynamics.reduced`) is in the node angles, by
+    default the midpoint variational integrator (second order, symplectic),
+    Newton on the residual with the matrix ``M/h + h H/4`` (consistent mass
+    matrix, tridiagonal Hessian).
 
     Parameters
     ----------
@@ -170,7 +170,11 @@ def simulate(rod, rest_curvatures=None, material=None, *, theta0=0.0, origin=(0.
     base_motion : callable, optional
         ``f(t) -> (x, y, angle)``: a prescribed clamp trajectory (m, m, rad)
         that must start at ``(origin, theta0)``; a head shake for hair.
-    integrator : {"midpoint"}
+    integrator : {"midpoint", "euler"}
+        ``"midpoint"``: the midpoint variational integrator (symplectic, second
+        order, energy bounded; stiff modes a sudden start excites keep ringing
+        whatever the damping). ``"euler"``: implicit Euler, first order and
+        L-stable, for letting a rod settle.
     progress : callable, optional
         Called as ``progress(fraction, t)`` about every 2 % of the run.
 
@@ -200,9 +204,8 @@ def simulate(rod, rest_curvatures=None, material=None, *, theta0=0.0, origin=(0.
     omega = reference_frequency(L, material)
     period = 2.0 * math.pi / omega
     force = np.zeros(2) if tip_force is None else V.point2("tip_force", tip_force)
-    force_scale = float(np.hypot(*force))
     if dt is None:
-        steps = max(1, math.ceil(duration / default_step(lengths, material, force_scale)))
+        steps = max(1, math.ceil(duration / default_step(lengths, material)))
     else:
         dt = V.real_scalar("dt", dt, positive=True)
         if dt > duration:
@@ -226,17 +229,13 @@ def simulate(rod, rest_curvatures=None, material=None, *, theta0=0.0, origin=(0.
     c = 2.0 * zeta * omega
 
     build = time.perf_counter()
-    step = step_function(n)
-    momentum = momentum_function(n)
-    _local_mass(n), energy_function(n)
+    residual = step_residual(n)
+    scheme = SCHEMES[integrator]
+    mom = momentum(n)
+    _local_mass(n)
     build = time.perf_counter() - build
 
-    lay = Layout(n)
-    base = np.r_[lengths, k0, material.EI, material.rhoS, material.q, 0.0,
-                 np.zeros(8), c]
-    nodes = start.nodes()
-    angles0 = start.angles()
-    x = np.r_[angles0[1:], nodes[1:-1, 0], nodes[1:-1, 1]]
+    base = np.r_[lengths, k0, material.EI, material.rhoS, material.q, 0.0, np.zeros(8), c]
 
     def data(t0, dt_, f):
         P = base.copy()
@@ -245,101 +244,111 @@ def simulate(rod, rest_curvatures=None, material=None, *, theta0=0.0, origin=(0.
         P[2 * n + 3:2 * n + 12] = (dt_, a0_, a1_, x0_, y0_, x1_, y1_, f[0], f[1])
         return P
 
-    # starting momentum: the clamp's velocity over the first step
-    P0 = data(0.0, h, force)
+    # starting momentum, with the clamp's velocity over the first step
     bx0, by0, a_0 = clamp(0.0)
     bx1, by1, a_1 = clamp(h)
-    vx, vy = reduced_rates(lengths, angles0, np.r_[(a_1 - a_0) / h, rates],
-                           ((bx1 - bx0) / h, (by1 - by0) / h))
-    xdot = np.r_[rates, vx, vy]
-    p = _vec(momentum(x, xdot, P0, a_0, (a_1 - a_0) / h, (bx0, by0), ((bx1 - bx0) / h, (by1 - by0) / h)))
-    w = np.zeros(lay.size)
-    w[lay.theta] = x[:n]
-    w[lay.zx], w[lay.zy] = x[n:2 * n - 1] / L, x[2 * n - 1:] / L
-    w_prev = w.copy()
-
-    xs = np.empty((steps + 1, x.size))
-    ps = np.empty((steps + 1, x.size))
-    xs[0], ps[0] = x, p
-    counts = {"substeps": 0}
+    q = start.angles()[1:].copy()
+    p = _vec(mom(np.r_[a_0, q], (a_1 - a_0) / h, rates, ((bx1 - bx0) / h, (by1 - by0) / h),
+                 lengths, material.rhoS))
+    qs = np.empty((steps + 1, n))
+    ps = np.empty((steps + 1, n))
+    qs[0], ps[0] = q, p
+    counts = {"substeps": 0, "newton": 0}
     next_report = 0.02
 
-    def advance(x, p, w_guess, t0, dt_, depth):
+    def newton(q0, p0, guess, t0, dt_):
+        """The root q1 of the step residual, or None if Newton stalls."""
         f = force if t0 + 0.5 * dt_ < until else np.zeros(2)
-        try:
-            x1, p1, w1 = step(w_guess, x, p, data(t0, dt_, f))
-        except RuntimeError as exc:
-            if depth >= _MAX_SPLITS:
-                raise SolverError(
-                    f"simulate: Newton did not converge in the step at t = {t0:.6g} s even with "
-                    f"dt = {dt_:.3g} s (split {depth} times): the motion is too violent for the "
-                    f"time step; reduce dt (now {h:.3g} s) or add damping") from exc
-            counts["substeps"] += 1
-            half = 0.5 * dt_
-            xm, pm, wm = advance(x, p, w_guess, t0, half, depth + 1)
-            return advance(xm, pm, wm, t0 + half, half, depth + 1)
-        x1, p1, w1 = _vec(x1), _vec(p1), _vec(w1)
-        if not (np.all(np.isfinite(x1)) and np.all(np.isfinite(p1))):
-            raise SolverError(f"simulate: the step at t = {t0:.6g} s gave non-finite values")
-        return x1, p1, w1
+        P = data(t0, dt_, f)
+        q1 = guess.copy()
+        gamma, A, _ = scheme
+        for it in range(_NEWTON_ITER):
+            if it in (0, _NEWTON_ITER // 3):
+                J = _newton_matrix(lengths, P[2 * n + 3:2 * n + 6], (1 - gamma) * q0 + gamma * q1,
+                                   material, c, dt_, gamma, A)
+            R, _ = residual(q1, q0, p0, P, scheme)
+            dq = np.linalg.solve(J, _vec(R))
+            if not np.all(np.isfinite(dq)):
+                return None
+            q1 += dq
+            counts["newton"] += 1
+            if np.max(np.abs(dq)) <= _NEWTON_TOL * (1.0 + np.max(np.abs(q1))):
+                return q1, _vec(residual(q1, q0, p0, P, scheme)[1])
+        return None
+
+    def advance(q0, p0, guess, t0, dt_, depth):
+        out = newton(q0, p0, guess, t0, dt_)
+        if out is not None:
+            return out
+        if depth >= _MAX_SPLITS:
+            raise SolverError(
+                f"simulate: Newton did not converge in the step at t = {t0:.6g} s even with "
+                f"dt = {dt_:.3g} s (split {depth} times): the motion is too violent for the "
+                f"time step; reduce dt (now {h:.3g} s) or add damping")
+        counts["substeps"] += 1
+        half = 0.5 * dt_
+        qm, pm = advance(q0, p0, q0, t0, half, depth + 1)
+        return advance(qm, pm, 2.0 * qm - q0, t0 + half, half, depth + 1)
 
     solve = time.perf_counter()
+    q_prev = q.copy()
     for k in range(steps):
-        guess = 2.0 * w - w_prev
-        x, p, w_new = advance(x, p, guess, k * h, h, 0)
-        w_prev, w = w, w_new
-        xs[k + 1], ps[k + 1] = x, p
+        guess = 2.0 * q - q_prev if k else q.copy()
+        q_new, p = advance(q, p, guess, k * h, h, 0)
+        q_prev, q = q, q_new
+        qs[k + 1], ps[k + 1] = q, p
         if progress is not None and (k + 1) / steps >= next_report:
             progress((k + 1) / steps, (k + 1) * h)
             next_report += 0.02
     solve = time.perf_counter() - solve
 
+    frames = time.perf_counter()
     t = h * np.arange(steps + 1)
     clamps = np.array([clamp(tk) for tk in t])
-    frames = time.perf_counter()
-    rates_out, kinetic, potential = _frames(xs, ps, base, t, clamps, h, lengths, clamps[0, 1])
+    rates_out, kinetic, potential = _frames(qs, ps, t, clamps, h, lengths, k0, material, mom)
     frames = time.perf_counter() - frames
-    angles = np.column_stack((clamps[:, 2], xs[:, :n]))
+    angles = np.column_stack((clamps[:, 2], qs))
     stats = {"method": "dynamics", "solver": "midpoint-variational", "status": "completed",
              "success": True, "iterations": steps, "build_time": build, "solve_time": solve,
-             "wall_time": time.perf_counter() - tic, "frames_time": frames, "dt": h, "substeps": counts["substeps"],
+             "wall_time": time.perf_counter() - tic, "frames_time": frames, "dt": h,
+             "substeps": counts["substeps"], "newton_iterations": counts["newton"],
              "damping_rate": c, "reference_period": period, "integrator": integrator}
     return Trajectory(t=t, angles=angles, rates=rates_out, origin=clamps[:, :2], lengths=lengths,
                       rest_curvatures=k0, material=material, kinetic=kinetic,
                       potential=potential, stats=stats)
 
 
-def _frames(xs, ps, base, t, clamps, h, lengths, y_start):
+def _newton_matrix(lengths, clamp_data, qm, material, c, h, gamma, A):
+    """``-dR/dq1`` without its O(h |v|) terms: ``(1 + c h A)/h M + h A gamma H``."""
+    a = (1 - gamma) * clamp_data[1] + gamma * clamp_data[2]
+    angles = np.r_[a, qm]
+    M = reduced_mass(lengths, angles, material.rhoS)
+    diag, off = hessian_angles(lengths, angles, material.EI, material.q)
+    return (1.0 + c * h * A) / h * M + h * A * gamma * to_dense(diag, off)
+
+
+def _frames(qs, ps, t, clamps, h, lengths, k0, material, mom):
     """Rates and energies of every frame.
 
-    The Legendre transform on the constraint manifold in reduced form:
-    with ``A = dx/dq`` (the local coordinates' sensitivity to the node angles)
-    and ``e`` the inner nodes' velocity due to the clamp alone, the node-angle
-    rates solve ``(A^T M_x A) v = A^T (p - M_x e - p_clamp)``; the clamp's own
-    rates come from central differences of the prescribed motion.
+    Rates from the momentum, ``v = M^{-1} (p - dT/dv|_{v=0})`` (the clamp's own
+    rates by central differences of the prescribed motion); ``E_p`` measures
+    the weight from the clamp's height at ``t = 0``.
     """
-    n = lengths.size
-    count = t.size
+    n, count = lengths.size, t.size
     adot = np.gradient(clamps[:, 2], h) if count > 1 else np.zeros(1)
     bdot = np.gradient(clamps[:, :2], h, axis=0) if count > 1 else np.zeros((1, 2))
-    mass, momentum, energies = _local_mass(n), momentum_function(n), energy_function(n)
     rates = np.empty((count, n + 1))
     kinetic, potential = np.empty(count), np.empty(count)
-    A = np.zeros((xs.shape[1], n))
-    A[:n] = np.eye(n)
+    L = float(np.sum(lengths))
     for k in range(count):
-        x, a, b = xs[k], clamps[k, 2], clamps[k, :2]
-        angles = np.r_[a, x[:n]]
-        if n > 1:
-            A[n:2 * n - 1], A[2 * n - 1:] = _node_jacobian(lengths, angles)
-        ex, ey = reduced_rates(lengths, angles, np.r_[adot[k], np.zeros(n)], bdot[k])
-        e = np.r_[np.zeros(n), ex, ey]
-        Mx = np.asarray(mass(x, base, a).full())
-        p_clamp = _vec(momentum(x, np.zeros(x.size), base, a, adot[k], b, bdot[k]))
-        v = np.linalg.solve(A.T @ Mx @ A, A.T @ (ps[k] - Mx @ e - p_clamp))
+        angles = np.r_[clamps[k, 2], qs[k]]
+        M = reduced_mass(lengths, angles, material.rhoS)
+        p_clamp = _vec(mom(angles, adot[k], np.zeros(n), bdot[k], lengths, material.rhoS))
+        v = np.linalg.solve(M, ps[k] - p_clamp)
         rates[k] = np.r_[adot[k], v]
-        T, Vp = energies(x, A @ v + e, base, a, adot[k], b, bdot[k], y_start)
-        kinetic[k], potential[k] = float(T), float(Vp)
+        kinetic[k] = kinetic_energy(lengths, angles, rates[k], bdot[k], material.rhoS)
+        potential[k] = (potential_angles(lengths, angles, k0, material.EI, material.q)
+                        + material.q * L * (clamps[k, 1] - clamps[0, 1]))
     return rates, kinetic, potential
 
 
