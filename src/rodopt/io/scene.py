@@ -16,6 +16,7 @@ scene names exist; their content is read by the pipeline's sketch stage.
 """
 
 import math
+import numbers
 import re
 import sys
 from dataclasses import dataclass, field, fields
@@ -30,6 +31,7 @@ from ..fit.arcs import MAX_SEGMENTS
 from ..fit.arcs import METHODS as FIT_METHOD_NAMES
 from ..statics.problem import METHODS as STATICS_METHOD_NAMES
 from ..statics.problem import STABILITY
+from ..dynamics.simulate import INTEGRATORS
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -203,6 +205,38 @@ class VerifySpec:
     start: str = "rest"
 
 
+#: Perturbations an ``[animate]`` table can ask for.
+PERTURBATIONS = ("pull", "shake", "release", "none")
+
+
+@dataclass(frozen=True)
+class AnimateSpec:
+    """``[animate]``: move the solved rod and film it.
+
+    ``perturbation``: ``"pull"`` (a tip force ``pull`` in N, default a downward
+    ``q L / 2``, until ``until`` s), ``"shake"`` (the clamp shaken sideways by
+    ``amplitude`` m, default ``L / 20``, at ``frequency`` Hz until ``until`` s),
+    ``"release"`` (from the rest shape, the rod falls into its equilibrium),
+    ``"none"`` (the equilibrium held: it must not move). ``damping`` is the
+    ratio of :func:`rodopt.simulate`; ``integrator`` and ``dt`` are passed on.
+    ``gif``: write ``animation.gif`` (and ``animation.mp4`` when ffmpeg exists
+    and ``mp4`` is true).
+    """
+
+    duration: float = 4.0
+    fps: int = 25
+    damping: float = 0.3
+    perturbation: str = "pull"
+    pull: tuple | None = None
+    until: float = 0.5
+    amplitude: float | None = None
+    frequency: float = 2.0
+    integrator: str = "midpoint"
+    dt: float | None = None
+    gif: bool = True
+    mp4: bool = False
+
+
 @dataclass(frozen=True)
 class OutputSpec:
     """``[output]``: which pictures, in which formats, at which resolution."""
@@ -234,6 +268,7 @@ class Scene:
     statics: StaticsSpec
     verify: VerifySpec | None
     output: OutputSpec = field(default_factory=OutputSpec)
+    animate: AnimateSpec | None = None
 
     @property
     def folder(self):
@@ -244,8 +279,9 @@ class Scene:
 # ---------------------------------------------------------------------------
 # parsing
 
-_TOP = ("name", "description", "sketch", "fit", "material", "statics", "verify", "output")
-_TABLES = ("sketch", "fit", "material", "statics", "verify", "output")
+_TOP = ("name", "description", "sketch", "fit", "material", "statics", "verify", "output",
+        "animate")
+_TABLES = ("sketch", "fit", "material", "statics", "verify", "output", "animate")
 
 
 def _sketch(t, base):
@@ -367,6 +403,35 @@ def _verify(t):
                       start=t.string("start", "rest", options=("rest", "equilibrium")))
 
 
+def _animate(t):
+    pull = None
+    if t.has("pull"):
+        value = t.data["pull"]
+        ok = (isinstance(value, list) and len(value) == 2
+              and all(isinstance(v, numbers.Real) and not isinstance(v, bool)
+                      and math.isfinite(v) for v in value))
+        if not ok:
+            raise t.expected("pull", "a tip force [fx, fy] of two finite numbers (N)", value)
+        pull = (float(value[0]), float(value[1]))
+    perturbation = t.string("perturbation", "pull", options=PERTURBATIONS)
+    for key, needs in (("pull", "pull"), ("amplitude", "shake"), ("frequency", "shake")):
+        if t.has(key) and perturbation != needs:
+            raise t.error(key, f"only allowed with perturbation = \"{needs}\"")
+    duration = t.real("duration", 4.0, positive=True, maximum=600.0, unit=" s")
+    fps = t.integer("fps", 25, minimum=1, maximum=120)
+    dt = t.real("dt", positive=True)
+    if dt is not None and dt > duration:
+        raise t.expected("dt", f"at most the duration {duration:g} s", dt)
+    return AnimateSpec(duration=duration, fps=fps,
+                       damping=t.real("damping", 0.3, nonnegative=True),
+                       perturbation=perturbation, pull=pull,
+                       until=t.real("until", 0.5, nonnegative=True),
+                       amplitude=t.real("amplitude", positive=True),
+                       frequency=t.real("frequency", 2.0, positive=True),
+                       integrator=t.string("integrator", "midpoint", options=INTEGRATORS),
+                       dt=dt, gif=t.boolean("gif", True), mp4=t.boolean("mp4", False))
+
+
 def _output(t, statics):
     default = PLOTS if statics.stability != "none" else ("overview", "curvature")
     plots = t.strings("plots", default, options=PLOTS)
@@ -404,6 +469,7 @@ _KEYS = {
     "statics": tuple(f.name for f in fields(StaticsSpec)),
     "verify": tuple(f.name for f in fields(VerifySpec)),
     "output": tuple(f.name for f in fields(OutputSpec)),
+    "animate": tuple(f.name for f in fields(AnimateSpec)),
 }
 
 
@@ -451,6 +517,7 @@ def parse_scene(data, source, folder=None):
         statics=statics,
         verify=_verify(tables["verify"]) if "verify" in data else None,
         output=_output(tables["output"], statics),
+        animate=_animate(tables["animate"]) if "animate" in data else None,
     )
 
 
