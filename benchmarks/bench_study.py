@@ -14,7 +14,7 @@ distinct points) times two stiffnesses (about 17,500 cases):
 * killed (SIGKILL) at about half, then run again: the cases already done are
   not redone and the final table equals the uninterrupted one.
 
-Run from the repository root (writes benchmarks/results_study.json)::
+Run from the repository root (adds the run to benchmarks/results_study.json)::
 
     python benchmarks/bench_study.py            # the whole study, about 5 minutes
     python benchmarks/bench_study.py --quick    # 3 fonts, to try the script
@@ -151,12 +151,13 @@ def main():
     parser.add_argument("--quick", action="store_true", help="3 fonts only")
     parser.add_argument("--skip-dask", action="store_true")
     parser.add_argument("--skip-kill", action="store_true")
+    parser.add_argument("--note", default="", help="stored with the run (e.g. the load)")
     parser.add_argument("--json", default=str(ROOT / "benchmarks" / "results_study.json"))
     args = parser.parse_args()
     fonts = '["futural", "timesr", "scriptc"]' if args.quick else '"*"'
     report = {"date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
               "machine": f"{os.cpu_count()} cores", "load_before": os.getloadavg(),
-              "rodopt": rodopt.__version__}
+              "rodopt": rodopt.__version__, "note": args.note}
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         path = tmp / "study.toml"
@@ -175,7 +176,7 @@ def main():
             from distributed import LocalCluster
 
             # Dask's statistical profiler samples every worker thread each 10 ms: with
-            # cases of a few ms of Python it costs 1.5 to 1.9 times the case time
+            # cases of a few ms of Python it makes them about 1.5 times slower
             with dask_config.config.set({"distributed.worker.profile.enabled": False}), \
                     LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
                                  dashboard_address=None) as cluster:
@@ -187,8 +188,12 @@ def main():
             report["kill_resume"] = kill_and_resume(path, tmp / "killed", reference)
             print("kill and resume:", json.dumps(report["kill_resume"]), flush=True)
     report["load_after"] = os.getloadavg()
-    Path(args.json).write_text(json.dumps(report, indent=1) + "\n")
-    print(f"written {args.json}")
+    # every run is kept: on a shared machine one run alone says little
+    path = Path(args.json)
+    runs = json.loads(path.read_text()) if path.is_file() else []
+    runs.append(report)
+    path.write_text(json.dumps(runs, indent=1) + "\n")
+    print(f"added to {args.json}")
 
 
 if __name__ == "__main__":
