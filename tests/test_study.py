@@ -365,6 +365,18 @@ def test_hershey_source_loads_the_real_strokes():
     assert {s.source for s in sketches} == {"hershey:futural"}
 
 
+def test_source_strings_and_the_default_hershey_scale(tmp_path):
+    body = 'source = ["hershey:futural", "hershey:timesr"]\n[grid]\nEI = 1e-4\nrhoS = 0.01\n' \
+           'segments = 4\n'
+    study = Study.load(_write(tmp_path, body))
+    assert [(s.kind, s.items, s.scale) for s in study.spec.sources] == \
+        [("hershey", ("futural",), 0.005), ("hershey", ("timesr",), 0.005)]
+    assert {s.source for s in study.sketches()} == {"hershey:futural", "hershey:timesr"}
+    every = Study.load(_write(tmp_path, body.replace('"hershey:futural", "hershey:timesr"',
+                                                     '"hershey:*"')))
+    assert len(every.spec.sources[0].items) == 32
+
+
 def test_scene_source_takes_the_scene_settings_as_defaults(tmp_path):
     models = ROOT / "models"
     body = (f'source = ["{models}/tail.toml", "{models}/straight.toml"]\n'

@@ -26,8 +26,11 @@ else:  # pragma: no cover - exercised only on Python 3.10
     import tomli as tomllib
 
 __all__ = ["SourceSpec", "StudySpec", "parse_study", "load_study", "grid_size", "expand_grid",
-           "GRID_KEYS", "MAX_CASES", "SOURCE_KINDS"]
+           "GRID_KEYS", "MAX_CASES", "SOURCE_KINDS", "HERSHEY_SCALE"]
 
+#: Metres per Hershey font unit unless a source says otherwise: from the cap line to the
+#: base line (21 units) a capital letter is 0.105 m tall.
+HERSHEY_SCALE = 0.005
 #: A study of more cases than this needs ``force=True`` (``--force``).
 MAX_CASES = 1_000_000
 #: Source kinds: the key that names them in a ``[[source]]`` table.
@@ -209,9 +212,7 @@ def _source_table(source, i, data, base):
         if not fonts:
             raise t.expected("hershey", "a font name, a list of them or \"*\"", [])
         fonts = hershey_fonts() if "*" in fonts else fonts
-        if "scale" not in data:
-            raise t.error("scale", "missing (metres per Hershey unit, e.g. 0.005: a capital "
-                                   "letter 0.1 m tall)")
+        common["scale"] = t.real("scale", HERSHEY_SCALE, positive=True)
         return SourceSpec("hershey", tuple(fonts), **common)
     if kind == "scenes":
         names = data["scenes"]
@@ -235,13 +236,12 @@ def _source_table(source, i, data, base):
 
 
 def _shorthand(source, i, text, base):
-    """``"hershey:FONT"``, ``"hershey:*"``, ``"scene.toml"`` or ``"folder/"``."""
+    """``"hershey:FONT"``, ``"hershey:*"`` (scale :data:`HERSHEY_SCALE`), ``"scene.toml"``
+    or ``"folder/"``."""
     if not isinstance(text, str):
         return _source_table(source, i, text, base)
     if text.startswith("hershey:"):
-        raise StudyError(f"{source}: [source.{i}]: expected a table for Hershey fonts (they "
-                         f"need a scale), e.g. {{ hershey = \"{text[8:]}\", scale = 0.005 }}, "
-                         f"got {text!r}")
+        return _source_table(source, i, {"hershey": text[len("hershey:"):]}, base)
     if text.endswith(".toml"):
         return _source_table(source, i, {"scenes": text}, base)
     if (base / text).is_dir():
