@@ -391,6 +391,28 @@ def test_scene_source_takes_the_scene_settings_as_defaults(tmp_path):
     assert [c.inputs["rhoS"] for c in cases[:2]] == [0.001, 0.002]
 
 
+def test_every_shipped_scene_as_a_source(tmp_path):
+    """Scenes with their own settings (bounds, softest, given tangents): every case ok, and
+    EI_c of a scene equals that of ``rodopt solve`` on it (the same pipeline)."""
+    scenes = sorted((ROOT / "models").glob("*.toml"))
+    body = "source = [" + ", ".join(f'"{p}"' for p in scenes) + ']\n[grid]\ng = 9.81\n'
+    result = rodopt.study.run_study(_write(tmp_path, body), tmp_path / "out")
+    rows = {r["sketch"]: r for r in result.table.to_pylist()}
+    assert result.counts == {"ok": len(scenes)}, {k: r["error"] for k, r in rows.items()}
+    tail = rodopt.solve_scene(ROOT / "models" / "tail.toml").result
+    assert rows["tail"]["critical_stiffness"] == pytest.approx(tail["critical_stiffness"],
+                                                               rel=1e-12)
+    assert rows["cantilever"]["segments"] == rows["cantilever"]["points"] - 1
+    arch = rodopt.solve_scene(ROOT / "models" / "shaky-arch.toml").result   # [fit].smoothing
+    assert rows["shaky-arch"]["smoothing"] == 0.02
+    assert rows["shaky-arch"]["critical_stiffness"] == pytest.approx(
+        arch["critical_stiffness"], rel=1e-12)
+    assert rows["shaky-arch"]["fit_rms"] == pytest.approx(arch["fit"]["rms_error"], rel=1e-12)
+    assert rows["stem-softest"]["stiffness"] == "softest"
+    assert rows["stem-softest"]["EI_used"] == pytest.approx(
+        1.01 * rows["stem-softest"]["critical_stiffness"], rel=1e-6)
+
+
 def test_shipped_studies_are_valid():
     names = sorted(p.name for p in STUDIES.glob("*.toml"))
     assert "fonts-hang.toml" in names and "quick.toml" in names

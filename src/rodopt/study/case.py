@@ -25,12 +25,13 @@ __all__ = ["DEFAULTS", "INPUT_COLUMNS", "OUTPUT_COLUMNS", "TIMING_COLUMNS", "cas
            "case_key", "run_case", "run_chunk", "stop_between_cases", "reset_stop"]
 
 #: Values of the parameters that neither the grid nor a scene set.
-DEFAULTS = {"g": 9.81, "corners": "split", "method": "auto", "stability": "check",
-            "stiffness": "given", "stability_margin": 0.01}
+DEFAULTS = {"g": 9.81, "corners": "split", "fit_method": "auto", "method": "auto",
+            "stability": "check", "stiffness": "given", "stability_margin": 0.01}
 
 #: Input columns, in table order (``rest_lo``/``rest_hi`` are ``rest_curvature_bounds``).
 INPUT_COLUMNS = ("source", "sketch", "glyph", "points", "EI", "rhoS", "g", "young", "radius",
-                 "density", "segments", "tolerance", "corners", "rest_lo", "rest_hi",
+                 "density", "segments", "tolerance", "corners", "smoothing", "corner_angle",
+                 "max_curvature", "min_length", "fit_method", "rest_lo", "rest_hi",
                  "curvature_lo", "curvature_hi", "method", "stability", "stiffness",
                  "stability_margin")
 #: Output columns.
@@ -63,7 +64,10 @@ def case_inputs(sketch, point):
         "young": _f(params.get("young")), "radius": _f(params.get("radius")),
         "density": _f(params.get("density")),
         "segments": params.get("segments"), "tolerance": _f(params.get("tolerance")),
-        "corners": params["corners"],
+        "corners": params["corners"], "smoothing": _f(params.get("smoothing")),
+        "corner_angle": _f(params.get("corner_angle")),
+        "max_curvature": _f(params.get("max_curvature")),
+        "min_length": _f(params.get("min_length")), "fit_method": params["fit_method"],
         "rest_lo": None if rest is None else float(rest[0]),
         "rest_hi": None if rest is None else float(rest[1]),
         "curvature_lo": None if curv is None else float(curv[0]),
@@ -104,9 +108,16 @@ def _solve(inputs, points, row):
     from ..statics.inverse import inverse_statics
 
     t0 = time.perf_counter()
-    options = None if inputs["corners"] == "split" else FitOptions(corners=inputs["corners"])
+    extra = {}
+    if inputs["corners"] != "split":
+        extra["corners"] = inputs["corners"]
+    if inputs["smoothing"] is not None:
+        extra["smoothing"] = inputs["smoothing"]
+    if inputs["corner_angle"] is not None:
+        extra["corner_angle"] = math.radians(inputs["corner_angle"])
     fit = fit_arcs(points, segments=inputs["segments"], tolerance=inputs["tolerance"],
-                   options=options)
+                   max_curvature=inputs["max_curvature"], min_length=inputs["min_length"],
+                   method=inputs["fit_method"], options=FitOptions(**extra) if extra else None)
     t1 = time.perf_counter()
     row["time_fit"] = t1 - t0
     spline = fit.spline

@@ -14,7 +14,8 @@ table's keys are stable:
 * ``scenes``: the sketch of each scene file (read by the scene pipeline: CSV,
   SVG or inline points, flip, scale, reverse); the scene's fit, material and
   statics settings are the defaults of the grid parameters that the study
-  does not set. Given tangents are not used (the grid may change N).
+  does not set. Given tangents are not used (the grid may change N); a scene whose
+  points were gates (tangents given) keeps its N = points - 1 unless the grid sets one.
 * ``folder``: every ``*.csv`` and ``*.svg`` file directly in the folder, in
   name order, one sketch each (an SVG file must hold one path). A file that
   cannot be read is still a sketch: its cases become error rows.
@@ -128,6 +129,9 @@ def _load_hershey(spec):
 def _scene_defaults(scene):
     d = {"EI": scene.material.EI, "rhoS": scene.material.rhoS, "g": scene.material.g,
          "segments": scene.fit.segments, "tolerance": scene.fit.tolerance,
+         "smoothing": scene.fit.smoothing, "corner_angle": scene.fit.corner_angle,
+         "max_curvature": scene.fit.max_curvature, "min_length": scene.fit.min_length,
+         "fit_method": scene.fit.method,
          "rest_curvature_bounds": scene.statics.rest_curvature_bounds,
          "curvature_bounds": scene.statics.curvature_bounds,
          "method": scene.statics.method,
@@ -151,7 +155,10 @@ def _load_scenes(spec, study_source):
             points, _ = read_sketch(scene.sketch, scene.source)
         except RodoptError as exc:
             raise StudyError(f"{study_source}: [source].scenes: {exc}") from None
-        sketches.append(Sketch("scene", scene.name, points, defaults=_scene_defaults(scene)))
+        defaults = _scene_defaults(scene)
+        if scene.sketch.tangents is not None and "segments" not in defaults:
+            defaults["segments"] = len(points) - 1     # the scene's N: its points were gates
+        sketches.append(Sketch("scene", scene.name, points, defaults=defaults))
     return _take(spec, sketches)
 
 

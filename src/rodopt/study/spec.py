@@ -17,6 +17,7 @@ from pathlib import Path
 from .. import _validate as V
 from ..errors import SceneError, StudyError
 from ..fit.arcs import MAX_SEGMENTS
+from ..fit.arcs import METHODS as FIT_METHODS
 from ..io.toml_table import Table
 from ..statics.problem import METHODS as STATICS_METHODS
 
@@ -37,7 +38,8 @@ MAX_CASES = 1_000_000
 SOURCE_KINDS = ("hershey", "scenes", "folder")
 #: Grid parameters, in the order they vary (the last fastest).
 GRID_KEYS = ("EI", "young", "radius", "density", "rhoS", "g", "segments", "tolerance",
-             "corners", "rest_curvature_bounds", "curvature_bounds", "method", "stability", "stiffness",
+             "corners", "smoothing", "corner_angle", "max_curvature", "min_length",
+             "fit_method", "rest_curvature_bounds", "curvature_bounds", "method", "stability", "stiffness",
              "stability_margin")
 _SECTION = ("young", "radius", "density")
 _STABILITY = ("check", "enforce", "any")
@@ -147,6 +149,11 @@ _PARSERS = {
     "segments": lambda t, k: t.integer(k, minimum=1, maximum=MAX_SEGMENTS),
     "tolerance": lambda t, k: t.real(k, positive=True),
     "corners": lambda t, k: t.string(k, options=("split", "round")),
+    "smoothing": lambda t, k: t.real(k, positive=True),
+    "corner_angle": lambda t, k: t.real(k, positive=True, maximum=180.0, unit=" (degrees)"),
+    "max_curvature": lambda t, k: t.real(k, positive=True),
+    "min_length": lambda t, k: t.real(k, positive=True),
+    "fit_method": lambda t, k: t.string(k, options=FIT_METHODS),
     "rest_curvature_bounds": _bounds,
     "curvature_bounds": _bounds,
     "method": lambda t, k: t.string(k, options=STATICS_METHODS),
