@@ -57,11 +57,13 @@ chunk = 64
 
 
 class Memory:
-    """RSS of this process and its children, sampled in a thread."""
+    """RSS of this process and its children, sampled in a thread; also the CPU time the
+    children used (last sample of each), to tell a slow run from a busy machine."""
 
     def __init__(self, period=0.2):
         self.period, self.samples, self._stop = period, [], threading.Event()
         self._thread = threading.Thread(target=self._run, daemon=True)
+        self.child_cpu = {}
 
     def _rss(self):
         me = psutil.Process()
@@ -69,6 +71,8 @@ class Memory:
         for child in me.children(recursive=True):
             try:
                 total += child.memory_info().rss
+                t = child.cpu_times()
+                self.child_cpu[child.pid] = t.user + t.system
             except psutil.Error:
                 pass
         return total
@@ -105,10 +109,12 @@ def values(table):
 
 
 def timed_run(path, out, jobs=1, scheduler=None):
+    cpu0 = time.process_time()
     with Memory() as mem:
         t0 = time.perf_counter()
         result = rodopt.study.run_study(path, out, jobs=jobs, scheduler=scheduler, plots=False)
         wall = time.perf_counter() - t0
+    cpu = time.process_time() - cpu0 + sum(mem.child_cpu.values())
     table = result.table
     fit = sum(table.column("time_fit").to_pylist()[i] or 0.0 for i in range(table.num_rows))
     statics = sum(v or 0.0 for v in table.column("time_statics").to_pylist())
@@ -121,6 +127,9 @@ def timed_run(path, out, jobs=1, scheduler=None):
         "overhead_fraction": round(1.0 - (fit + statics) / (wall * workers), 4),
         "in_case_overhead_fraction": round(1.0 - (fit + statics) / case, 4),
         "memory": mem.summary(), "counts": result.counts,
+        # CPU seconds of the run (this process and its workers, sampled) per wall second:
+        # 1 worker alone on a core is ~1, 2 workers with two free cores ~2
+        "cpu_s": round(cpu, 1), "cores_used": round(cpu / wall, 2),
     }, table
 
 

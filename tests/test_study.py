@@ -297,11 +297,21 @@ def kill_study(tmp_path_factory):
     return path, _values(reference.table)
 
 
-def _start(path, out):
+def _start(path, out, jobs=1):
     env = dict(os.environ, PYTHONUNBUFFERED="1")
     return subprocess.Popen([sys.executable, "-m", "rodopt", "study", str(path), "--out",
-                             str(out), "--quiet", "--no-plots"], env=env,
+                             str(out), "--quiet", "--no-plots", "--jobs", str(jobs)], env=env,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def _gone(processes, limit=10.0):
+    """Whether every process has exited within ``limit`` seconds."""
+    deadline = time.monotonic() + limit
+    while time.monotonic() < deadline:
+        if not any(p.is_running() and p.status() != "zombie" for p in processes):
+            return True
+        time.sleep(0.1)
+    return False
 
 
 def _wait_for_parts(proc, out, count, limit=120.0):
@@ -315,14 +325,19 @@ def _wait_for_parts(proc, out, count, limit=120.0):
     raise AssertionError("no part files appeared")
 
 
-@pytest.mark.parametrize("how", ["SIGKILL", "SIGINT"])
-def test_killed_midway_then_rerun_equals_uninterrupted(kill_study, tmp_path, how):
+@pytest.mark.parametrize("how, jobs", [("SIGKILL", 1), ("SIGKILL", 2), ("SIGINT", 1),
+                                       ("SIGINT", 2)])
+def test_killed_midway_then_rerun_equals_uninterrupted(kill_study, tmp_path, how, jobs):
+    psutil = pytest.importorskip("psutil")
     path, reference = kill_study
     out = tmp_path / "out"
-    proc = _start(path, out)
+    proc = _start(path, out, jobs)
     _wait_for_parts(proc, out, 4)
+    children = psutil.Process(proc.pid).children(recursive=True)
+    assert len(children) >= jobs - 1
     proc.send_signal(getattr(signal, how))
     _, err = proc.communicate(timeout=60)
+    assert _gone(children), "worker processes outlived the run"
     if how == "SIGKILL":
         assert proc.returncode == -signal.SIGKILL
         assert not (out / "table.parquet").exists()     # killed before the end
@@ -334,6 +349,28 @@ def test_killed_midway_then_rerun_equals_uninterrupted(kill_study, tmp_path, how
     again = rodopt.study.run_study(path, out, plots=False)
     assert again.reused == done and again.ran == len(reference) - done
     assert _values(again.table) == reference
+
+
+def test_a_worker_that_dies_ends_the_run_with_one_line_and_the_rerun_resumes(kill_study,
+                                                                            tmp_path):
+    psutil = pytest.importorskip("psutil")
+    path, reference = kill_study
+    out = tmp_path / "out"
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    proc = subprocess.Popen([sys.executable, "-m", "rodopt", "study", str(path), "--out",
+                             str(out), "--quiet", "--no-plots", "--jobs", "2"], env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    _wait_for_parts(proc, out, 2)
+    workers = [p for p in psutil.Process(proc.pid).children(recursive=True)
+               if "resource_tracker" not in " ".join(p.cmdline())]
+    assert workers
+    workers[0].kill()
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 3, err
+    lines = [ln for ln in err.splitlines() if ln.strip()]
+    assert len(lines) == 1 and lines[0].startswith("rodopt: error: a worker process died ("), err
+    again = rodopt.study.run_study(path, out, plots=False)
+    assert again.reused > 0 and _values(again.table) == reference
 
 
 # ---------------------------------------------------------------------------
@@ -356,7 +393,7 @@ def test_hershey_source_loads_the_real_strokes():
             total += 1
             distinct = [p for i, p in enumerate(stroke) if i == 0 or p != stroke[i - 1]]
             kept += len(distinct) >= 3
-    assert total == 188 and len(sketches) == kept and study._skipped == total - kept
+    assert total == 188 and len(sketches) == kept and study.skipped_strokes == total - kept
     # the dot of '!' (digitised y down, from y 7 to 9 under the bar): y up, metres
     dot = next(s for s in sketches if s.glyph == "!")
     raw = reader.all_glyphs["!"].strokes[1]

@@ -289,8 +289,8 @@ def _add_study(sub):
                     "[output] table. A rerun skips the cases already in the table.",
         epilog="Study files are documented in docs/studies.md. Exit status: 0 done (failed "
                "cases are rows with their error), 2 bad study, source, grid, scheduler or "
-               "--out (one line on stderr, nothing written), 130 interrupted (finished "
-               "chunks kept; rerun to resume).")
+               "--out (one line on stderr, nothing written), 3 a worker process died, 130 "
+               "interrupted (3 and 130: finished chunks kept; rerun to resume).")
     study.add_argument("study", metavar="STUDY", help="study file (TOML)")
     study.add_argument("--out", "-o", required=True, metavar="DIR", help="output folder")
     study.add_argument("--jobs", "-j", type=_jobs, default=1, metavar="N",

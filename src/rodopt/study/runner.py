@@ -18,7 +18,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from .._version import __version__
-from ..errors import StudyError
+from ..errors import SolverError, StudyError
 from . import table as T
 from .case import case_inputs, case_key, reset_stop, run_chunk, stop_between_cases
 from .spec import MAX_CASES, expand_grid, grid_size, load_study
@@ -108,6 +108,12 @@ class Study:
     def load(cls, path):
         """The study of a file (see ``docs/studies.md``)."""
         return cls(load_study(path))
+
+    @property
+    def skipped_strokes(self):
+        """Strokes the sources left out (fewer than ``min_points`` distinct points)."""
+        self.sketches()
+        return self._skipped
 
     @property
     def size(self):
@@ -322,11 +328,34 @@ def _stop_at_case_boundaries():
         reset_stop()
 
 
+def _watch_parent(parent):
+    """A pool worker outlives a parent killed by SIGKILL (its queues stay open): exit then."""
+    while True:
+        time.sleep(0.5)
+        if os.getppid() != parent:
+            os._exit(1)
+
+
 def _init_worker():
-    """Pool worker: Ctrl-C is the parent's to handle; the solver modules loaded once."""
+    """Pool worker: Ctrl-C is the parent's to handle; it exits when the parent is gone;
+    the solver modules loaded once."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    threading.Thread(target=_watch_parent, args=(os.getppid(),), daemon=True).start()
     from ..fit import arcs  # noqa: F401
     from ..statics import inverse  # noqa: F401
+
+
+def _result(future):
+    """A chunk's rows; a worker that died (killed, out of memory, a crash in compiled
+    code) ends the run with one line, the chunks already finished kept."""
+    try:
+        return future.result()[0]
+    except KeyboardInterrupt:
+        raise
+    except Exception as exc:  # noqa: BLE001 - BrokenProcessPool, distributed.KilledWorker
+        text = " ".join(str(exc).split()) or type(exc).__name__
+        raise SolverError(f"a worker process died ({type(exc).__name__}: {text[:200]}); the "
+                          f"chunks finished are kept, rerun to resume") from None
 
 
 def _ready():
@@ -359,7 +388,7 @@ class _Pool:
         while pending:
             finished, pending = wait(pending, return_when=FIRST_COMPLETED)
             for future in finished:
-                sink(future.result()[0])
+                sink(_result(future))
                 nxt = next(queue, None)
                 if nxt is not None:
                     pending.add(self.pool.submit(run_chunk, nxt))
@@ -412,7 +441,7 @@ def _run_dask(client, chunks, sink):
     try:
         for future in flow:
             live.discard(future)
-            sink(future.result()[0])
+            sink(_result(future))
             nxt = next(queue, None)
             if nxt is not None:
                 nxt = client.submit(run_chunk, nxt, pure=False)
