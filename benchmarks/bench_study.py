@@ -188,7 +188,7 @@ def main():
             # cases of a few ms of Python it makes them about 1.5 times slower
             with dask_config.config.set({"distributed.worker.profile.enabled": False}), \
                     LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                 dashboard_address=None) as cluster:
+                                 dashboard_address=":0") as cluster:
                 dask, table3 = timed_run(path, tmp / "dask", scheduler=cluster.scheduler_address)
             dask["equal_to_serial"] = values(table3) == reference
             report["dask_2"] = dask

@@ -249,7 +249,7 @@ def test_process_pool_and_dask_give_the_same_table(small, serial, tmp_path):
     assert main(["study", str(small), "--out", str(pooled), "--jobs", "2", "--quiet"]) == 0
     assert _values(pq.read_table(pooled / "table.parquet")) == reference
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                  dashboard_address=None) as cluster:
+                                  dashboard_address=":0") as cluster:
         out = tmp_path / "dask"
         assert main(["study", str(small), "--out", str(out), "--scheduler",
                      cluster.scheduler_address, "--quiet"]) == 0
@@ -499,6 +499,17 @@ def test_docs_python_blocks_run(tmp_path, monkeypatch, capsys):
     assert out[0] == "4 160" and out[1].startswith("20 {'ok': 20}") and out[-1] == "20"
 
 
+def test_docs_study_file_example_is_valid(tmp_path):
+    text = (ROOT / "docs" / "studies.md").read_text()
+    blocks = re.findall(r"```toml\n(.*?)```", text, flags=re.S)
+    assert len(blocks) == 1
+    tomllib = pytest.importorskip("tomllib")
+    spec = parse_study(tomllib.loads(blocks[0]), str(tmp_path / "example.toml"))
+    assert grid_size(spec) == 4 and spec.gallery == 4 and spec.chunk == 64
+    quick = load_study(STUDIES / "quick.toml")
+    assert (spec.grid, spec.sources, spec.plots) == (quick.grid, quick.sources, quick.plots)
+
+
 def test_docs_commands_run(tmp_path, monkeypatch):
     """Every ``rodopt study`` line of docs/studies.md, on its first 30 cases (those without
     --limit), into a fresh folder; a --scheduler line gets a LocalCluster's address."""
@@ -515,7 +526,7 @@ def test_docs_commands_run(tmp_path, monkeypatch):
                 args += ["--limit", "30"]
             if "--scheduler" in args:
                 cluster = distributed.LocalCluster(n_workers=1, threads_per_worker=1,
-                                                   dashboard_address=None)
+                                                   dashboard_address=":0")
                 args[args.index("--scheduler") + 1] = cluster.scheduler_address
             args += ["--quiet"]
             assert main(args) == 0, line

@@ -353,9 +353,13 @@ def _result(future):
     except KeyboardInterrupt:
         raise
     except Exception as exc:  # noqa: BLE001 - BrokenProcessPool, distributed.KilledWorker
-        text = " ".join(str(exc).split()) or type(exc).__name__
-        raise SolverError(f"a worker process died ({type(exc).__name__}: {text[:200]}); the "
-                          f"chunks finished are kept, rerun to resume") from None
+        raise _worker_died(exc) from None
+
+
+def _worker_died(exc):
+    text = " ".join(str(exc).split()) or type(exc).__name__
+    return SolverError(f"a worker process died ({type(exc).__name__}: {text[:200]}); the "
+                       f"chunks finished are kept, rerun to resume")
 
 
 def _ready():
@@ -378,6 +382,14 @@ class _Pool:
             self.pool.submit(_ready)
 
     def run(self, chunks, sink):
+        from concurrent.futures.process import BrokenProcessPool
+
+        try:
+            self._run(chunks, sink)
+        except BrokenProcessPool as exc:     # from submit, once a worker has died
+            raise _worker_died(exc) from None
+
+    def _run(self, chunks, sink):
         from concurrent.futures import FIRST_COMPLETED, wait
 
         pending, queue = set(), iter(chunks)
