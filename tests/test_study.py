@@ -190,6 +190,20 @@ def test_out_folder_of_something_else_is_refused(small, tmp_path, capsys):
     assert sorted(p.name for p in out.iterdir()) == ["thesis.tex"]
 
 
+def test_one_run_at_a_time_per_folder(small, serial, tmp_path, capsys):
+    fcntl = pytest.importorskip("fcntl")
+    import shutil
+
+    out = tmp_path / "busy"
+    shutil.copytree(serial, out)
+    before = sorted(p.name for p in out.iterdir())
+    with open(out / ".lock", "a+") as handle:       # another run holds the folder
+        fcntl.flock(handle, fcntl.LOCK_EX)
+        assert main(["study", str(small), "--out", str(out), "--quiet"]) == 2
+    assert "is being written by another rodopt study run" in capsys.readouterr().err
+    assert sorted(p.name for p in out.iterdir()) == before
+
+
 # ---------------------------------------------------------------------------
 # the table
 

@@ -227,43 +227,67 @@ class Study:
             draw_study(self.spec, merged, self.sketches(), out / "plots")
         return result
 
-
     def _run(self, out, pool, scheduler, limit, force, progress, timeout):
         cases = self.cases(force=force)
         out = Path(out)
         _check_out(out, self.spec.name)
         client, own = (_connect(scheduler, timeout) if scheduler is not None else (None, False))
         try:
-            done = T.done_keys(out) if out.is_dir() else set()
-            chosen = cases if limit is None else cases[:limit]
-            todo = [c for c in chosen if c.key not in done]
             out.mkdir(parents=True, exist_ok=True)
-            (out / MARKER).write_text(f"{self.spec.name}\n", encoding="utf-8")
-            chunks = _chunks(todo, self.spec.chunk)
-            bar = _bar(progress and todo, len(chosen), len(chosen) - len(todo))
-            try:
-                def sink(rows):
-                    T.write_part(out, rows)
-                    if bar is not None:
-                        bar.update(len(rows))
-
-                if client is not None:
-                    _run_dask(client, chunks, sink)
-                elif pool is not None and len(chunks) > 1:
-                    pool.run(chunks, sink)
-                else:
-                    with _stop_at_case_boundaries():
-                        for chunk in chunks:
-                            sink(run_chunk(chunk)[0])
-            finally:
-                if bar is not None:
-                    bar.close()
-                # whatever finished is merged, also on an interruption
-                merged = T.consolidate(out, {c.key: c.index for c in cases})
+            with _exclusive(out):
+                (out / MARKER).write_text(f"{self.spec.name}\n", encoding="utf-8")
+                done = T.done_keys(out)
+                chosen = cases if limit is None else cases[:limit]
+                todo = [c for c in chosen if c.key not in done]
+                merged = self._execute(out, todo, len(chosen), cases, pool, client, progress)
         finally:
             if own:
                 client.close()
         return cases, chosen, todo, merged
+
+    def _execute(self, out, todo, chosen, cases, pool, client, progress):
+        chunks = _chunks(todo, self.spec.chunk)
+        bar = _bar(progress and todo, chosen, chosen - len(todo))
+        try:
+            def sink(rows):
+                T.write_part(out, rows)
+                if bar is not None:
+                    bar.update(len(rows))
+
+            if client is not None:
+                _run_dask(client, chunks, sink)
+            elif pool is not None and len(chunks) > 1:
+                pool.run(chunks, sink)
+            else:
+                with _stop_at_case_boundaries():
+                    for chunk in chunks:
+                        sink(run_chunk(chunk)[0])
+        finally:
+            if bar is not None:
+                bar.close()
+            # whatever finished is merged, also on an interruption
+            merged = T.consolidate(out, {c.key: c.index for c in cases})
+        return merged
+
+
+@contextlib.contextmanager
+def _exclusive(out):
+    """One run at a time per output folder (an advisory lock on ``DIR/.lock``)."""
+    try:
+        import fcntl
+    except ImportError:         # pragma: no cover - not POSIX: no lock
+        yield
+        return
+    with open(out / ".lock", "a+", encoding="utf-8") as handle:
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            raise StudyError(f"--out: {str(out)!r} is being written by another rodopt study "
+                             f"run; wait for it or choose another --out") from None
+        try:
+            yield
+        finally:
+            fcntl.flock(handle, fcntl.LOCK_UN)
 
 
 def run_study(study, out, **options):
