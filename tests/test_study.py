@@ -63,6 +63,8 @@ def _strokes(folder):
     zig = [(0.1 * i, (i % 2) * 1.0) for i in range(15)]
     (d / "zigzag.csv").write_text("\n".join(f"{x},{y}" for x, y in zig))
     (d / "broken.csv").write_text("1,2,3,4,5\nnot numbers\n")
+    (d / "hook.svg").write_text('<svg xmlns="http://www.w3.org/2000/svg" viewBox="0 0 40 40">'
+                                '<path id="hook" d="M 5 5 C 30 5 35 30 20 35"/></svg>')
     return d
 
 
@@ -226,7 +228,11 @@ def test_table_rows_errors_and_files(small, serial):
     assert {r["status"] for r in by["zigzag.csv"]} == {"error"}
     assert all("corner" in r["error"] for r in by["zigzag.csv"])
     ok = [r for r in rows if r["status"] == "ok"]
-    assert len(ok) == 4 * 9     # 8 strokes and the arc, every grid point
+    assert len(ok) == 4 * 10    # 8 strokes, the arc and the hook, every grid point
+    # the SVG (y down) is flipped: the hook starts at its top and ends 0.3 m lower
+    hook = next(s for s in study.sketches() if s.sketch == "hook.svg")
+    assert hook.points[0] == pytest.approx([0.05, -0.05]) and \
+        hook.points[-1] == pytest.approx([0.2, -0.35])
     for r in ok:
         assert r["n_arcs"] == 6 and r["error"] == ""
         assert r["time_case"] >= r["time_fit"] + r["time_statics"] > 0
