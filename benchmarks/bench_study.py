@@ -14,7 +14,7 @@ distinct points) times two stiffnesses (about 17,500 cases):
 * killed (SIGKILL) at about half, then run again: the cases already done are
   not redone and the final table equals the uninterrupted one.
 
-Run from the repository root (writes benchmarks/results_study.json)::
+Run from the repository root (adds the run to benchmarks/results_study.json)::
 
     python benchmarks/bench_study.py            # the whole study, about 5 minutes
     python benchmarks/bench_study.py --quick    # 3 fonts, to try the script
@@ -57,11 +57,13 @@ chunk = 64
 
 
 class Memory:
-    """RSS of this process and its children, sampled in a thread."""
+    """RSS of this process and its children, sampled in a thread; also the CPU time the
+    children used (last sample of each), to tell a slow run from a busy machine."""
 
     def __init__(self, period=0.2):
         self.period, self.samples, self._stop = period, [], threading.Event()
         self._thread = threading.Thread(target=self._run, daemon=True)
+        self.child_cpu = {}
 
     def _rss(self):
         me = psutil.Process()
@@ -69,6 +71,8 @@ class Memory:
         for child in me.children(recursive=True):
             try:
                 total += child.memory_info().rss
+                t = child.cpu_times()
+                self.child_cpu[child.pid] = t.user + t.system
             except psutil.Error:
                 pass
         return total
@@ -105,10 +109,12 @@ def values(table):
 
 
 def timed_run(path, out, jobs=1, scheduler=None):
+    cpu0 = time.process_time()
     with Memory() as mem:
         t0 = time.perf_counter()
         result = rodopt.study.run_study(path, out, jobs=jobs, scheduler=scheduler, plots=False)
         wall = time.perf_counter() - t0
+    cpu = time.process_time() - cpu0 + sum(mem.child_cpu.values())
     table = result.table
     fit = sum(table.column("time_fit").to_pylist()[i] or 0.0 for i in range(table.num_rows))
     statics = sum(v or 0.0 for v in table.column("time_statics").to_pylist())
@@ -121,6 +127,9 @@ def timed_run(path, out, jobs=1, scheduler=None):
         "overhead_fraction": round(1.0 - (fit + statics) / (wall * workers), 4),
         "in_case_overhead_fraction": round(1.0 - (fit + statics) / case, 4),
         "memory": mem.summary(), "counts": result.counts,
+        # CPU seconds of the run (this process and its workers, sampled) per wall second:
+        # 1 worker alone on a core is ~1, 2 workers with two free cores ~2
+        "cpu_s": round(cpu, 1), "cores_used": round(cpu / wall, 2),
     }, table
 
 
@@ -151,12 +160,13 @@ def main():
     parser.add_argument("--quick", action="store_true", help="3 fonts only")
     parser.add_argument("--skip-dask", action="store_true")
     parser.add_argument("--skip-kill", action="store_true")
+    parser.add_argument("--note", default="", help="stored with the run (e.g. the load)")
     parser.add_argument("--json", default=str(ROOT / "benchmarks" / "results_study.json"))
     args = parser.parse_args()
     fonts = '["futural", "timesr", "scriptc"]' if args.quick else '"*"'
     report = {"date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
               "machine": f"{os.cpu_count()} cores", "load_before": os.getloadavg(),
-              "rodopt": rodopt.__version__}
+              "rodopt": rodopt.__version__, "note": args.note}
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         path = tmp / "study.toml"
@@ -175,10 +185,10 @@ def main():
             from distributed import LocalCluster
 
             # Dask's statistical profiler samples every worker thread each 10 ms: with
-            # cases of a few ms of Python it costs 1.5 to 1.9 times the case time
+            # cases of a few ms of Python it makes them about 1.5 times slower
             with dask_config.config.set({"distributed.worker.profile.enabled": False}), \
                     LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                 dashboard_address=None) as cluster:
+                                 dashboard_address=":0") as cluster:
                 dask, table3 = timed_run(path, tmp / "dask", scheduler=cluster.scheduler_address)
             dask["equal_to_serial"] = values(table3) == reference
             report["dask_2"] = dask
@@ -187,8 +197,12 @@ def main():
             report["kill_resume"] = kill_and_resume(path, tmp / "killed", reference)
             print("kill and resume:", json.dumps(report["kill_resume"]), flush=True)
     report["load_after"] = os.getloadavg()
-    Path(args.json).write_text(json.dumps(report, indent=1) + "\n")
-    print(f"written {args.json}")
+    # every run is kept: on a shared machine one run alone says little
+    path = Path(args.json)
+    runs = json.loads(path.read_text()) if path.is_file() else []
+    runs.append(report)
+    path.write_text(json.dumps(runs, indent=1) + "\n")
+    print(f"added to {args.json}")
 
 
 if __name__ == "__main__":

@@ -63,6 +63,8 @@ def _strokes(folder):
     zig = [(0.1 * i, (i % 2) * 1.0) for i in range(15)]
     (d / "zigzag.csv").write_text("\n".join(f"{x},{y}" for x, y in zig))
     (d / "broken.csv").write_text("1,2,3,4,5\nnot numbers\n")
+    (d / "hook.svg").write_text('<svg xmlns="http://www.w3.org/2000/svg" viewBox="0 0 40 40">'
+                                '<path id="hook" d="M 5 5 C 30 5 35 30 20 35"/></svg>')
     return d
 
 
@@ -190,6 +192,20 @@ def test_out_folder_of_something_else_is_refused(small, tmp_path, capsys):
     assert sorted(p.name for p in out.iterdir()) == ["thesis.tex"]
 
 
+def test_one_run_at_a_time_per_folder(small, serial, tmp_path, capsys):
+    fcntl = pytest.importorskip("fcntl")
+    import shutil
+
+    out = tmp_path / "busy"
+    shutil.copytree(serial, out)
+    before = sorted(p.name for p in out.iterdir())
+    with open(out / ".lock", "a+") as handle:       # another run holds the folder
+        fcntl.flock(handle, fcntl.LOCK_EX)
+        assert main(["study", str(small), "--out", str(out), "--quiet"]) == 2
+    assert "is being written by another rodopt study run" in capsys.readouterr().err
+    assert sorted(p.name for p in out.iterdir()) == before
+
+
 # ---------------------------------------------------------------------------
 # the table
 
@@ -212,7 +228,11 @@ def test_table_rows_errors_and_files(small, serial):
     assert {r["status"] for r in by["zigzag.csv"]} == {"error"}
     assert all("corner" in r["error"] for r in by["zigzag.csv"])
     ok = [r for r in rows if r["status"] == "ok"]
-    assert len(ok) == 4 * 9     # 8 strokes and the arc, every grid point
+    assert len(ok) == 4 * 10    # 8 strokes, the arc and the hook, every grid point
+    # the SVG (y down) is flipped: the hook starts at its top and ends 0.3 m lower
+    hook = next(s for s in study.sketches() if s.sketch == "hook.svg")
+    assert hook.points[0] == pytest.approx([0.05, -0.05]) and \
+        hook.points[-1] == pytest.approx([0.2, -0.35])
     for r in ok:
         assert r["n_arcs"] == 6 and r["error"] == ""
         assert r["time_case"] >= r["time_fit"] + r["time_statics"] > 0
@@ -249,7 +269,7 @@ def test_process_pool_and_dask_give_the_same_table(small, serial, tmp_path):
     assert main(["study", str(small), "--out", str(pooled), "--jobs", "2", "--quiet"]) == 0
     assert _values(pq.read_table(pooled / "table.parquet")) == reference
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                  dashboard_address=None) as cluster:
+                                  dashboard_address=":0") as cluster:
         out = tmp_path / "dask"
         assert main(["study", str(small), "--out", str(out), "--scheduler",
                      cluster.scheduler_address, "--quiet"]) == 0
@@ -297,11 +317,21 @@ def kill_study(tmp_path_factory):
     return path, _values(reference.table)
 
 
-def _start(path, out):
+def _start(path, out, jobs=1):
     env = dict(os.environ, PYTHONUNBUFFERED="1")
     return subprocess.Popen([sys.executable, "-m", "rodopt", "study", str(path), "--out",
-                             str(out), "--quiet", "--no-plots"], env=env,
+                             str(out), "--quiet", "--no-plots", "--jobs", str(jobs)], env=env,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def _gone(processes, limit=10.0):
+    """Whether every process has exited within ``limit`` seconds."""
+    deadline = time.monotonic() + limit
+    while time.monotonic() < deadline:
+        if not any(p.is_running() and p.status() != "zombie" for p in processes):
+            return True
+        time.sleep(0.1)
+    return False
 
 
 def _wait_for_parts(proc, out, count, limit=120.0):
@@ -315,14 +345,19 @@ def _wait_for_parts(proc, out, count, limit=120.0):
     raise AssertionError("no part files appeared")
 
 
-@pytest.mark.parametrize("how", ["SIGKILL", "SIGINT"])
-def test_killed_midway_then_rerun_equals_uninterrupted(kill_study, tmp_path, how):
+@pytest.mark.parametrize("how, jobs", [("SIGKILL", 1), ("SIGKILL", 2), ("SIGINT", 1),
+                                       ("SIGINT", 2)])
+def test_killed_midway_then_rerun_equals_uninterrupted(kill_study, tmp_path, how, jobs):
+    psutil = pytest.importorskip("psutil")
     path, reference = kill_study
     out = tmp_path / "out"
-    proc = _start(path, out)
+    proc = _start(path, out, jobs)
     _wait_for_parts(proc, out, 4)
+    children = psutil.Process(proc.pid).children(recursive=True)
+    assert len(children) >= jobs - 1
     proc.send_signal(getattr(signal, how))
     _, err = proc.communicate(timeout=60)
+    assert _gone(children), "worker processes outlived the run"
     if how == "SIGKILL":
         assert proc.returncode == -signal.SIGKILL
         assert not (out / "table.parquet").exists()     # killed before the end
@@ -334,6 +369,28 @@ def test_killed_midway_then_rerun_equals_uninterrupted(kill_study, tmp_path, how
     again = rodopt.study.run_study(path, out, plots=False)
     assert again.reused == done and again.ran == len(reference) - done
     assert _values(again.table) == reference
+
+
+def test_a_worker_that_dies_ends_the_run_with_one_line_and_the_rerun_resumes(kill_study,
+                                                                            tmp_path):
+    psutil = pytest.importorskip("psutil")
+    path, reference = kill_study
+    out = tmp_path / "out"
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    proc = subprocess.Popen([sys.executable, "-m", "rodopt", "study", str(path), "--out",
+                             str(out), "--quiet", "--no-plots", "--jobs", "2"], env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    _wait_for_parts(proc, out, 2)
+    workers = [p for p in psutil.Process(proc.pid).children(recursive=True)
+               if "resource_tracker" not in " ".join(p.cmdline())]
+    assert workers
+    workers[0].kill()
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 3, err
+    lines = [ln for ln in err.splitlines() if ln.strip()]
+    assert len(lines) == 1 and lines[0].startswith("rodopt: error: a worker process died ("), err
+    again = rodopt.study.run_study(path, out, plots=False)
+    assert again.reused > 0 and _values(again.table) == reference
 
 
 # ---------------------------------------------------------------------------
@@ -356,13 +413,25 @@ def test_hershey_source_loads_the_real_strokes():
             total += 1
             distinct = [p for i, p in enumerate(stroke) if i == 0 or p != stroke[i - 1]]
             kept += len(distinct) >= 3
-    assert total == 188 and len(sketches) == kept and study._skipped == total - kept
+    assert total == 188 and len(sketches) == kept and study.skipped_strokes == total - kept
     # the dot of '!' (digitised y down, from y 7 to 9 under the bar): y up, metres
     dot = next(s for s in sketches if s.glyph == "!")
     raw = reader.all_glyphs["!"].strokes[1]
     np.testing.assert_array_equal(dot.points, [[0.01 * x, -0.01 * y] for x, y in raw])
     assert dot.sketch == "futural/33/1" and dot.source == "hershey:futural"
     assert {s.source for s in sketches} == {"hershey:futural"}
+
+
+def test_source_strings_and_the_default_hershey_scale(tmp_path):
+    body = 'source = ["hershey:futural", "hershey:timesr"]\n[grid]\nEI = 1e-4\nrhoS = 0.01\n' \
+           'segments = 4\n'
+    study = Study.load(_write(tmp_path, body))
+    assert [(s.kind, s.items, s.scale) for s in study.spec.sources] == \
+        [("hershey", ("futural",), 0.005), ("hershey", ("timesr",), 0.005)]
+    assert {s.source for s in study.sketches()} == {"hershey:futural", "hershey:timesr"}
+    every = Study.load(_write(tmp_path, body.replace('"hershey:futural", "hershey:timesr"',
+                                                     '"hershey:*"')))
+    assert len(every.spec.sources[0].items) == 32
 
 
 def test_scene_source_takes_the_scene_settings_as_defaults(tmp_path):
@@ -377,6 +446,28 @@ def test_scene_source_takes_the_scene_settings_as_defaults(tmp_path):
     assert [c.inputs["sketch"] for c in cases] == ["tail", "tail", "straight", "straight"]
     assert first["EI"] == tail.material.EI and first["segments"] == tail.fit.segments
     assert [c.inputs["rhoS"] for c in cases[:2]] == [0.001, 0.002]
+
+
+def test_every_shipped_scene_as_a_source(tmp_path):
+    """Scenes with their own settings (bounds, softest, given tangents): every case ok, and
+    EI_c of a scene equals that of ``rodopt solve`` on it (the same pipeline)."""
+    scenes = sorted((ROOT / "models").glob("*.toml"))
+    body = "source = [" + ", ".join(f'"{p}"' for p in scenes) + ']\n[grid]\ng = 9.81\n'
+    result = rodopt.study.run_study(_write(tmp_path, body), tmp_path / "out")
+    rows = {r["sketch"]: r for r in result.table.to_pylist()}
+    assert result.counts == {"ok": len(scenes)}, {k: r["error"] for k, r in rows.items()}
+    tail = rodopt.solve_scene(ROOT / "models" / "tail.toml").result
+    assert rows["tail"]["critical_stiffness"] == pytest.approx(tail["critical_stiffness"],
+                                                               rel=1e-12)
+    assert rows["cantilever"]["segments"] == rows["cantilever"]["points"] - 1
+    arch = rodopt.solve_scene(ROOT / "models" / "shaky-arch.toml").result   # [fit].smoothing
+    assert rows["shaky-arch"]["smoothing"] == 0.02
+    assert rows["shaky-arch"]["critical_stiffness"] == pytest.approx(
+        arch["critical_stiffness"], rel=1e-12)
+    assert rows["shaky-arch"]["fit_rms"] == pytest.approx(arch["fit"]["rms_error"], rel=1e-12)
+    assert rows["stem-softest"]["stiffness"] == "softest"
+    assert rows["stem-softest"]["EI_used"] == pytest.approx(
+        1.01 * rows["stem-softest"]["critical_stiffness"], rel=1e-6)
 
 
 def test_shipped_studies_are_valid():
@@ -428,6 +519,17 @@ def test_docs_python_blocks_run(tmp_path, monkeypatch, capsys):
     assert out[0] == "4 160" and out[1].startswith("20 {'ok': 20}") and out[-1] == "20"
 
 
+def test_docs_study_file_example_is_valid(tmp_path):
+    text = (ROOT / "docs" / "studies.md").read_text()
+    blocks = re.findall(r"```toml\n(.*?)```", text, flags=re.S)
+    assert len(blocks) == 1
+    tomllib = pytest.importorskip("tomllib")
+    spec = parse_study(tomllib.loads(blocks[0]), str(tmp_path / "example.toml"))
+    assert grid_size(spec) == 4 and spec.gallery == 4 and spec.chunk == 64
+    quick = load_study(STUDIES / "quick.toml")
+    assert (spec.grid, spec.sources, spec.plots) == (quick.grid, quick.sources, quick.plots)
+
+
 def test_docs_commands_run(tmp_path, monkeypatch):
     """Every ``rodopt study`` line of docs/studies.md, on its first 30 cases (those without
     --limit), into a fresh folder; a --scheduler line gets a LocalCluster's address."""
@@ -444,7 +546,7 @@ def test_docs_commands_run(tmp_path, monkeypatch):
                 args += ["--limit", "30"]
             if "--scheduler" in args:
                 cluster = distributed.LocalCluster(n_workers=1, threads_per_worker=1,
-                                                   dashboard_address=None)
+                                                   dashboard_address=":0")
                 args[args.index("--scheduler") + 1] = cluster.scheduler_address
             args += ["--quiet"]
             assert main(args) == 0, line

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from .._version import __version__
-from ..errors import StudyError
+from ..errors import SolverError, StudyError
 from . import table as T
 from .case import case_inputs, case_key, reset_stop, run_chunk, stop_between_cases
 from .spec import MAX_CASES, expand_grid, grid_size, load_study
@@ -108,6 +108,12 @@ class Study:
     def load(cls, path):
         """The study of a file (see ``docs/studies.md``)."""
         return cls(load_study(path))
+
+    @property
+    def skipped_strokes(self):
+        """Strokes the sources left out (fewer than ``min_points`` distinct points)."""
+        self.sketches()
+        return self._skipped
 
     @property
     def size(self):
@@ -221,43 +227,67 @@ class Study:
             draw_study(self.spec, merged, self.sketches(), out / "plots")
         return result
 
-
     def _run(self, out, pool, scheduler, limit, force, progress, timeout):
         cases = self.cases(force=force)
         out = Path(out)
         _check_out(out, self.spec.name)
         client, own = (_connect(scheduler, timeout) if scheduler is not None else (None, False))
         try:
-            done = T.done_keys(out) if out.is_dir() else set()
-            chosen = cases if limit is None else cases[:limit]
-            todo = [c for c in chosen if c.key not in done]
             out.mkdir(parents=True, exist_ok=True)
-            (out / MARKER).write_text(f"{self.spec.name}\n", encoding="utf-8")
-            chunks = _chunks(todo, self.spec.chunk)
-            bar = _bar(progress and todo, len(chosen), len(chosen) - len(todo))
-            try:
-                def sink(rows):
-                    T.write_part(out, rows)
-                    if bar is not None:
-                        bar.update(len(rows))
-
-                if client is not None:
-                    _run_dask(client, chunks, sink)
-                elif pool is not None and len(chunks) > 1:
-                    pool.run(chunks, sink)
-                else:
-                    with _stop_at_case_boundaries():
-                        for chunk in chunks:
-                            sink(run_chunk(chunk)[0])
-            finally:
-                if bar is not None:
-                    bar.close()
-                # whatever finished is merged, also on an interruption
-                merged = T.consolidate(out, {c.key: c.index for c in cases})
+            with _exclusive(out):
+                (out / MARKER).write_text(f"{self.spec.name}\n", encoding="utf-8")
+                done = T.done_keys(out)
+                chosen = cases if limit is None else cases[:limit]
+                todo = [c for c in chosen if c.key not in done]
+                merged = self._execute(out, todo, len(chosen), cases, pool, client, progress)
         finally:
             if own:
                 client.close()
         return cases, chosen, todo, merged
+
+    def _execute(self, out, todo, chosen, cases, pool, client, progress):
+        chunks = _chunks(todo, self.spec.chunk)
+        bar = _bar(progress and todo, chosen, chosen - len(todo))
+        try:
+            def sink(rows):
+                T.write_part(out, rows)
+                if bar is not None:
+                    bar.update(len(rows))
+
+            if client is not None:
+                _run_dask(client, chunks, sink)
+            elif pool is not None and len(chunks) > 1:
+                pool.run(chunks, sink)
+            else:
+                with _stop_at_case_boundaries():
+                    for chunk in chunks:
+                        sink(run_chunk(chunk)[0])
+        finally:
+            if bar is not None:
+                bar.close()
+            # whatever finished is merged, also on an interruption
+            merged = T.consolidate(out, {c.key: c.index for c in cases})
+        return merged
+
+
+@contextlib.contextmanager
+def _exclusive(out):
+    """One run at a time per output folder (an advisory lock on ``DIR/.lock``)."""
+    try:
+        import fcntl
+    except ImportError:         # pragma: no cover - not POSIX: no lock
+        yield
+        return
+    with open(out / ".lock", "a+", encoding="utf-8") as handle:
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            raise StudyError(f"--out: {str(out)!r} is being written by another rodopt study "
+                             f"run; wait for it or choose another --out") from None
+        try:
+            yield
+        finally:
+            fcntl.flock(handle, fcntl.LOCK_UN)
 
 
 def run_study(study, out, **options):
@@ -322,11 +352,38 @@ def _stop_at_case_boundaries():
         reset_stop()
 
 
+def _watch_parent(parent):
+    """A pool worker outlives a parent killed by SIGKILL (its queues stay open): exit then."""
+    while True:
+        time.sleep(0.5)
+        if os.getppid() != parent:
+            os._exit(1)
+
+
 def _init_worker():
-    """Pool worker: Ctrl-C is the parent's to handle; the solver modules loaded once."""
+    """Pool worker: Ctrl-C is the parent's to handle; it exits when the parent is gone;
+    the solver modules loaded once."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    threading.Thread(target=_watch_parent, args=(os.getppid(),), daemon=True).start()
     from ..fit import arcs  # noqa: F401
     from ..statics import inverse  # noqa: F401
+
+
+def _result(future):
+    """A chunk's rows; a worker that died (killed, out of memory, a crash in compiled
+    code) ends the run with one line, the chunks already finished kept."""
+    try:
+        return future.result()[0]
+    except KeyboardInterrupt:
+        raise
+    except Exception as exc:  # noqa: BLE001 - BrokenProcessPool, distributed.KilledWorker
+        raise _worker_died(exc) from None
+
+
+def _worker_died(exc):
+    text = " ".join(str(exc).split()) or type(exc).__name__
+    return SolverError(f"a worker process died ({type(exc).__name__}: {text[:200]}); the "
+                       f"chunks finished are kept, rerun to resume")
 
 
 def _ready():
@@ -349,6 +406,14 @@ class _Pool:
             self.pool.submit(_ready)
 
     def run(self, chunks, sink):
+        from concurrent.futures.process import BrokenProcessPool
+
+        try:
+            self._run(chunks, sink)
+        except BrokenProcessPool as exc:     # from submit, once a worker has died
+            raise _worker_died(exc) from None
+
+    def _run(self, chunks, sink):
         from concurrent.futures import FIRST_COMPLETED, wait
 
         pending, queue = set(), iter(chunks)
@@ -359,7 +424,7 @@ class _Pool:
         while pending:
             finished, pending = wait(pending, return_when=FIRST_COMPLETED)
             for future in finished:
-                sink(future.result()[0])
+                sink(_result(future))
                 nxt = next(queue, None)
                 if nxt is not None:
                     pending.add(self.pool.submit(run_chunk, nxt))
@@ -412,7 +477,7 @@ def _run_dask(client, chunks, sink):
     try:
         for future in flow:
             live.discard(future)
-            sink(future.result()[0])
+            sink(_result(future))
             nxt = next(queue, None)
             if nxt is not None:
                 nxt = client.submit(run_chunk, nxt, pure=False)

@@ -17,6 +17,7 @@ from pathlib import Path
 from .. import _validate as V
 from ..errors import SceneError, StudyError
 from ..fit.arcs import MAX_SEGMENTS
+from ..fit.arcs import METHODS as FIT_METHODS
 from ..io.toml_table import Table
 from ..statics.problem import METHODS as STATICS_METHODS
 
@@ -26,15 +27,19 @@ else:  # pragma: no cover - exercised only on Python 3.10
     import tomli as tomllib
 
 __all__ = ["SourceSpec", "StudySpec", "parse_study", "load_study", "grid_size", "expand_grid",
-           "GRID_KEYS", "MAX_CASES", "SOURCE_KINDS"]
+           "GRID_KEYS", "MAX_CASES", "SOURCE_KINDS", "HERSHEY_SCALE"]
 
+#: Metres per Hershey font unit unless a source says otherwise: from the cap line to the
+#: base line (21 units) a capital letter is 0.105 m tall.
+HERSHEY_SCALE = 0.005
 #: A study of more cases than this needs ``force=True`` (``--force``).
 MAX_CASES = 1_000_000
 #: Source kinds: the key that names them in a ``[[source]]`` table.
 SOURCE_KINDS = ("hershey", "scenes", "folder")
 #: Grid parameters, in the order they vary (the last fastest).
 GRID_KEYS = ("EI", "young", "radius", "density", "rhoS", "g", "segments", "tolerance",
-             "corners", "rest_curvature_bounds", "curvature_bounds", "method", "stability", "stiffness",
+             "corners", "smoothing", "corner_angle", "max_curvature", "min_length",
+             "fit_method", "rest_curvature_bounds", "curvature_bounds", "method", "stability", "stiffness",
              "stability_margin")
 _SECTION = ("young", "radius", "density")
 _STABILITY = ("check", "enforce", "any")
@@ -144,6 +149,11 @@ _PARSERS = {
     "segments": lambda t, k: t.integer(k, minimum=1, maximum=MAX_SEGMENTS),
     "tolerance": lambda t, k: t.real(k, positive=True),
     "corners": lambda t, k: t.string(k, options=("split", "round")),
+    "smoothing": lambda t, k: t.real(k, positive=True),
+    "corner_angle": lambda t, k: t.real(k, positive=True, maximum=180.0, unit=" (degrees)"),
+    "max_curvature": lambda t, k: t.real(k, positive=True),
+    "min_length": lambda t, k: t.real(k, positive=True),
+    "fit_method": lambda t, k: t.string(k, options=FIT_METHODS),
     "rest_curvature_bounds": _bounds,
     "curvature_bounds": _bounds,
     "method": lambda t, k: t.string(k, options=STATICS_METHODS),
@@ -209,9 +219,7 @@ def _source_table(source, i, data, base):
         if not fonts:
             raise t.expected("hershey", "a font name, a list of them or \"*\"", [])
         fonts = hershey_fonts() if "*" in fonts else fonts
-        if "scale" not in data:
-            raise t.error("scale", "missing (metres per Hershey unit, e.g. 0.005: a capital "
-                                   "letter 0.1 m tall)")
+        common["scale"] = t.real("scale", HERSHEY_SCALE, positive=True)
         return SourceSpec("hershey", tuple(fonts), **common)
     if kind == "scenes":
         names = data["scenes"]
@@ -235,13 +243,12 @@ def _source_table(source, i, data, base):
 
 
 def _shorthand(source, i, text, base):
-    """``"hershey:FONT"``, ``"hershey:*"``, ``"scene.toml"`` or ``"folder/"``."""
+    """``"hershey:FONT"``, ``"hershey:*"`` (scale :data:`HERSHEY_SCALE`), ``"scene.toml"``
+    or ``"folder/"``."""
     if not isinstance(text, str):
         return _source_table(source, i, text, base)
     if text.startswith("hershey:"):
-        raise StudyError(f"{source}: [source.{i}]: expected a table for Hershey fonts (they "
-                         f"need a scale), e.g. {{ hershey = \"{text[8:]}\", scale = 0.005 }}, "
-                         f"got {text!r}")
+        return _source_table(source, i, {"hershey": text[len("hershey:"):]}, base)
     if text.endswith(".toml"):
         return _source_table(source, i, {"scenes": text}, base)
     if (base / text).is_dir():
