@@ -72,8 +72,10 @@ def arc_distance(q, start, theta, phi, length, end=None, cos_sin=None):
     psi = np.arctan2(k * x, 1.0 - k * y)
     two_pi = 2.0 * np.pi
     side = np.where(phi >= 0, np.mod(psi, two_pi), -np.mod(-psi, two_pi))
-    straight = phi == 0
-    with np.errstate(divide="ignore", invalid="ignore"):
+    # below |phi| = 1e-12 the arc is straight to 1e-12 of its length, and side / phi
+    # would overflow for subnormal phi (found by the fuzz test)
+    straight = np.abs(phi) < 1e-12
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         u = np.where(straight, x / length, side / np.where(straight, 1.0, phi))
     on = (u >= 0.0) & (u <= 1.0)
     radial = np.abs(k * (x * x + y * y) - 2.0 * y) / (np.sqrt((k * x) ** 2 + (k * y - 1.0) ** 2) + 1.0)
