@@ -7,7 +7,7 @@ import numpy as np
 
 from .. import _validate as V
 from ..errors import InputError, SolverError
-from ..geometry import ArcSpline
+from ..geometry import ArcSpline, chords
 from ..material import check_material
 from ..energy import hessian_angles, potential_angles
 from ..tridiagonal import to_dense
@@ -28,6 +28,10 @@ MAX_STEPS = 2_000_000
 _MAX_SPLITS = 8
 # Newton on the step residual: iterations, and the step (rad) that ends it.
 _NEWTON_ITER, _NEWTON_TOL = 40, 1e-13
+# A step (still clamp) may gain at most this fraction of its kinetic energy
+# beyond the tip force's work; more is the midpoint rule's nonlinear
+# instability, and the step is split.
+_ENERGY_GUARD = 1e-3
 # omega_1^2 of the clamped-free beam (1.8751^4 EI / rhoS L^4) and of the
 # hanging heavy chain ((j_01 / 2)^2 g / L).
 _BEAM, _CHAIN = 1.8751040687119611 ** 4, (2.404825557695773 / 2.0) ** 2
@@ -253,7 +257,7 @@ def simulate(rod, rest_curvatures=None, material=None, *, theta0=0.0, origin=(0.
     qs = np.empty((steps + 1, n))
     ps = np.empty((steps + 1, n))
     qs[0], ps[0] = q, p
-    counts = {"substeps": 0, "newton": 0}
+    counts = {"substeps": 0, "newton": 0, "energy_splits": 0}
     next_report = 0.02
 
     def newton(q0, p0, guess, t0, dt_):
@@ -276,26 +280,51 @@ def simulate(rod, rest_curvatures=None, material=None, *, theta0=0.0, origin=(0.
                 return q1, _vec(residual(q1, q0, p0, P, scheme)[1])
         return None
 
-    def advance(q0, p0, guess, t0, dt_, depth):
+    guarded = base_motion is None
+    scale = material.q * L * L + material.EI / L
+
+    def energy_of(q_, p_):
+        """Energy and tip of a state with a still clamp (the midpoint rule's guard)."""
+        angles = np.r_[theta0, q_]
+        v = np.linalg.solve(reduced_mass(lengths, angles, material.rhoS), p_)
+        T = 0.5 * float(v @ p_)
+        V = potential_angles(lengths, angles, k0, material.EI, material.q)
+        return T, T + V, np.sum(chords(lengths, angles), axis=0)
+
+    def advance(state, guess, t0, dt_, depth):
+        q0, p0, T0, E0, tip0 = state
         out = newton(q0, p0, guess, t0, dt_)
+        reason = "Newton did not converge"
         if out is not None:
-            return out
+            if not guarded:
+                return out + (None, None, None)
+            T1, E1, tip1 = energy_of(*out)
+            f = force if t0 + 0.5 * dt_ < until else np.zeros(2)
+            # with no clamp motion the energy can only grow by the tip force's work: the
+            # midpoint rule's nonlinear instability (violent motion, omega h large) shows
+            # as energy from nowhere, so such a step is split
+            gain = E1 - E0 - float(f @ (tip1 - tip0))
+            if gain <= _ENERGY_GUARD * (T0 + T1) + 1e-12 * scale:
+                return out + (T1, E1, tip1)
+            reason = f"the step gained energy ({gain:.3g} J from nowhere)"
+            counts["energy_splits"] += 1
         if depth >= _MAX_SPLITS:
             raise SolverError(
-                f"simulate: Newton did not converge in the step at t = {t0:.6g} s even with "
-                f"dt = {dt_:.3g} s (split {depth} times): the motion is too violent for the "
-                f"time step; reduce dt (now {h:.3g} s) or add damping")
+                f"simulate: {reason} in the step at t = {t0:.6g} s even with dt = {dt_:.3g} s "
+                f"(split {depth} times): the motion is too violent for the time step; "
+                f"reduce dt (now {h:.3g} s) or add damping")
         counts["substeps"] += 1
         half = 0.5 * dt_
-        qm, pm = advance(q0, p0, q0, t0, half, depth + 1)
-        return advance(qm, pm, 2.0 * qm - q0, t0 + half, half, depth + 1)
+        mid = advance(state, q0, t0, half, depth + 1)
+        return advance(mid, 2.0 * mid[0] - q0, t0 + half, half, depth + 1)
 
     solve = time.perf_counter()
     q_prev = q.copy()
+    state = (q, p) + (energy_of(q, p) if guarded else (None, None, None))
     for k in range(steps):
         guess = 2.0 * q - q_prev if k else q.copy()
-        q_new, p = advance(q, p, guess, k * h, h, 0)
-        q_prev, q = q, q_new
+        state = advance(state, guess, k * h, h, 0)
+        q_prev, q, p = q, state[0], state[1]
         qs[k + 1], ps[k + 1] = q, p
         if progress is not None and (k + 1) / steps >= next_report:
             progress((k + 1) / steps, (k + 1) * h)
@@ -311,7 +340,8 @@ def simulate(rod, rest_curvatures=None, material=None, *, theta0=0.0, origin=(0.
     stats = {"method": "dynamics", "solver": "midpoint-variational", "status": "completed",
              "success": True, "iterations": steps, "build_time": build, "solve_time": solve,
              "wall_time": time.perf_counter() - tic, "frames_time": frames, "dt": h,
-             "substeps": counts["substeps"], "newton_iterations": counts["newton"],
+             "substeps": counts["substeps"], "energy_splits": counts["energy_splits"],
+             "newton_iterations": counts["newton"],
              "damping_rate": c, "reference_period": period, "integrator": integrator}
     return Trajectory(t=t, angles=angles, rates=rates_out, origin=clamps[:, :2], lengths=lengths,
                       rest_curvatures=k0, material=material, kinetic=kinetic,
