@@ -270,14 +270,15 @@ def simulate(rod, rest_curvatures=None, material=None, *, theta0=0.0, origin=(0.
             if it in (0, _NEWTON_ITER // 3):
                 J = _newton_matrix(lengths, P[2 * n + 3:2 * n + 6], (1 - gamma) * q0 + gamma * q1,
                                    material, c, dt_, gamma, A)
-            R, _ = residual(q1, q0, p0, P, scheme)
+            R, p1 = residual(q1, q0, p0, P, scheme)
             dq = np.linalg.solve(J, _vec(R))
             if not np.all(np.isfinite(dq)):
                 return None
             q1 += dq
             counts["newton"] += 1
             if np.max(np.abs(dq)) <= _NEWTON_TOL * (1.0 + np.max(np.abs(q1))):
-                return q1, _vec(residual(q1, q0, p0, P, scheme)[1])
+                # p1 of the last iterate: off by dp1/dq1 dq, below rounding of p1
+                return q1, _vec(p1)
         return None
 
     guarded = base_motion is None
@@ -289,23 +290,23 @@ def simulate(rod, rest_curvatures=None, material=None, *, theta0=0.0, origin=(0.
         v = np.linalg.solve(reduced_mass(lengths, angles, material.rhoS), p_)
         T = 0.5 * float(v @ p_)
         V = potential_angles(lengths, angles, k0, material.EI, material.q)
-        return T, T + V, np.sum(chords(lengths, angles), axis=0)
+        return T, T + V, np.sum(chords(lengths, angles), axis=0), v
 
     def advance(state, guess, t0, dt_, depth):
-        q0, p0, T0, E0, tip0 = state
+        q0, p0, T0, E0, tip0, _ = state
         out = newton(q0, p0, guess, t0, dt_)
         reason = "Newton did not converge"
         if out is not None:
             if not guarded:
-                return out + (None, None, None)
-            T1, E1, tip1 = energy_of(*out)
+                return out + (None, None, None, None)
+            T1, E1, tip1, v1 = energy_of(*out)
             f = force if t0 + 0.5 * dt_ < until else np.zeros(2)
             # with no clamp motion the energy can only grow by the tip force's work: the
             # midpoint rule's nonlinear instability (violent motion, omega h large) shows
             # as energy from nowhere, so such a step is split
             gain = E1 - E0 - float(f @ (tip1 - tip0))
             if gain <= _ENERGY_GUARD * (T0 + T1) + 1e-12 * scale:
-                return out + (T1, E1, tip1)
+                return out + (T1, E1, tip1, v1)
             reason = f"the step gained energy ({gain:.3g} J from nowhere)"
             counts["energy_splits"] += 1
         if depth >= _MAX_SPLITS:
@@ -319,13 +320,18 @@ def simulate(rod, rest_curvatures=None, material=None, *, theta0=0.0, origin=(0.
         return advance(mid, 2.0 * mid[0] - q0, t0 + half, half, depth + 1)
 
     solve = time.perf_counter()
-    q_prev = q.copy()
-    state = (q, p) + (energy_of(q, p) if guarded else (None, None, None))
+    q_prev = q_prev2 = q.copy()
+    state = (q, p) + (energy_of(q, p) if guarded else (None, None, None, None))
+    # with a still clamp the guard's energies are the frames' (same formulas)
+    kept = [state] if guarded else None
     for k in range(steps):
-        guess = 2.0 * q - q_prev if k else q.copy()
+        # quadratic extrapolation of the last three steps (linear on the second)
+        guess = (3.0 * (q - q_prev) + q_prev2 if k > 1 else 2.0 * q - q_prev if k else q.copy())
         state = advance(state, guess, k * h, h, 0)
-        q_prev, q, p = q, state[0], state[1]
+        q_prev2, q_prev, q, p = q_prev, q, state[0], state[1]
         qs[k + 1], ps[k + 1] = q, p
+        if guarded:
+            kept.append(state)
         if progress is not None and (k + 1) / steps >= next_report:
             progress((k + 1) / steps, (k + 1) * h)
             next_report += 0.02
@@ -334,7 +340,12 @@ def simulate(rod, rest_curvatures=None, material=None, *, theta0=0.0, origin=(0.
     frames = time.perf_counter()
     t = h * np.arange(steps + 1)
     clamps = np.array([clamp(tk) for tk in t])
-    rates_out, kinetic, potential = _frames(qs, ps, t, clamps, h, lengths, k0, material, mom)
+    if guarded:
+        rates_out = np.column_stack((np.zeros(steps + 1), [st[5] for st in kept]))
+        kinetic = np.array([st[2] for st in kept])
+        potential = np.array([st[3] - st[2] for st in kept])
+    else:
+        rates_out, kinetic, potential = _frames(qs, ps, t, clamps, h, lengths, k0, material, mom)
     frames = time.perf_counter() - frames
     angles = np.column_stack((clamps[:, 2], qs))
     stats = {"method": "dynamics", "solver": "midpoint-variational", "status": "completed",
