@@ -1,5 +1,6 @@
 """``simulate``: the rod held, pulled, shaken or released, in time."""
 
+import functools
 import math
 import time
 
@@ -234,6 +235,7 @@ def simulate(rod, rest_curvatures=None, material=None, *, theta0=0.0, origin=(0.
 
     build = time.perf_counter()
     residual = step_residual(n)
+    spd_inverse, spd_solve = _symmetric_solvers(n)
     scheme = SCHEMES[integrator]
     mom = momentum(n)
     _local_mass(n)
@@ -268,10 +270,13 @@ def simulate(rod, rest_curvatures=None, material=None, *, theta0=0.0, origin=(0.
         gamma, A, _ = scheme
         for it in range(_NEWTON_ITER):
             if it in (0, _NEWTON_ITER // 3):
-                J = _newton_matrix(lengths, P[2 * n + 3:2 * n + 6], (1 - gamma) * q0 + gamma * q1,
-                                   material, c, dt_, gamma, A)
+                # one inverse a step, then products: one LAPACK call instead of one an
+                # iteration (small threaded solves are slow on a busy machine)
+                J_inv = _dense(spd_inverse(_newton_matrix(
+                    lengths, P[2 * n + 3:2 * n + 6], (1 - gamma) * q0 + gamma * q1, material, c,
+                    dt_, gamma, A)))
             R, p1 = residual(q1, q0, p0, P, scheme)
-            dq = np.linalg.solve(J, _vec(R))
+            dq = J_inv @ _vec(R)
             if not np.all(np.isfinite(dq)):
                 return None
             q1 += dq
@@ -287,7 +292,7 @@ def simulate(rod, rest_curvatures=None, material=None, *, theta0=0.0, origin=(0.
     def energy_of(q_, p_):
         """Energy and tip of a state with a still clamp (the midpoint rule's guard)."""
         angles = np.r_[theta0, q_]
-        v = np.linalg.solve(reduced_mass(lengths, angles, material.rhoS), p_)
+        v = _vec(spd_solve(reduced_mass(lengths, angles, material.rhoS), p_))
         T = 0.5 * float(v @ p_)
         V = potential_angles(lengths, angles, k0, material.EI, material.q)
         return T, T + V, np.sum(chords(lengths, angles), axis=0), v
@@ -357,6 +362,25 @@ def simulate(rod, rest_curvatures=None, material=None, *, theta0=0.0, origin=(0.
     return Trajectory(t=t, angles=angles, rates=rates_out, origin=clamps[:, :2], lengths=lengths,
                       rest_curvatures=k0, material=material, kinetic=kinetic,
                       potential=potential, stats=stats)
+
+
+@functools.lru_cache(maxsize=16)
+def _symmetric_solvers(n):
+    """Compiled ``A -> A^{-1}`` and ``(A, b) -> A^{-1} b`` for symmetric ``n x n`` matrices.
+
+    CasADi's LDL^T, single-threaded: numpy's threaded LAPACK called between
+    CasADi evaluations waits for its sleeping threads, 20 ms a call at N = 100
+    on a loaded 2-core machine (0.5 ms back to back).
+    """
+    import casadi
+
+    A, b = casadi.MX.sym("A", n, n), casadi.MX.sym("b", n)
+    return (casadi.Function("spd_inverse", [A], [casadi.solve(A, casadi.DM.eye(n), "ldl")]),
+            casadi.Function("spd_solve", [A, b], [casadi.solve(A, b, "ldl")]))
+
+
+def _dense(value):
+    return np.asarray(value, dtype=float)
 
 
 def _newton_matrix(lengths, clamp_data, qm, material, c, h, gamma, A):
