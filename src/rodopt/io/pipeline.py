@@ -32,6 +32,7 @@ import numpy as np
 
 from ..errors import InputError, RodoptError, SceneError, SolverError
 from ..geometry import ArcSpline
+from .motion import animate_stage, animation_summary, write_motion
 from .scene import Scene, load_scene
 
 __all__ = ["SceneRun", "solve_scene", "write_outputs", "run_scene", "to_json_value",
@@ -237,6 +238,13 @@ def _used_EI(inverse, material):
     return material.EI
 
 
+def _animate(scene, inverse, material, progress):
+    try:
+        return animate_stage(scene, inverse, material, progress)
+    except RodoptError as exc:
+        raise _rewrap(exc, f"{scene.source}: [animate]") from None
+
+
 def _sweep(spline, material, EI, EI_c, count):
     """Stability of ``spline`` (its rest curvatures re-solved) for a range of EI."""
     from ..statics.stability import stability_report as stability
@@ -396,10 +404,10 @@ def solve_scene(scene, *, progress=None):
     trajectory, animation = None, None
     if scene.animate is not None:
         trajectory = clock.stage(
-            "animate", lambda: _animate_stage(scene, inverse, used, progress),
+            "animate", lambda: _animate(scene, inverse, used, progress),
             lambda tr: (f"{tr.t[-1]:g} s in {tr.stats['iterations']} steps of "
                         f"{tr.stats['dt']:.3g} s ({scene.animate.perturbation})"))
-        animation = _animation_summary(scene, trajectory, equilibrium)
+        animation = animation_summary(scene, trajectory, equilibrium)
 
     result = {
         "scene": scene.name,
@@ -436,51 +444,6 @@ def solve_scene(scene, *, progress=None):
     result["timings"]["total"] = time.perf_counter() - t_start
     return SceneRun(scene=scene, result=to_json_value(result), fit=fit, inverse=inverse,
                     forward=forward, trajectory=trajectory)
-
-
-def _animate_stage(scene, inverse, material, progress):
-    """``rodopt.simulate`` as the ``[animate]`` table asks, from the equilibrium."""
-    from ..dynamics import simulate
-
-    spec = scene.animate
-    eq = inverse.equilibrium
-    L = eq.length
-    kwargs = dict(duration=spec.duration, dt=spec.dt, damping=spec.damping,
-                  integrator=spec.integrator, start=eq)
-    if spec.perturbation == "pull":
-        kwargs.update(tip_force=spec.pull or (0.0, -0.5 * material.q * L),
-                      force_until=spec.until)
-    elif spec.perturbation == "shake":
-        amp, freq, until = spec.amplitude or L / 20.0, spec.frequency, spec.until
-        x0, y0, a0 = float(eq.origin[0]), float(eq.origin[1]), eq.theta0
-
-        def shake(t):
-            return (x0 + (amp * math.sin(2.0 * math.pi * freq * t) if t < until else 0.0), y0, a0)
-
-        kwargs.update(base_motion=shake)
-    elif spec.perturbation == "release":
-        kwargs.update(start=ArcSpline(eq.lengths, inverse.rest_curvatures, eq.theta0, eq.origin))
-    report = None
-    if progress is not None:
-        def report(fraction, t):
-            if round(fraction * 50) % 5 == 0:
-                progress(scene.name, "animate", 0.0, f"{fraction:.0%} ({t:.2f} s simulated)")
-    try:
-        return simulate(eq.lengths, inverse.rest_curvatures, material, theta0=eq.theta0,
-                        origin=eq.origin, progress=report, **kwargs)
-    except RodoptError as exc:
-        raise _rewrap(exc, f"{scene.source}: [animate]") from None
-
-
-def _animation_summary(scene, traj, equilibrium):
-    dev = traj.deviation(equilibrium)
-    spec = scene.animate
-    return {"perturbation": spec.perturbation, "duration": float(traj.t[-1]), "fps": spec.fps,
-            "dt": traj.stats["dt"], "steps": traj.stats["iterations"],
-            "integrator": spec.integrator, "damping": spec.damping,
-            "max_deviation": float(dev.max()), "final_deviation": float(dev[-1]),
-            "energy_start": float(traj.energy()[0]), "energy_end": float(traj.energy()[-1]),
-            "stats": to_json_value(traj.stats)}
 
 
 # ---------------------------------------------------------------------------
@@ -569,7 +532,7 @@ def write_outputs(run, out_dir, *, plots=True, progress=None):
             if progress is not None:
                 progress(run.scene.name, "plots", dt, ", ".join(files))
         if run.trajectory is not None:
-            files += _write_motion(run, tmp, plots, timings, progress)
+            files += write_motion(run, tmp, plots, timings, progress)
         result = result_document(run, files, timings)
         text = json.dumps(result, indent=1, allow_nan=False)
         (tmp / "result.json").write_text(text + "\n", encoding="utf-8")
@@ -590,31 +553,6 @@ def write_outputs(run, out_dir, *, plots=True, progress=None):
         shutil.rmtree(tmp, ignore_errors=True)
         raise
     return final
-
-
-def _write_motion(run, folder, plots, timings, progress):
-    """``trajectory.npz``, and with pictures ``energy.png`` and the animation."""
-    from ..dynamics.animate import energy_figure, has_ffmpeg, write_animation
-
-    spec, traj = run.scene.animate, run.trajectory
-    t0 = time.perf_counter()
-    traj.save(folder / "trajectory.npz")
-    files = ["trajectory.npz"]
-    if plots:
-        energy_figure(traj).savefig(folder / "energy.png", dpi=run.scene.output.dpi,
-                                    metadata={"Software": None})
-        files.append("energy.png")
-        eq = run.inverse.equilibrium
-        rest = ArcSpline(eq.lengths, run.inverse.rest_curvatures, eq.theta0, eq.origin)
-        kinds = (["gif"] if spec.gif else []) + (["mp4"] if spec.mp4 and has_ffmpeg() else [])
-        for kind in kinds:
-            write_animation(traj, folder / f"animation.{kind}", fps=spec.fps, sketch=eq,
-                            rest=rest, titles=[run.scene.name])
-            files.append(f"animation.{kind}")
-    timings["motion_outputs"] = dt = time.perf_counter() - t0
-    if progress is not None:
-        progress(run.scene.name, "motion", dt, ", ".join(files))
-    return files
 
 
 def result_document(run, files=(), timings=None):
