@@ -28,7 +28,7 @@ MAX_STEPS = 2_000_000
 # A step whose Newton fails is split in two, at most this many times.
 _MAX_SPLITS = 8
 # Newton on the step residual: iterations, and the step (rad) that ends it.
-_NEWTON_ITER, _NEWTON_TOL = 40, 1e-13
+_NEWTON_ITER, _NEWTON_TOL = 40, 1e-12
 # A step (still clamp) may gain at most this fraction of its kinetic energy
 # beyond the tip force's work; more is the midpoint rule's nonlinear
 # instability, and the step is split.
