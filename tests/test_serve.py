@@ -790,10 +790,14 @@ def test_docs_commands_run(tmp_path):
         try:
             assert proc.stderr.readline() == f"rodopt serve: http://127.0.0.1:{port}/ (Ctrl-C stops)\n"
             if "--open" in command:
-                deadline = time.monotonic() + 30
-                while time.monotonic() < deadline and not opened.exists():
-                    time.sleep(0.1)
-                assert opened.read_text().strip() == f"http://127.0.0.1:{port}/"
+                # the opener runs in a thread of the server, after a delay: wait for the
+                # whole line (the file exists, empty, before `echo` writes to it)
+                deadline = time.monotonic() + 60
+                seen = ""
+                while time.monotonic() < deadline and not seen.endswith("\n"):
+                    seen = opened.read_text() if opened.exists() else ""
+                    time.sleep(0.05)
+                assert seen.strip() == f"http://127.0.0.1:{port}/"
         finally:
             proc.terminate()
             proc.wait(15)
