@@ -5,8 +5,10 @@ Routes::
     GET  /             the drawing page (static/index.html; app.js, style.css beside it)
     GET  /api/info     version, limits, whether "play" (dynamics) is available
     POST /api/solve    scene tables as JSON -> result.json (docs/serve.md)
+    POST /api/simulate the same plus an ``animate`` table -> the frames of a pull and
+                       release from the equilibrium (rodopt.serve.animate)
 
-Statuses of ``/api/solve``: 200 the result; 400 bad input (``{"error": one
+Statuses of ``/api/solve`` (and of ``/api/simulate``, which shares the rules below): 200 the result; 400 bad input (``{"error": one
 line naming the field}``); 409 superseded by a newer request of the same page;
 413 over a limit; 415 not ``application/json``; 422 a solver did not
 converge; 503 past the time limit. Every error body is ``{"error": "..."}``.
@@ -33,6 +35,8 @@ from starlette.responses import JSONResponse, Response
 from starlette.routing import Route
 
 from .._version import __version__
+from ..errors import RodoptError
+from .animate import MAX_ANIMATE_ARCS, MAX_DURATION, MAX_FPS, check_simulate_body
 from .solve import MAX_ARCS, MAX_BODY, MAX_POINTS, RequestError, check_body, error_body, status_of
 from .workers import Cancelled, TimeLimit, WorkerDied, WorkerPool
 
@@ -40,8 +44,8 @@ __all__ = ["create_app", "LOCAL_HOSTS", "play_available", "PLAY_REASON"]
 
 #: Host names that reach only this machine.
 LOCAL_HOSTS = ("127.0.0.1", "localhost", "::1")
-#: Tooltip of the disabled "play" button.
-PLAY_REASON = "needs dynamics (issue 12)"
+#: Tooltip of the "play" button when it is disabled (rodopt without ``rodopt.simulate``).
+PLAY_REASON = "needs rodopt.simulate (rodopt.dynamics)"
 #: Pages remembered for "latest request wins" (least recently seen forgotten first).
 MAX_CLIENTS = 1000
 
@@ -58,12 +62,15 @@ _HEADERS = {"Content-Security-Policy": "default-src 'self'; img-src 'self' blob:
 
 
 def play_available():
-    """Whether the page can animate a pull and release (``rodopt.simulate`` and its route).
+    """Whether the page can animate a pull and release: ``rodopt.simulate`` exists.
 
-    The dynamics are not part of rodopt yet (issue 12), so this is False and the
-    page shows the button disabled with :data:`PLAY_REASON` as its tooltip.
+    Without it the page shows the button disabled with :data:`PLAY_REASON` as its tooltip.
     """
-    return False
+    try:
+        from .. import simulate
+    except ImportError:
+        return False
+    return callable(simulate)
 
 
 def _error(status, text, headers=None):
@@ -175,12 +182,21 @@ def create_app(*, workers=2, time_limit=10.0, allowed_hosts=LOCAL_HOSTS):
     async def info(request):
         return JSONResponse({"rodopt_version": __version__,
                              "limits": {"body_bytes": MAX_BODY, "points": MAX_POINTS,
-                                        "arcs": MAX_ARCS, "time_limit": pool.time_limit},
+                                        "arcs": MAX_ARCS, "time_limit": pool.time_limit,
+                                        "animate": {"duration": MAX_DURATION, "fps": MAX_FPS,
+                                                    "arcs": MAX_ANIMATE_ARCS}},
                              "play": play_available(),
                              "play_reason": None if play_available() else PLAY_REASON},
                             headers=_HEADERS)
 
     async def solve(request):
+        return await _compute(request, "solve", check_body)
+
+    async def simulate(request):
+        return await _compute(request, "simulate", check_simulate_body)
+
+    async def _compute(request, what, check):
+        """The shared route of ``/api/solve`` and ``/api/simulate``: ``check`` runs before a solver."""
         kind = request.headers.get("content-type", "").split(";")[0].strip().lower()
         if kind != "application/json":
             return _error(415, f"Content-Type: expected application/json, got {kind or 'none'!r}")
@@ -190,8 +206,8 @@ def create_app(*, workers=2, time_limit=10.0, allowed_hosts=LOCAL_HOSTS):
         try:
             ident = _page_id(request)
             data = _parse(body)
-            check_body(data)
-        except RequestError as exc:
+            check(data)
+        except RodoptError as exc:
             return _error(status_of(exc), exc)
         cancel = None
         if ident is not None:
@@ -200,7 +216,7 @@ def create_app(*, workers=2, time_limit=10.0, allowed_hosts=LOCAL_HOSTS):
                 return _error(409, f"superseded: seq {ident[1]} is not newer than the last "
                                    f"request of client {ident[0]!r}")
         try:
-            status, answer, seconds = await pool.solve(data, cancel)
+            status, answer, seconds = await pool.solve(data, cancel, kind=what)
         except Cancelled:
             return _error(409, f"superseded: a newer request of client {ident[0]!r} came in")
         except TimeLimit as exc:
@@ -225,7 +241,8 @@ def create_app(*, workers=2, time_limit=10.0, allowed_hosts=LOCAL_HOSTS):
 
     routes = [Route(path, page, methods=["GET", "HEAD"]) for path in _STATIC]
     routes += [Route("/api/info", info, methods=["GET"]),
-               Route("/api/solve", solve, methods=["POST"])]
+               Route("/api/solve", solve, methods=["POST"]),
+               Route("/api/simulate", simulate, methods=["POST"])]
     hosts = list(allowed_hosts)
     app = Starlette(routes=routes, lifespan=lifespan,
                     exception_handlers={HTTPException: http_error},

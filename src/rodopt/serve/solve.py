@@ -16,7 +16,7 @@ from ..io.pipeline import result_document, solve_scene
 from ..io.scene import FitSpec, parse_scene
 
 __all__ = ["MAX_BODY", "MAX_POINTS", "MAX_ARCS", "RequestError", "TooLarge", "check_body",
-           "scene_from_body", "solve_body", "status_of", "answer", "error_body"]
+           "scene_from_body", "solve_body", "solve_run", "status_of", "answer", "error_body"]
 
 #: Largest request body (bytes).
 MAX_BODY = 1 << 20
@@ -132,6 +132,11 @@ def solve_body(data):
     RodoptError
         Bad input (naming the field), a limit, infeasible bounds, a solver failure.
     """
+    return result_document(solve_run(data))
+
+
+def solve_run(data):
+    """The :class:`rodopt.io.pipeline.SceneRun` of a request body (raises as :func:`solve_body`)."""
     scene = scene_from_body(data)
     try:
         run = solve_scene(scene)
@@ -141,7 +146,7 @@ def solve_body(data):
             raise TooLarge(f"{SOURCE}: [fit].tolerance: {scene.fit.tolerance:g} m needs more "
                            f"than {MAX_ARCS} arcs (the limit per request)") from None
         raise
-    return result_document(run)
+    return run
 
 
 def status_of(exc):
@@ -153,14 +158,17 @@ def status_of(exc):
     return 400
 
 
-def answer(data):
+def answer(data, compute=None):
     """``(status, body bytes)`` for a parsed request body; never raises.
 
-    200 with the result; 400, 413 or 422 with ``{"error": "<one line>"}``;
-    500 (and a traceback on stderr) for an error rodopt did not foresee.
+    ``compute`` turns the body into the answer's dict (default
+    :func:`solve_body`; ``POST /api/simulate`` gives
+    :func:`rodopt.serve.animate.simulate_body`). 200 with the result; 400, 413
+    or 422 with ``{"error": "<one line>"}``; 500 (and a traceback on stderr)
+    for an error rodopt did not foresee.
     """
     try:
-        result = solve_body(data)
+        result = (compute or solve_body)(data)
         return 200, json.dumps(result, allow_nan=False, separators=(",", ":")).encode()
     except RodoptError as exc:
         return status_of(exc), error_body(exc)

@@ -10,11 +10,13 @@ grace period, so its process stays warm; past it, it is stopped too.
 """
 
 import asyncio
+import contextlib
 import multiprocessing
+import os
 import signal
 import time
 
-__all__ = ["Worker", "WorkerPool", "Cancelled", "TimeLimit", "WorkerDied"]
+__all__ = ["Worker", "WorkerPool", "Cancelled", "TimeLimit", "WorkerDied", "KINDS"]
 
 #: A small scene solved when a worker starts, so the first real request is warm.
 _WARM = {"sketch": {"points": [[0.0, 0.0], [0.05, -0.01], [0.1, -0.03], [0.15, -0.06]]},
@@ -33,19 +35,44 @@ class WorkerDied(Exception):
     """The solver process ended in the middle of a solve (a crash); it was replaced."""
 
 
-def _main(conn):
-    """The loop of a solver process: a body in, ``(status, bytes)`` out, until EOF."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)     # Ctrl-C is the server's to handle
-    from .solve import answer
+#: What a request asks a solver process to compute: the route's name -> the body's function.
+KINDS = ("solve", "simulate")
+#: Thread pools of the numeric libraries, one thread each in a solver process: the pool
+#: already runs one process per core, and on a busy 2-core machine OpenBLAS threads made
+#: ``rodopt.simulate`` (dense solves of N = 100) four times slower.
+_ONE_THREAD = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
 
+
+def _main(conn):
+    """The loop of a solver process: ``(kind, body)`` in, ``(status, bytes)`` out, until EOF."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)     # Ctrl-C is the server's to handle
+    from .animate import simulate_body
+    from .solve import answer, solve_body
+
+    compute = {"solve": solve_body, "simulate": simulate_body}
     answer(_WARM)
     conn.send(("ready", None))
     while True:
         try:
-            data = conn.recv()
+            kind, data = conn.recv()
         except (EOFError, OSError):
             return
-        conn.send(answer(data))
+        conn.send(answer(data, compute[kind]))
+
+
+@contextlib.contextmanager
+def _one_thread_env():
+    """The environment a spawned process starts with: :data:`_ONE_THREAD` set to 1 (unless set)."""
+    saved = {name: os.environ.get(name) for name in _ONE_THREAD}
+    for name, value in saved.items():
+        if value is None:
+            os.environ[name] = "1"
+    try:
+        yield
+    finally:
+        for name, value in saved.items():
+            if value is None:
+                os.environ.pop(name, None)
 
 
 class Worker:
@@ -55,7 +82,8 @@ class Worker:
         self.conn, child = ctx.Pipe()
         self.process = ctx.Process(target=_main, args=(child,), daemon=True,
                                    name="rodopt-serve-solver")
-        self.process.start()
+        with _one_thread_env():
+            self.process.start()
         child.close()
         self._ready = False
 
@@ -85,10 +113,10 @@ class Worker:
             await self._receive()
             self._ready = True
 
-    async def solve(self, data):
+    async def solve(self, data, kind="solve"):
         """``(status, body bytes)`` of ``data`` (cancellation propagates to the caller)."""
         await self.ready()
-        self.conn.send(data)
+        self.conn.send((kind, data))
         return await self._receive()
 
     def stop(self):
@@ -147,7 +175,7 @@ class WorkerPool:
         self.restarts += 1
         self._add()
 
-    async def solve(self, data, cancel=None):
+    async def solve(self, data, cancel=None, kind="solve"):
         """Solve ``data`` on an idle process.
 
         Parameters
@@ -157,6 +185,9 @@ class WorkerPool:
         cancel : asyncio.Event, optional
             Set by the server when the answer is no longer wanted: waiting for
             a process stops, a running solve is stopped (its process replaced).
+        kind : {"solve", "simulate"}
+            What to compute (:data:`KINDS`): ``result.json``, or the motion of
+            ``POST /api/simulate``.
 
         Returns
         -------
@@ -169,6 +200,8 @@ class WorkerPool:
         ------
         TimeLimit, Cancelled, WorkerDied
         """
+        if kind not in KINDS:
+            raise ValueError(f"kind: expected one of {KINDS}, got {kind!r}")
         worker = await _take(self._idle, cancel)
         if worker is None:
             raise Cancelled("superseded while waiting for a solver")
@@ -184,7 +217,7 @@ class WorkerPool:
             self._idle.put_nowait(worker)
             raise Cancelled("superseded while a solver was starting")
         t0 = time.perf_counter()
-        task = asyncio.ensure_future(worker.solve(data))
+        task = asyncio.ensure_future(worker.solve(data, kind))
         waiters = {task} | ({asyncio.ensure_future(cancel.wait())} if cancel is not None else set())
         try:
             done, _ = await asyncio.wait(waiters, timeout=self.time_limit,

@@ -1,0 +1,174 @@
+"""``POST /api/simulate``: the scene solved as for ``/api/solve``, then pulled and released.
+
+The body is a ``/api/solve`` body plus an ``animate`` table (all optional)::
+
+    duration    simulated time (s), default 3, at most MAX_DURATION
+    fps         frames per second of the answer, default 30, at most MAX_FPS
+    pull        force on the free end [fx, fy] (N), default [0, -PULL * q L]
+    pull_until  time the pull stops (s), default 0.5
+    damping     damping ratio zeta of rodopt.simulate, default 0.3
+
+The rod starts at rest in the equilibrium of inverse statics; the time step is
+the one nearest ``rodopt.simulate``'s default that divides ``1 / fps``, so that
+every frame falls on a step (the frames are exactly ``k / fps`` apart). Runs in a solver
+process, under the pool's time limit, like a solve.
+"""
+
+import dataclasses
+import math
+import numbers
+
+import numpy as np
+
+from ..dynamics.simulate import default_step
+from ..io.pipeline import to_json_value
+from ..io.toml_table import Table
+from .solve import SOURCE, RequestError, TooLarge, check_body, solve_run
+
+__all__ = ["MAX_DURATION", "MAX_FPS", "MAX_ANIMATE_ARCS", "MAX_STEPS", "PULL", "KEYS",
+           "AnimateSpec", "parse_animate", "check_simulate_body", "simulate_body"]
+
+#: Longest simulated time per request (s).
+MAX_DURATION = 10.0
+#: Most frames per second in an answer.
+MAX_FPS = 60
+#: Most arcs a request may animate (a time step costs O(N^3): a dense Newton matrix).
+MAX_ANIMATE_ARCS = 200
+#: Most time steps per request (a stiff, short rod needs tiny steps).
+MAX_STEPS = 20_000
+#: The default pull on the tip: this fraction of the rod's weight ``q L``, downwards.
+PULL = 0.5
+#: Keys of the ``animate`` table.
+KEYS = ("duration", "fps", "pull", "pull_until", "damping")
+
+
+@dataclasses.dataclass(frozen=True)
+class AnimateSpec:
+    """The ``animate`` table of a request; ``pull`` None is the default pull."""
+
+    duration: float = 3.0
+    fps: int = 30
+    pull: tuple = None
+    pull_until: float = 0.5
+    damping: float = 0.3
+
+
+def _over(table, key, limit, unit):
+    """TooLarge (413) when ``key`` is a number above ``limit``; other errors are left to Table."""
+    value = table.get(key)
+    if isinstance(value, numbers.Real) and not isinstance(value, bool) and value > limit:
+        raise TooLarge(f"{SOURCE}: [animate].{key}: at most {limit:g}{unit} per request, "
+                       f"got {value:g}")
+
+
+def parse_animate(data):
+    """The :class:`AnimateSpec` of a request body's ``animate`` table.
+
+    Raises
+    ------
+    RequestError
+        400: ``animate`` is not a table.
+    SceneError
+        400: an unknown key, a field of the wrong type or sign (named).
+    TooLarge
+        413: ``duration`` over :data:`MAX_DURATION`, ``fps`` over :data:`MAX_FPS`.
+    """
+    raw = data.get("animate", {})
+    if not isinstance(raw, dict):
+        raise RequestError(f"{SOURCE}: [animate]: expected a table, got {type(raw).__name__}")
+    _over(raw, "duration", MAX_DURATION, " s")
+    _over(raw, "fps", MAX_FPS, "")
+    t = Table(SOURCE, "animate", raw, KEYS)
+    pull = None
+    if t.has("pull"):
+        value = raw["pull"]
+        if (not isinstance(value, list) or len(value) != 2
+                or any(isinstance(v, bool) or not isinstance(v, numbers.Real) for v in value)
+                or not all(math.isfinite(v) for v in value)):
+            raise t.expected("pull", "[fx, fy], two finite numbers (N)", value)
+        pull = (float(value[0]), float(value[1]))
+    return AnimateSpec(duration=t.real("duration", 3.0, positive=True),
+                       fps=t.integer("fps", 30, minimum=1),
+                       pull=pull,
+                       pull_until=t.real("pull_until", 0.5, nonnegative=True),
+                       damping=t.real("damping", 0.3, nonnegative=True))
+
+
+def check_simulate_body(data):
+    """Refuse a ``/api/simulate`` body before any solve (the checks of ``/api/solve`` too).
+
+    Raises
+    ------
+    RequestError, TooLarge, SceneError
+        As :func:`rodopt.serve.solve.check_body` and :func:`parse_animate`; 413 for
+        ``fit.segments`` over :data:`MAX_ANIMATE_ARCS`.
+    """
+    check_body(data)
+    parse_animate(data)
+    fit = data.get("fit")
+    segments = fit.get("segments") if isinstance(fit, dict) else None
+    if isinstance(segments, int) and not isinstance(segments, bool) and \
+            segments > MAX_ANIMATE_ARCS:
+        raise TooLarge(f"{SOURCE}: [fit].segments: at most {MAX_ANIMATE_ARCS} arcs can be "
+                       f"animated per request, got {segments}")
+
+
+def _step(lengths, material, spec):
+    """The step nearest rodopt's default that divides ``1 / fps``; TooLarge past MAX_STEPS.
+
+    At most 1.5 times the default (33 steps a reference period instead of 50).
+    """
+    frame = 1.0 / spec.fps
+    dt = frame / max(1, round(frame / default_step(lengths, material)))
+    steps = math.ceil(spec.duration / dt - 1e-9)
+    if steps > MAX_STEPS:
+        raise TooLarge(f"{SOURCE}: [animate].duration: {spec.duration:g} s needs {steps} time "
+                       f"steps of {dt:.3g} s for this rod (1/50 of its period); at most "
+                       f"{MAX_STEPS} per request")
+    return min(dt, spec.duration)
+
+
+def simulate_body(data):
+    """The answer of ``POST /api/simulate`` for a parsed body.
+
+    Returns
+    -------
+    dict
+        ``t`` (F,) frame times (s); ``nodes`` (F, N+1, 2) node positions (m);
+        ``angles`` (F, N+1) node tangent angles (rad); ``energy`` (F,) kinetic
+        plus potential energy (J); ``animate`` the settings used (the pull in N);
+        ``stats`` of :func:`rodopt.simulate` plus ``frames``. ``F`` is about
+        ``duration * fps + 1``; frame 0 is the equilibrium of ``/api/solve``.
+
+    Raises
+    ------
+    RodoptError
+        Bad input (naming the field), a limit, a solver failure.
+    """
+    from ..dynamics.simulate import simulate
+
+    check_simulate_body(data)
+    spec = parse_animate(data)
+    run = solve_run({k: v for k, v in data.items() if k != "animate"})
+    inverse = run.inverse
+    eq, material = inverse.equilibrium, inverse.material
+    if eq.n_segments > MAX_ANIMATE_ARCS:
+        raise TooLarge(f"{SOURCE}: [fit]: the fit has {eq.n_segments} arcs; at most "
+                       f"{MAX_ANIMATE_ARCS} can be animated per request")
+    if not material.rhoS > 0:
+        raise RequestError(f"{SOURCE}: [material]: play needs a positive mass per length "
+                           f"rhoS, got {material.rhoS:g} kg/m")
+    L = float(np.sum(eq.lengths))
+    pull = spec.pull
+    if pull is None:        # without gravity: a force that bends the rod about as much
+        scale = material.q * L if material.q > 0 else material.EI / L**2
+        pull = (0.0, -PULL * scale)
+    dt = _step(eq.lengths, material, spec)
+    traj = simulate(inverse, duration=spec.duration, dt=dt, tip_force=pull,
+                    force_until=spec.pull_until, damping=spec.damping, integrator="midpoint")
+    frames = traj.frames(spec.fps)
+    return to_json_value({
+        "t": traj.t[frames], "nodes": traj.nodes()[frames], "angles": traj.angles[frames],
+        "energy": traj.energy()[frames],
+        "animate": dataclasses.asdict(dataclasses.replace(spec, pull=list(pull))),
+        "stats": dict(traj.stats, frames=int(frames.size))})
