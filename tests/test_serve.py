@@ -110,8 +110,9 @@ def test_page_is_served_whole_and_offline(client):
     assert "default-src 'self'" in page.headers["content-security-policy"]
     info = client.get("/api/info").json()
     assert info["limits"] == {"body_bytes": MAX_BODY, "points": MAX_POINTS, "arcs": MAX_ARCS,
-                              "time_limit": 30.0}
-    assert info["play"] is False and info["play_reason"] == "needs dynamics (issue 12)"
+                              "time_limit": 30.0,
+                              "animate": {"duration": 10.0, "fps": 60, "arcs": 200}}
+    assert info["play"] is True and info["play_reason"] is None
 
 
 def test_solve_answers_the_result_json_of_rodopt_solve(client, tmp_path):
@@ -242,6 +243,116 @@ def test_solver_failure_is_422():
     assert status_of(rodopt.InfeasibleError("x")) == 400
 
 
+# ---------------------------------------------------------------------------
+# POST /api/simulate: the play button's motion
+
+
+def solved(client, data):
+    """The /api/solve answer of a /api/simulate body: equilibrium nodes and arc lengths."""
+    r = client.post("/api/solve", json={k: v for k, v in data.items() if k != "animate"})
+    assert r.status_code == 200, r.text
+    return np.asarray(r.json()["equilibrium"]["nodes"]), np.asarray(r.json()["lengths"])
+
+
+def test_simulate_pulls_and_releases_from_the_equilibrium(client):
+    """The defaults: 3 s at 30 fps, half the rod's weight on the tip for 0.5 s, damping 0.3."""
+    data = body(segments=30, animate={})
+    r = client.post("/api/simulate", json=data)
+    assert r.status_code == 200, r.text
+    motion = r.json()
+    eq, lengths = solved(client, data)
+    t, nodes = np.asarray(motion["t"]), np.asarray(motion["nodes"])
+    assert abs(len(t) - (3 * 30 + 1)) <= 1 and nodes.shape == (len(t), 31, 2)
+    assert len(motion["energy"]) == len(t) == motion["stats"]["frames"]
+    np.testing.assert_allclose(np.diff(t), 1 / 30, rtol=1e-9)
+    np.testing.assert_allclose(nodes[0], eq, rtol=0, atol=1e-12)
+    L = np.sum(lengths)
+    m = motion["animate"]
+    q = 0.05 * 9.81
+    assert m["duration"] == 3 and m["fps"] == 30 and m["pull_until"] == 0.5 and m["damping"] == 0.3
+    np.testing.assert_allclose(m["pull"], [0.0, -0.5 * q * L], rtol=1e-12)
+    # pulled down: the tip is lower at the release than at rest; the rod moves a lot
+    released = int(np.argmin(np.abs(t - 0.5)))
+    assert nodes[released, -1, 1] < eq[-1, 1] - 0.1 * L
+    deviation = np.max(np.hypot(*(nodes - eq[None]).transpose(2, 0, 1)), axis=1)
+    assert deviation.max() > 0.3 * L
+    # the clamp holds, every arc keeps its length (chords of arcs, at most the arc length)
+    np.testing.assert_allclose(nodes[:, 0], np.broadcast_to(eq[0], (len(t), 2)), atol=1e-12)
+    assert np.all(np.hypot(*np.diff(nodes, axis=1).transpose(2, 0, 1)) <= lengths * (1 + 1e-12))
+    # damped: back near the equilibrium at the end, with less energy than at the release
+    assert deviation[-1] < 0.01 * L, deviation[-1] / L
+    assert motion["energy"][-1] < motion["energy"][released]
+    assert motion["stats"]["integrator"] == "midpoint" and motion["stats"]["success"] is True
+
+
+def test_simulate_frames_are_rodopt_simulate_at_fps(client):
+    """Given settings, the frames are those of rodopt.simulate of the solved scene, k/fps apart."""
+    from rodopt.dynamics.simulate import default_step
+    from rodopt.io.pipeline import solve_scene
+    from rodopt.serve.solve import scene_from_body
+
+    animate = {"duration": 2.0, "fps": 20, "pull": [0.05, -0.1], "pull_until": 0.3,
+               "damping": 0.5}
+    r = client.post("/api/simulate", json=body(segments=20, animate=animate))
+    assert r.status_code == 200, r.text
+    motion = r.json()
+    assert len(motion["t"]) == 2 * 20 + 1 and motion["animate"] == animate
+    inverse = solve_scene(scene_from_body(body(segments=20))).inverse
+    frame = 1 / 20
+    dt = frame / max(1, round(frame / default_step(inverse.equilibrium.lengths, inverse.material)))
+    assert motion["stats"]["dt"] == pytest.approx(dt, rel=1e-12)
+    traj = rodopt.simulate(inverse, duration=2.0, dt=dt, tip_force=(0.05, -0.1), force_until=0.3,
+                           damping=0.5, integrator="midpoint")
+    every = round(frame / dt)
+    np.testing.assert_allclose(motion["t"], traj.t[::every], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(motion["nodes"], traj.nodes()[::every], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(motion["angles"], traj.angles[::every], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(motion["energy"], traj.energy()[::every], rtol=1e-12, atol=1e-15)
+
+
+BAD_ANIMATE = [
+    ({"duration": 0}, 400, "[animate].duration: expected a positive number"),
+    ({"duration": "long"}, 400, "[animate].duration: expected a number"),
+    ({"duration": 10.5}, 413, "[animate].duration: at most 10 s"),
+    ({"fps": 61}, 413, "[animate].fps: at most 60"),
+    ({"fps": 24.5}, 400, "[animate].fps: expected an integer"),
+    ({"pull": [0, "down"]}, 400, "[animate].pull: expected [fx, fy]"),
+    ({"pull": [0, -1, 0]}, 400, "[animate].pull"),
+    ({"pull_until": -1}, 400, "[animate].pull_until: expected a non-negative number"),
+    ({"damping": True}, 400, "[animate].damping: expected a number"),
+    ({"dampin": 0.1}, 400, "did you mean 'damping'"),
+    ("fast", 400, "[animate]: expected a table"),
+]
+
+
+@pytest.mark.parametrize("animate, status, message", BAD_ANIMATE, ids=[m for _, _, m in BAD_ANIMATE])
+def test_simulate_bad_animate_fields(client, animate, status, message):
+    r = client.post("/api/simulate", json=body(segments=10, animate=animate))
+    assert r.status_code == status and message in check_error(r.status_code, r.text)
+
+
+def test_simulate_shares_the_errors_and_rules_of_solve(client):
+    r = client.post("/api/simulate", json=body(material={"EI": -1, "rhoS": 0.05}, animate={}))
+    assert r.status_code == 400 and "[material].EI" in check_error(r.status_code, r.text)
+    r = client.post("/api/simulate", json=body(segments=201, animate={}))
+    assert r.status_code == 413 and "at most 200 arcs" in check_error(r.status_code, r.text)
+    gates = {"points": [[i, 0] for i in range(252)], "tangents": [[1, 0]] * 252, "scale": 0.001}
+    r = client.post("/api/simulate", json=body(fit={}, animate={}) | {"sketch": gates})
+    assert r.status_code == 413 and "the fit has 251 arcs; at most 200 can be animated" in \
+        check_error(r.status_code, r.text)
+    r = client.post("/api/simulate", json=body(material={"EI": 0.01, "rhoS": 0.05, "g": 0},
+                                               animate={"duration": 0.1}))
+    assert r.status_code == 200 and r.json()["animate"]["pull"][1] < 0     # a pull without weight
+    r = client.post("/api/simulate", content=b'{"animate": }', headers=JSON)
+    assert r.status_code == 400 and "invalid JSON" in check_error(r.status_code, r.text)
+    r = client.post("/api/solve", json=body(animate={}))
+    assert r.status_code == 400 and "[animate]: unknown table" in check_error(r.status_code, r.text)
+    short = body(segments=10, animate={"duration": 0.1})
+    assert client.post("/api/simulate?client=s409&seq=3", json=short).status_code == 200
+    r = client.post("/api/simulate?client=s409&seq=3", json=short)
+    assert r.status_code == 409 and "superseded" in check_error(r.status_code, r.text)
+
+
 def slow_body():
     """A legitimately slow request (several seconds): 1,000 stability analyses of 2,000 arcs."""
     return body(points=stroke(4000), segments=MAX_ARCS,
@@ -256,6 +367,10 @@ def test_time_limit_is_503_and_the_server_recovers():
         r = c.post("/api/solve", json=body(segments=10))     # a fresh solver process answers
         assert r.status_code == 200, r.text
         assert app.state.pool.restarts == 1
+        r = c.post("/api/simulate", json=body(segments=200, animate={"duration": 10, "fps": 60}))
+        assert r.status_code == 503 and "time limit of 0.5 s" in json.loads(r.text)["error"]
+        assert c.post("/api/solve", json=body(segments=10)).status_code == 200
+        assert app.state.pool.restarts == 2
 
 
 # ---------------------------------------------------------------------------

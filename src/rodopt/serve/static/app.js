@@ -7,6 +7,7 @@
   const SAMPLES_PER_ARC = 8;        // polyline points per arc; node i is point 8 i
   const DRAG_INTERVAL_MS = 30;      // at most one solve in flight while drawing, this far apart
   const MIN_STEP_PX = 1.0;          // pointer moves shorter than this are not new points
+  const PLAY_FPS = 30;               // frames per second asked of /api/simulate
   const SVG_NS = "http://www.w3.org/2000/svg";
   const $ = (id) => document.getElementById(id);
   const svg = $("canvas");
@@ -30,6 +31,10 @@
     error: null,
     roundTrip: null,
     solves: 0,
+    playAvailable: true,     // /api/info says whether the server can simulate
+    play: null,              // the running play: {phase: "computing" | "playing", seq, ...}
+    lastPlay: null,          // how the last play ended: {frames, shown, lastFrame, stopped}
+    playNote: null,          // status text of the last play (its settings, or its error)
   };
 
   // ---------------------------------------------------------------- request body
@@ -151,6 +156,7 @@
   svg.addEventListener("pointerdown", (event) => {
     if (event.button !== 0 || state.drawing) return;
     event.preventDefault();
+    stopPlay(true);
     svg.setPointerCapture(event.pointerId);
     if (state.points.length) state.history.push(state.points);
     state.points = [];
@@ -228,6 +234,7 @@
   }
 
   function render() {
+    stopPlay(true);
     renderStroke();
     const r = state.result;
     const show = r && !state.error;
@@ -323,10 +330,110 @@
     parts.push(`solve ${(r.timings.total * 1e3).toFixed(1)} ms`);
     if (state.roundTrip !== null) parts.push(`round trip ${state.roundTrip.toFixed(1)} ms`);
     if (state.latency !== null) parts.push(`pen-up to result ${state.latency.toFixed(1)} ms`);
+    if (state.play && state.play.phase === "computing") parts.push("play: simulating...");
+    else if (state.playNote) parts.push(`play: ${state.playNote}`);
     el.dataset.state = r.stable === false ? "unstable" : "stable";
     el.textContent = parts.join(" | ");
     el.title = el.textContent;
   }
+
+  // ---------------------------------------------------------------- play
+  // POST /api/simulate with the shown scene: the tip pulled down, released, and the frames
+  // played over the drawn equilibrium. Play requests use their own client id, so that they
+  // supersede earlier plays only (never a solve of a changed setting).
+
+  function playBody() {
+    const r = state.result;
+    const L = r.lengths.reduce((a, b) => a + b, 0);
+    const weight = r.material.rhoS * r.material.g * L;       // q L (N)
+    const animate = { duration: num("duration"), fps: PLAY_FPS, pull_until: num("pull-until"),
+      damping: num("damping") };
+    if (weight > 0) animate.pull = [0, -num("pull") * weight];   // else the server's default
+    return Object.assign({}, state.body, { animate });
+  }
+
+  function setPlayButton() {
+    const button = $("play");
+    button.textContent = state.play ? "Stop" : "Play";
+    button.disabled = !state.playAvailable;
+  }
+
+  // The rod at frame k of a motion, as a spline dict for splinePoints (curvature = turn / length).
+  function frameSpline(motion, k, lengths) {
+    const a = motion.angles[k];
+    return { nodes: motion.nodes[k], angles: a, lengths,
+      curvatures: lengths.map((l, i) => (a[i + 1] - a[i]) / l) };
+  }
+
+  async function startPlay() {
+    if (!state.result || !state.body || state.error) return;
+    const seq = ++state.seq;
+    const data = playBody();
+    const lengths = state.result.lengths;
+    state.play = { phase: "computing", seq, frame: -1, shown: 0 };
+    state.playNote = null;
+    setPlayButton();
+    renderStatus();
+    let response, payload;
+    try {
+      response = await fetch(`api/simulate?client=${state.client}-play&seq=${seq}`, {
+        method: "POST", headers: { "Content-Type": "application/json" }, body: JSON.stringify(data),
+      });
+      payload = await response.json();
+    } catch (err) {
+      response = null;
+      payload = { error: `no answer from the server (${err.message})` };
+    }
+    const p = state.play;
+    if (!p || p.seq !== seq) return;                     // stopped (or replaced) meanwhile
+    if (!(response && response.ok)) {
+      state.play = null;
+      state.playNote = payload && payload.error ? payload.error : `HTTP ${response ? response.status : "?"}`;
+      setPlayButton();
+      renderStatus();
+      return;
+    }
+    const a = payload.animate;
+    state.playNote = `${a.duration} s, pull ${g3(-a.pull[1])} N until ${a.pull_until} s, damping ` +
+      `${a.damping}, simulated in ${payload.stats.wall_time.toFixed(2)} s`;
+    Object.assign(p, { phase: "playing", motion: payload, lengths, start: performance.now(),
+      endedAt: null });
+    $("equilibrium").classList.add("playing");
+    renderStatus();
+    p.raf = requestAnimationFrame(tick);
+  }
+
+  function tick(now) {
+    const p = state.play;
+    if (!p || p.phase !== "playing") return;
+    const m = p.motion, last = m.t.length - 1;
+    const k = Math.min(last, Math.max(0, Math.floor(((now - p.start) / 1000) * m.animate.fps)));
+    if (k !== p.frame) {
+      $("motion").setAttribute("points", fmtPts(splinePoints(frameSpline(m, k, p.lengths))));
+      p.frame = k;
+      p.shown += 1;
+    }
+    if (k === last) {                  // the last frame stays on screen for one frame time
+      if (p.endedAt === null) p.endedAt = now;
+      else if (now - p.endedAt >= 1000 / m.animate.fps) { stopPlay(false); return; }
+    }
+    p.raf = requestAnimationFrame(tick);
+  }
+
+  // Stop the running play (stopped: by the user or a new picture, not at its end).
+  function stopPlay(stopped) {
+    const p = state.play;
+    if (!p) return;
+    if (p.raf) cancelAnimationFrame(p.raf);
+    state.play = null;
+    if (p.motion) state.lastPlay = { frames: p.motion.t.length, shown: p.shown, lastFrame: p.frame, stopped };
+    $("motion").setAttribute("points", "");
+    $("equilibrium").classList.remove("playing");
+    setPlayButton();
+    renderStatus();
+  }
+
+  $("play").addEventListener("click", () => (state.play ? stopPlay(true) : startPlay()));
 
   // ---------------------------------------------------------------- export
 
@@ -407,7 +514,8 @@
     for (const el of document.querySelectorAll("[data-fit]")) el.hidden = el.dataset.fit !== fit;
     for (const id of ["k0-min", "k0-max"]) $(id).disabled = !$("bounded").checked;
   }
-  for (const el of document.querySelectorAll("#panel select, #panel input[type=number], #panel input[type=checkbox]")) {
+  // every setting but those of "play" solves again
+  for (const el of document.querySelectorAll("#panel select, #panel input[type=number]:not([data-play]), #panel input[type=checkbox]")) {
     el.addEventListener("change", () => { showModes(); settingsChanged(); });
   }
 
@@ -434,13 +542,13 @@
   window.addEventListener("resize", renderScaleBar);
 
   fetch("api/info").then((r) => r.json()).then((info) => {
-    const play = $("play");
-    play.disabled = !info.play;
-    play.title = info.play ? "pull the tip and release it" : info.play_reason;
+    state.playAvailable = Boolean(info.play);
+    if (!info.play) $("play").title = info.play_reason;
+    setPlayButton();
   }).catch(() => {});
 
   showModes();
   render();
   // for tests and the curious: the page's state and its export
-  window.rodoptPage = { state, body, exportFiles, solve, SAMPLES_PER_ARC };
+  window.rodoptPage = { state, body, playBody, exportFiles, solve, SAMPLES_PER_ARC };
 })();
