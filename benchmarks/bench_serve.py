@@ -4,6 +4,7 @@ Not a test. Run from the repository root::
 
     python3 benchmarks/bench_serve.py            # all three parts
     python3 benchmarks/bench_serve.py --core     # the library calls only (no serve extra needed)
+    python3 benchmarks/bench_serve.py --simulate --repeat 3   # POST /api/simulate's work only
 
 Three parts, each the median (and the best) of ``--repeat`` warm calls:
 
@@ -16,7 +17,11 @@ Three parts, each the median (and the best) of ``--repeat`` warm calls:
   result.json (scene validation, the pipeline, JSON), for that stroke and for a 300-point
   stroke with 60 arcs;
 * ``http``: ``POST /api/solve`` round trips to a ``rodopt serve`` process (one kept-alive
-  connection), for the 300-point, 60-arc stroke.
+  connection), for the 300-point, 60-arc stroke;
+* ``simulate``: the work of ``POST /api/simulate`` with the default ``animate`` table (3 s
+  at 30 fps; :func:`rodopt.serve.animate.simulate_body` through ``answer``) for 30, 60 and
+  100 arcs, in a child process with one OpenBLAS thread (as the solver processes run) and
+  with two; ``--repeat / 100`` calls each (at least one).
 
 Writes ``benchmarks/results_serve.json``. The pen-up-to-drawn-result latency in the browser
 is measured by ``tests/test_serve.py`` (printed with ``-s``).
@@ -131,11 +136,51 @@ def served(repeat):
         proc.wait(15)
 
 
+def simulate(repeat):
+    """``POST /api/simulate``'s work (body to bytes): the defaults (3 s, 30 fps), by arcs."""
+    from rodopt.serve.animate import simulate_body
+    from rodopt.serve.solve import answer as respond
+
+    out = {}
+    for segments in (30, 60, 100):
+        data = dict(body(300, segments), animate={})
+        assert respond(data, simulate_body)[0] == 200
+        out[f"300_points_{segments}_arcs_3s"] = timed(lambda: respond(data, simulate_body), repeat)
+    return out
+
+
+def simulate_by_threads(repeat):
+    """:func:`simulate` in a child process per OpenBLAS thread count (1, as the workers run; 2)."""
+    out = {}
+    for threads in ("1", "2"):
+        env = dict(os.environ, OPENBLAS_NUM_THREADS=threads)
+        text = subprocess.run([sys.executable, __file__, "--simulate-only", "--repeat", str(repeat)],
+                              env=env, capture_output=True, text=True, check=True).stdout
+        out[f"openblas_{threads}_thread"] = json.loads(text)
+    return out
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=300)
     parser.add_argument("--core", action="store_true", help="the library calls only")
+    parser.add_argument("--simulate", action="store_true",
+                        help="only the simulate part (--repeat calls each); writes "
+                             "results_serve_simulate.json")
+    parser.add_argument("--simulate-only", action="store_true",
+                        help="POST /api/simulate's work only, in this process (JSON on stdout)")
     args = parser.parse_args()
+    if args.simulate_only:
+        print(json.dumps(simulate(args.repeat)))
+        return
+    if args.simulate:
+        results = {"machine": f"{platform.machine()}, {os.cpu_count()} cores, "
+                              f"load {os.getloadavg()[0]:.2f}",
+                   "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
+                   "simulate": simulate_by_threads(args.repeat)}
+        print(json.dumps(results, indent=1))
+        (HERE / "results_serve_simulate.json").write_text(json.dumps(results, indent=1) + "\n")
+        return
     results = {"machine": f"{platform.machine()}, {os.cpu_count()} cores, "
                           f"load {os.getloadavg()[0]:.2f}",
                "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
@@ -143,6 +188,7 @@ def main():
     if not args.core:
         results["answer"] = answer(args.repeat)
         results["http"] = served(args.repeat)
+        results["simulate"] = simulate_by_threads(max(1, args.repeat // 100))
     print(json.dumps(results, indent=1))
     if not args.core:
         (HERE / "results_serve.json").write_text(json.dumps(results, indent=1) + "\n")

@@ -818,7 +818,7 @@ def test_browser_export_is_a_scene_rodopt_solve_reproduces(page, tmp_path):
 
 def test_browser_undo_clear_and_play(page):
     play = page.find_element("id", "play")
-    assert not play.is_enabled() and play.get_attribute("title") == "needs dynamics (issue 12)"
+    assert play.is_enabled() and play.text == "Play" and "release" in play.get_attribute("title")
     draw(page, stroke(100, seed=7))
     first = wait(page, after_pen_up, "the first stroke")
     page.find_element("id", "clear").click()
@@ -830,6 +830,62 @@ def test_browser_undo_clear_and_play(page):
     s = wait(page, lambda s: s["result"] is not None, "the stroke brought back")
     assert s["points"] == first["points"]
     assert s["result"]["equilibrium"] == first["result"]["equilibrium"]
+
+
+def _play_view(d):
+    return d.execute_script(
+        "const s = window.rodoptPage.state, p = s.play;"
+        "return {phase: p ? p.phase : null, frame: p ? p.frame : null, last: s.lastPlay,"
+        "points: document.getElementById('motion').getAttribute('points') || '',"
+        "ghost: document.getElementById('equilibrium').classList.contains('playing'),"
+        "button: document.getElementById('play').textContent, status: s.playNote};")
+
+
+def _points(text):
+    return np.array([[float(v) for v in p.split(",")] for p in text.split()])
+
+
+def test_browser_play_moves_the_rod_and_brings_it_back(page, server):
+    """Play: the drawn rod moves (the frames the API answers), then comes back to rest; Stop stops."""
+    draw(page, stroke(150, seed=2))
+    wait(page, after_pen_up, "the stroke to play")
+    eq = polyline(page, "equilibrium")
+    per_arc = page.execute_script("return window.rodoptPage.SAMPLES_PER_ARC")
+    request = page.execute_script("return window.rodoptPage.playBody()")
+    status, text = server.post(request, path="/api/simulate")
+    assert status == 200, text
+    frames_px = np.asarray(json.loads(text)["nodes"]) / 0.001 * [1, -1]
+    page.find_element("id", "play").click()
+    samples, view = [], _play_view(page)
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline:
+        view = _play_view(page)
+        if view["phase"] == "playing" and view["points"]:
+            assert view["ghost"] and view["button"] == "Stop"
+            samples.append((view["frame"], _points(view["points"])))
+        elif view["phase"] is None:
+            break
+        time.sleep(0.03)
+    assert view["phase"] is None and view["last"] == {"frames": 91, "shown": view["last"]["shown"],
+                                                      "lastFrame": 90, "stopped": False}
+    assert view["points"] == "" and not view["ghost"] and view["button"] == "Play"
+    assert view["status"].startswith("3 s, pull ")
+    assert len({k for k, _ in samples}) >= 10, [k for k, _ in samples]
+    for k, drawn in samples:       # each drawn frame is the API's frame k, node i at point 8 i
+        assert drawn.shape == eq.shape
+        np.testing.assert_allclose(drawn[::per_arc], frames_px[k], atol=0.006)
+    moved = [np.max(np.hypot(*(drawn - eq).T)) for _, drawn in samples]
+    assert max(moved) > 100, moved          # the rod is 500 px long, pulled by half its weight
+    assert samples[-1][0] >= 80 and moved[-1] < 5, (samples[-1][0], moved[-1])
+    # a second press stops a play
+    page.find_element("id", "play").click()
+    wait_for = time.monotonic() + 60
+    while time.monotonic() < wait_for and _play_view(page)["phase"] != "playing":
+        time.sleep(0.03)
+    page.find_element("id", "play").click()
+    view = _play_view(page)
+    assert view["phase"] is None and view["last"]["stopped"] is True and view["points"] == ""
+    assert view["last"]["lastFrame"] < 90
 
 
 def test_browser_screenshot_tail_over_a_character(page, tmp_path):
@@ -872,8 +928,9 @@ def test_docs_python_example_runs_against_the_server(server, capsys):
     assert len(blocks) == 1 and "127.0.0.1:8000" in blocks[0]
     exec(compile(blocks[0].replace("127.0.0.1:8000", f"127.0.0.1:{server.port}"),
                  "docs/serve.md", "exec"), {"__name__": "docs"})
-    stable, ei_c, nodes = capsys.readouterr().out.split()
+    stable, ei_c, nodes, frames, first_is_equilibrium = capsys.readouterr().out.split()
     assert stable == "True" and float(ei_c) > 0 and nodes == "9"
+    assert frames == "51" and first_is_equilibrium == "True"
 
 
 def test_docs_commands_run(tmp_path):
