@@ -312,14 +312,14 @@ def test_simulate_frames_are_rodopt_simulate_at_fps(client):
 
 BAD_ANIMATE = [
     ({"duration": 0}, 400, "[animate].duration: expected a positive number"),
-    ({"duration": "long"}, 400, "[animate].duration: expected a number"),
+    ({"duration": "long"}, 400, "[animate].duration: expected a real number, got 'long'"),
     ({"duration": 10.5}, 413, "[animate].duration: at most 10 s"),
     ({"fps": 61}, 413, "[animate].fps: at most 60"),
     ({"fps": 24.5}, 400, "[animate].fps: expected an integer"),
     ({"pull": [0, "down"]}, 400, "[animate].pull: expected [fx, fy]"),
     ({"pull": [0, -1, 0]}, 400, "[animate].pull"),
     ({"pull_until": -1}, 400, "[animate].pull_until: expected a non-negative number"),
-    ({"damping": True}, 400, "[animate].damping: expected a number"),
+    ({"damping": True}, 400, "[animate].damping: expected a real number, got True"),
     ({"dampin": 0.1}, 400, "did you mean 'damping'"),
     ("fast", 400, "[animate]: expected a table"),
 ]

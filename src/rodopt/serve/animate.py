@@ -20,9 +20,8 @@ import numbers
 
 import numpy as np
 
+from .. import _validate as V
 from ..dynamics.simulate import default_step
-from ..io.pipeline import to_json_value
-from ..io.toml_table import Table
 from .solve import SOURCE, RequestError, TooLarge, check_body, solve_run
 
 __all__ = ["MAX_DURATION", "MAX_FPS", "MAX_ANIMATE_ARCS", "MAX_STEPS", "PULL", "KEYS",
@@ -53,12 +52,15 @@ class AnimateSpec:
     damping: float = 0.3
 
 
+def _field(key):
+    return f"{SOURCE}: [animate].{key}"
+
+
 def _over(table, key, limit, unit):
-    """TooLarge (413) when ``key`` is a number above ``limit``; other errors are left to Table."""
+    """TooLarge (413) when ``key`` is a number above ``limit``; other errors are checked after."""
     value = table.get(key)
     if isinstance(value, numbers.Real) and not isinstance(value, bool) and value > limit:
-        raise TooLarge(f"{SOURCE}: [animate].{key}: at most {limit:g}{unit} per request, "
-                       f"got {value:g}")
+        raise TooLarge(f"{_field(key)}: at most {limit:g}{unit} per request, got {value:g}")
 
 
 def parse_animate(data):
@@ -67,31 +69,38 @@ def parse_animate(data):
     Raises
     ------
     RequestError
-        400: ``animate`` is not a table.
-    SceneError
-        400: an unknown key, a field of the wrong type or sign (named).
+        400: ``animate`` is not a table, or has an unknown key.
+    InputError
+        400: a field of the wrong type or sign (named, with its value).
     TooLarge
         413: ``duration`` over :data:`MAX_DURATION`, ``fps`` over :data:`MAX_FPS`.
     """
     raw = data.get("animate", {})
     if not isinstance(raw, dict):
         raise RequestError(f"{SOURCE}: [animate]: expected a table, got {type(raw).__name__}")
+    for key in raw:
+        if key not in KEYS:
+            raise RequestError(f"{_field(key)}: unknown key{V.did_you_mean(key, KEYS)} "
+                               f"(expected one of {', '.join(KEYS)})")
     _over(raw, "duration", MAX_DURATION, " s")
     _over(raw, "fps", MAX_FPS, "")
-    t = Table(SOURCE, "animate", raw, KEYS)
-    pull = None
-    if t.has("pull"):
+    spec = AnimateSpec()
+    values = {}
+    for key, check in (("duration", {"positive": True}), ("pull_until", {"nonnegative": True}),
+                       ("damping", {"nonnegative": True})):
+        if key in raw:
+            values[key] = V.real_scalar(_field(key), raw[key], **check)
+    if "fps" in raw:
+        values["fps"] = V.integer(_field("fps"), raw["fps"], minimum=1)
+    if "pull" in raw:
         value = raw["pull"]
         if (not isinstance(value, list) or len(value) != 2
                 or any(isinstance(v, bool) or not isinstance(v, numbers.Real) for v in value)
                 or not all(math.isfinite(v) for v in value)):
-            raise t.expected("pull", "[fx, fy], two finite numbers (N)", value)
-        pull = (float(value[0]), float(value[1]))
-    return AnimateSpec(duration=t.real("duration", 3.0, positive=True),
-                       fps=t.integer("fps", 30, minimum=1),
-                       pull=pull,
-                       pull_until=t.real("pull_until", 0.5, nonnegative=True),
-                       damping=t.real("damping", 0.3, nonnegative=True))
+            raise RequestError(f"{_field('pull')}: expected [fx, fy], two finite numbers (N), "
+                               f"got {V.short(value, 60)}")
+        values["pull"] = (float(value[0]), float(value[1]))
+    return dataclasses.replace(spec, **values)
 
 
 def check_simulate_body(data):
@@ -99,7 +108,7 @@ def check_simulate_body(data):
 
     Raises
     ------
-    RequestError, TooLarge, SceneError
+    RequestError, TooLarge, InputError
         As :func:`rodopt.serve.solve.check_body` and :func:`parse_animate`; 413 for
         ``fit.segments`` over :data:`MAX_ANIMATE_ARCS`.
     """
@@ -167,8 +176,8 @@ def simulate_body(data):
     traj = simulate(inverse, duration=spec.duration, dt=dt, tip_force=pull,
                     force_until=spec.pull_until, damping=spec.damping, integrator="midpoint")
     frames = traj.frames(spec.fps)
-    return to_json_value({
-        "t": traj.t[frames], "nodes": traj.nodes()[frames], "angles": traj.angles[frames],
-        "energy": traj.energy()[frames],
-        "animate": dataclasses.asdict(dataclasses.replace(spec, pull=list(pull))),
-        "stats": dict(traj.stats, frames=int(frames.size))})
+    stats = {k: (v.item() if isinstance(v, np.generic) else v) for k, v in traj.stats.items()}
+    return {"t": traj.t[frames].tolist(), "nodes": traj.nodes()[frames].tolist(),
+            "angles": traj.angles[frames].tolist(), "energy": traj.energy()[frames].tolist(),
+            "animate": dataclasses.asdict(dataclasses.replace(spec, pull=list(pull))),
+            "stats": dict(stats, frames=int(frames.size))}
