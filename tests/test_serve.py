@@ -848,7 +848,9 @@ def _points(text):
 def test_browser_play_moves_the_rod_and_brings_it_back(page, server):
     """Play: the drawn rod moves (the frames the API answers), then comes back to rest; Stop stops."""
     draw(page, stroke(150, seed=2))
-    wait(page, after_pen_up, "the stroke to play")
+    s = wait(page, after_pen_up, "the stroke to play")
+    set_input(page, "duration", 2)           # the play settings do not solve again
+    set_input(page, "damping", 0.6)
     eq = polyline(page, "equilibrium")
     per_arc = page.execute_script("return window.rodoptPage.SAMPLES_PER_ARC")
     request = page.execute_script("return window.rodoptPage.playBody()")
@@ -866,17 +868,18 @@ def test_browser_play_moves_the_rod_and_brings_it_back(page, server):
         elif view["phase"] is None:
             break
         time.sleep(0.03)
-    assert view["phase"] is None and view["last"] == {"frames": 91, "shown": view["last"]["shown"],
-                                                      "lastFrame": 90, "stopped": False}
+    assert view["phase"] is None and view["last"] == {"frames": 61, "shown": view["last"]["shown"],
+                                                      "lastFrame": 60, "stopped": False}
     assert view["points"] == "" and not view["ghost"] and view["button"] == "Play"
-    assert view["status"].startswith("3 s, pull ")
+    assert view["status"].startswith("2 s, pull ") and "damping 0.6" in view["status"]
+    assert state(page)["shownSeq"] == s["shownSeq"]
     assert len({k for k, _ in samples}) >= 10, [k for k, _ in samples]
     for k, drawn in samples:       # each drawn frame is the API's frame k, node i at point 8 i
         assert drawn.shape == eq.shape
         np.testing.assert_allclose(drawn[::per_arc], frames_px[k], atol=0.006)
     moved = [np.max(np.hypot(*(drawn - eq).T)) for _, drawn in samples]
     assert max(moved) > 100, moved          # the rod is 500 px long, pulled by half its weight
-    assert samples[-1][0] >= 80 and moved[-1] < 5, (samples[-1][0], moved[-1])
+    assert samples[-1][0] >= 50 and moved[-1] < 5, (samples[-1][0], moved[-1])
     # a second press stops a play
     page.find_element("id", "play").click()
     wait_for = time.monotonic() + 60
@@ -885,7 +888,9 @@ def test_browser_play_moves_the_rod_and_brings_it_back(page, server):
     page.find_element("id", "play").click()
     view = _play_view(page)
     assert view["phase"] is None and view["last"]["stopped"] is True and view["points"] == ""
-    assert view["last"]["lastFrame"] < 90
+    assert view["last"]["lastFrame"] < 60
+    set_input(page, "duration", 3)
+    set_input(page, "damping", 0.3)
 
 
 def test_browser_screenshot_tail_over_a_character(page, tmp_path):
