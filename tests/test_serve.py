@@ -269,7 +269,7 @@ def test_simulate_pulls_and_releases_from_the_equilibrium(client):
     L = np.sum(lengths)
     m = motion["animate"]
     q = 0.05 * 9.81
-    assert m["duration"] == 3 and m["fps"] == 30 and m["pull_until"] == 0.5 and m["damping"] == 0.3
+    assert m["duration"] == 3 and m["fps"] == 30 and m["until"] == 0.5 and m["damping"] == 0.3
     np.testing.assert_allclose(m["pull"], [0.0, -0.5 * q * L], rtol=1e-12)
     # pulled down: the tip is lower at the release than at rest; the rod moves a lot
     released = int(np.argmin(np.abs(t - 0.5)))
@@ -291,7 +291,7 @@ def test_simulate_frames_are_rodopt_simulate_at_fps(client):
     from rodopt.io.pipeline import solve_scene
     from rodopt.serve.solve import scene_from_body
 
-    animate = {"duration": 2.0, "fps": 20, "pull": [0.05, -0.1], "pull_until": 0.3,
+    animate = {"duration": 2.0, "fps": 20, "pull": [0.05, -0.1], "until": 0.3,
                "damping": 0.5}
     r = client.post("/api/simulate", json=body(segments=20, animate=animate))
     assert r.status_code == 200, r.text
@@ -318,7 +318,7 @@ BAD_ANIMATE = [
     ({"fps": 24.5}, 400, "[animate].fps: expected an integer"),
     ({"pull": [0, "down"]}, 400, "[animate].pull: expected [fx, fy]"),
     ({"pull": [0, -1, 0]}, 400, "[animate].pull"),
-    ({"pull_until": -1}, 400, "[animate].pull_until: expected a non-negative number"),
+    ({"until": -1}, 400, "[animate].until: expected a non-negative number"),
     ({"damping": True}, 400, "[animate].damping: expected a real number, got True"),
     ({"dampin": 0.1}, 400, "did you mean 'damping'"),
     ("fast", 400, "[animate]: expected a table"),
@@ -346,7 +346,8 @@ def test_simulate_shares_the_errors_and_rules_of_solve(client):
     r = client.post("/api/simulate", content=b'{"animate": }', headers=JSON)
     assert r.status_code == 400 and "invalid JSON" in check_error(r.status_code, r.text)
     r = client.post("/api/solve", json=body(animate={}))
-    assert r.status_code == 400 and "[animate]: unknown table" in check_error(r.status_code, r.text)
+    assert r.status_code == 400 and "[animate]: not accepted by /api/solve" in \
+        check_error(r.status_code, r.text)
     short = body(segments=10, animate={"duration": 0.1})
     assert client.post("/api/simulate?client=s409&seq=3", json=short).status_code == 200
     r = client.post("/api/simulate?client=s409&seq=3", json=short)

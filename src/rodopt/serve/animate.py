@@ -5,7 +5,7 @@ The body is a ``/api/solve`` body plus an ``animate`` table (all optional)::
     duration    simulated time (s), default 3, at most MAX_DURATION
     fps         frames per second of the answer, default 30, at most MAX_FPS
     pull        force on the free end [fx, fy] (N), default [0, -PULL * q L]
-    pull_until  time the pull stops (s), default 0.5
+    until  time the pull stops (s), default 0.5
     damping     damping ratio zeta of rodopt.simulate, default 0.3
 
 The rod starts at rest in the equilibrium of inverse statics; the time step is
@@ -38,7 +38,7 @@ MAX_STEPS = 20_000
 #: The default pull on the tip: this fraction of the rod's weight ``q L``, downwards.
 PULL = 0.5
 #: Keys of the ``animate`` table.
-KEYS = ("duration", "fps", "pull", "pull_until", "damping")
+KEYS = ("duration", "fps", "pull", "until", "damping")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -48,7 +48,7 @@ class AnimateSpec:
     duration: float = 3.0
     fps: int = 30
     pull: tuple = None
-    pull_until: float = 0.5
+    until: float = 0.5
     damping: float = 0.3
 
 
@@ -86,7 +86,7 @@ def parse_animate(data):
     _over(raw, "fps", MAX_FPS, "")
     spec = AnimateSpec()
     values = {}
-    for key, check in (("duration", {"positive": True}), ("pull_until", {"nonnegative": True}),
+    for key, check in (("duration", {"positive": True}), ("until", {"nonnegative": True}),
                        ("damping", {"nonnegative": True})):
         if key in raw:
             values[key] = V.real_scalar(_field(key), raw[key], **check)
@@ -174,7 +174,7 @@ def simulate_body(data):
         pull = (0.0, -PULL * scale)
     dt = _step(eq.lengths, material, spec)
     traj = simulate(inverse, duration=spec.duration, dt=dt, tip_force=pull,
-                    force_until=spec.pull_until, damping=spec.damping, integrator="midpoint")
+                    force_until=spec.until, damping=spec.damping, integrator="midpoint")
     frames = traj.frames(spec.fps)
     stats = {k: (v.item() if isinstance(v, np.generic) else v) for k, v in traj.stats.items()}
     return {"t": traj.t[frames].tolist(), "nodes": traj.nodes()[frames].tolist(),

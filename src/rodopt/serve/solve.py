@@ -117,6 +117,11 @@ def scene_from_body(data):
     RequestError, TooLarge, SceneError
     """
     check_body(data)
+    if "animate" in data:
+        # a scene file's [animate] would simulate inside a pointer-rate solve: motion has
+        # its own route, which answers the frames
+        raise RequestError(f"{SOURCE}: [animate]: not accepted by /api/solve; "
+                           f"POST the body to /api/simulate for the motion")
     if "output" not in data:
         data = dict(data, output={"plots": []})
     scene = parse_scene(data, SOURCE, folder=None)

@@ -346,7 +346,7 @@
     const r = state.result;
     const L = r.lengths.reduce((a, b) => a + b, 0);
     const weight = r.material.rhoS * r.material.g * L;       // q L (N)
-    const animate = { duration: num("duration"), fps: PLAY_FPS, pull_until: num("pull-until"),
+    const animate = { duration: num("duration"), fps: PLAY_FPS, until: num("pull-until"),
       damping: num("damping") };
     if (weight > 0) animate.pull = [0, -num("pull") * weight];   // else the server's default
     return Object.assign({}, state.body, { animate });
@@ -394,7 +394,7 @@
       return;
     }
     const a = payload.animate;
-    state.playNote = `${a.duration} s, pull ${g3(-a.pull[1])} N until ${a.pull_until} s, damping ` +
+    state.playNote = `${a.duration} s, pull ${g3(-a.pull[1])} N until ${a.until} s, damping ` +
       `${a.damping}, simulated in ${payload.stats.wall_time.toFixed(2)} s`;
     Object.assign(p, { phase: "playing", motion: payload, lengths, start: performance.now(),
       endedAt: null });
