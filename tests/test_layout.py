@@ -31,7 +31,7 @@ MIN_SUBPACKAGES = 3
 MAX_TOP_MODULES = 16
 #: Loaded by ``import rodopt`` only when a function needs them.
 HEAVY = ("scipy", "mpmath", "matplotlib", "casadi", "pyarrow", "dask", "distributed", "tqdm",
-         "HersheyFonts", "starlette", "uvicorn")
+         "HersheyFonts", "starlette", "uvicorn", "elastica", "numba")
 #: The only module outside rodopt.bench allowed to import it (lazily, for ``rodopt bench``).
 BENCH_IMPORTERS = ("rodopt.cli",)
 #: The only modules outside rodopt.io allowed to import it.
