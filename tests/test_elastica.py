@@ -142,11 +142,21 @@ def _continuum_reference(spline, result, s, split=32):
 def test_pyelastica_settles_on_the_sketch(curl, elastica):
     spline, result = curl
     rod = to_pyelastica(result, 40)
-    # the built rod has the exported curvature convention: kappa of the start shape
-    # (the sketch) minus rest_kappa is the super-circle's k - k0 per Voronoi domain
+    # the built rod has the exported convention: PyElastica's own kappa of the start
+    # shape (every element inside one arc, so each chord has its midpoint's tangent)
+    # times the Voronoi length is the sketch's int k ds over the domain, sign included
+    from elastica.rod.cosserat_rod import _compute_bending_twist_strains
+
     built = rod.build()
-    assert built.rest_kappa.shape == (3, 39)
     np.testing.assert_allclose(built.rest_voronoi_lengths, rod.voronoi_lengths, rtol=1e-14)
+    np.testing.assert_array_equal(built.rest_kappa, rod.rest_kappa)
+    kappa = np.zeros((3, 39))
+    _compute_bending_twist_strains(built.director_collection, built.rest_voronoi_lengths, kappa)
+    h = spline.length / 40
+    turned = [_overlap_integral(spline.lengths, spline.curvatures, (j + 0.5) * h, (j + 1.5) * h)
+              for j in range(39)]
+    np.testing.assert_allclose(kappa[0] * rod.voronoi_lengths, turned, rtol=0, atol=1e-12)
+    assert not kappa[1:].any()
     position, time = rod.settle()
     assert time < rod.settle_time  # stopped because it settled
     sketch = spline.evaluate(rod.arc_lengths)[0]
