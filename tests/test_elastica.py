@@ -116,6 +116,10 @@ def test_bad_input_is_named(curl):
         to_pyelastica(result, radius=0.01, density=1.0)
     with pytest.raises(InputError, match="radius: expected a positive number, got -1"):
         to_pyelastica(result, radius=-1.0)
+    with pytest.raises(InputError, match="time_step: expected a positive number, got 0.0"):
+        to_pyelastica(result).script(time_step=0.0)
+    with pytest.raises(InputError, match="damping: expected a non-negative number, got -1.0"):
+        to_pyelastica(result).settle(damping=-1.0)
     weightless = rodopt.inverse_statics(spline, rodopt.Material(EI=1.0, rhoS=0.0))
     with pytest.raises(InputError, match="material.rhoS: PyElastica needs a positive density"):
         to_pyelastica(weightless)
