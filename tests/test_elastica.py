@@ -14,7 +14,7 @@ O(h) error of its own (the clamped first element is rigid; 5.7e-3 L to the
 continuous rod at 40 elements, 2.9e-3 L at 80), plus stretching and shear (strains
 about 1e-3 at r = L/100). Measured distance of the settled rod to the sketch at
 40 elements: 3.9e-3 L (1.1e-3 L at 80); without the rest curvatures the rod
-hangs 0.5 L away.
+hangs 1.2 L away.
 """
 
 import dataclasses
