@@ -10,8 +10,10 @@ each arc (its curvature follows the moment, the super-circle's cannot), so it
 hangs slightly off the sketch: this floor is measured here independently with
 rodopt's forward statics on every arc split in 32 (1.85e-3 L for the curl, N =
 20 arcs). PyElastica's Cosserat rod converges to that continuous rod, with an
-O(h) error of its own (the clamped first element is rigid; 5.7e-3 L to the
-continuous rod at 40 elements, 2.9e-3 L at 80), plus stretching and shear (strains
+error of its own that halves with h (5.7e-3 L to the continuous rod at 40
+elements, 2.9e-3 L at 80; mostly a rotation at the root: the clamp holds the
+first element along the sketch's chord, where the continuous rod turns
+slightly differently), plus stretching and shear (strains
 about 1e-3 at r = L/100). Measured distance of the settled rod to the sketch at
 40 elements: 3.9e-3 L (1.1e-3 L at 80); without the rest curvatures the rod
 hangs 1.2 L away.
