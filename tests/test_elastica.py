@@ -180,6 +180,13 @@ def test_pyelastica_settles_on_the_sketch(curl, elastica):
     assert missed > 50 * landed
 
 
+def test_a_too_long_step_is_an_error_not_a_shape(curl, elastica):
+    _, result = curl
+    rod = to_pyelastica(result, 20)
+    with pytest.raises(rodopt.errors.SolverError, match="PyElastica diverged at t = .*reduce time_step"):
+        rod.settle(time_step=20 * rod.time_step, final_time=5000 * 20 * rod.time_step)
+
+
 def test_script_runs_and_prints_the_distance(curl, elastica, tmp_path):
     _, result = curl
     path = tmp_path / "rod.py"

@@ -60,7 +60,7 @@ import numpy as np
 
 from .. import _validate as V
 from .._version import __version__
-from ..errors import InputError
+from ..errors import InputError, SolverError
 from .modes import natural_frequencies
 from .simulate import reference_frequency
 
@@ -200,9 +200,20 @@ class ElasticaRod:
         time : float
             Simulated time (s): when the largest node speed fell below
             ``settle_speed``, else ``final_time``.
+
+        Raises
+        ------
+        SolverError
+            The motion blew up (non-finite speeds, or a node farther from the clamp
+        than 1.5 rod lengths): the time step is too long.
         """
-        return settle_in_pyelastica(self.straight_rod_kwargs(), self.gravity,
-                                    **self._run_options(final_time, damping, time_step, settle_speed))
+        options = self._run_options(final_time, damping, time_step, settle_speed)
+        try:
+            return settle_in_pyelastica(self.straight_rod_kwargs(), self.gravity, **options)
+        except RuntimeError as err:  # the script's own divergence message, as rodopt's error
+            if str(err).startswith("PyElastica diverged"):
+                raise SolverError(str(err)) from None
+            raise
 
     def _run_options(self, final_time, damping, time_step, settle_speed):
         damping = self.damping if damping is None else V.real_scalar("damping", damping,
@@ -287,6 +298,12 @@ def settle_in_pyelastica(rod_kwargs, gravity, *, final_time, damping, time_step,
         Stop once the largest node speed is below this (m/s); checked every
         1000 steps. 0 runs to ``final_time``.
 
+    Raises
+    ------
+    RuntimeError
+        Non-finite speeds, or a node farther from the clamp than 1.5 rod
+        lengths (checked with the speed): the time step is too long.
+
     Returns
     -------
     position : ndarray, shape (3, n_elements + 1)
@@ -312,12 +329,16 @@ def settle_in_pyelastica(rod_kwargs, gravity, *, final_time, damping, time_step,
     simulator.finalize()
     stepper = ea.PositionVerlet()
     steps = max(1, int(np.ceil(final_time / time_step)))
+    length = rod.rest_lengths.sum()
     time = 0.0
     for step in range(1, steps + 1):
         time = stepper.step(simulator, time, time_step)
         if step % 1000 == 0 or step == steps:
             speed = np.linalg.norm(rod.velocity_collection, axis=0).max()
-            if not np.isfinite(speed):
+            reach = np.linalg.norm(rod.position_collection - rod.position_collection[:, :1],
+                                   axis=0).max()
+            # an unstable step blows up, or stretches the rod far beyond its length
+            if not (np.isfinite(speed) and reach < 1.5 * length):
                 raise RuntimeError(f"PyElastica diverged at t = {time:.4g} s: "
                                    f"reduce time_step (was {time_step:.3g} s)")
             if speed < settle_speed:
