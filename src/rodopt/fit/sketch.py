@@ -344,8 +344,7 @@ class Sketch:
         self.dense = bool(self.denoised or (pts.shape[0] >= 8 and float(
             np.median(np.abs(_wrap(np.diff(heading))))) < _DENSE_TURN))
         # reference heading for unwrapping: chords of half a window, robust to noise
-        # capped: huge chords among tiny ones (a fuzz case) asked for 1.6e9 points
-        count = min(math.ceil(2.0 * self.length / self.window) + 1, 4 * pts.shape[0] + 200_000)
+        count = min(math.ceil(2.0 * self.length / self.window) + 1, 4 * len(pts) + 200000)  # fuzz
         grid = np.linspace(0.0, self.length, max(2, count))
         d = np.diff(self.at(grid), axis=0)
         chord = np.arctan2(d[:, 1], d[:, 0])
