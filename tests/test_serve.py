@@ -996,3 +996,40 @@ def test_browser_section_material_and_tolerance_fit(page):
     assert page.find_element("id", "EI").is_displayed() is False
     set_input(page, "material-mode", "stiffness")
     set_input(page, "fit-mode", "segments")
+
+
+def test_simulate_fuzz_answers_frames_or_one_line(client):
+    """120 random animate tables (valid, out of range, wrong types): every answer is 200 with
+    duration * fps + 1 frames that start on the equilibrium, or a 4xx naming the field."""
+    rng = np.random.default_rng(12)
+    values = [0, -1, 0.05, 0.1, 0.2, 1e9, float("nan"), "x", None, True, [1, 2], {"a": 1}]
+    keys = ["duration", "fps", "pull", "until", "damping", "bogus"]
+    base = body(segments=8)
+    equilibrium = None
+    statuses = []
+    for _ in range(120):
+        animate = {"duration": 0.1, "fps": 10}
+        for key in rng.choice(keys, size=rng.integers(0, 3), replace=False):
+            animate[str(key)] = values[rng.integers(len(values))]
+        if rng.random() < 0.2:
+            animate["pull"] = [float(rng.normal()), float(rng.normal())]
+        try:
+            payload = json.dumps(dict(base, animate=animate), allow_nan=True)
+        except (TypeError, ValueError):
+            continue
+        r = client.post("/api/simulate", content=payload.encode(), headers=JSON)
+        statuses.append(r.status_code)
+        if r.status_code == 200:
+            answer = r.json()
+            spec = answer["animate"]
+            assert len(answer["t"]) == round(spec["duration"] * spec["fps"]) + 1
+            if equilibrium is None:
+                solved = client.post("/api/solve", json=base).json()
+                equilibrium = np.array(solved["equilibrium"]["nodes"])
+            np.testing.assert_allclose(answer["nodes"][0], equilibrium, rtol=0, atol=1e-12)
+        else:
+            assert 400 <= r.status_code < 500, r.text
+            message = check_error(r.status_code, r.text)
+            assert "[animate]" in message or message.startswith("body:") or r.status_code == 413
+    assert statuses.count(200) >= 20 and sum(400 <= c < 500 for c in statuses) >= 20
+    assert client.get("/").status_code == 200
