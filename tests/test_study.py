@@ -555,3 +555,23 @@ def test_docs_commands_run(tmp_path, monkeypatch):
     finally:
         if cluster is not None:
             cluster.close()
+
+
+def test_pulled_rods_return_when_stable_and_fall_when_not(tmp_path):
+    """The dynamics columns: the curl scene at 2 EI_c returns after a pull, at EI_c / 2 it
+    does not (an exact but unstable equilibrium)."""
+    tail = rodopt.solve_scene(ROOT / "models" / "tail.toml").result
+    ec = tail["critical_stiffness"]
+    body = (f'source = ["{ROOT / "models" / "tail.toml"}"]\n[grid]\n'
+            f'EI = [{2 * ec!r}, {0.5 * ec!r}]\nrhoS = 0.08\npull = 0.3\nsettle = 6.0\n')
+    result = rodopt.study.run_study(_write(tmp_path, body), tmp_path / "out")
+    rows = sorted(result.table.to_pylist(), key=lambda r: -r["EI"])
+    assert [r["status"] for r in rows] == ["ok", "ok"]
+    stiff, soft = rows
+    assert stiff["stable"] and stiff["returns"] and stiff["pull_deflection"] > 0.01
+    assert not soft["stable"] and not soft["returns"]
+    assert stiff["settle"] == 6.0 and stiff["damping"] == 0.6 and stiff["time_dynamics"] > 0
+    bad = _write(tmp_path, f'source = ["{ROOT / "models" / "tail.toml"}"]\n[grid]\nsettle = 2.0\n',
+                 "bad.toml")
+    with pytest.raises(rodopt.RodoptError, match="settle: only with pull"):
+        rodopt.study.run_study(bad, tmp_path / "bad")

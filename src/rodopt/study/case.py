@@ -21,26 +21,29 @@ import numpy as np
 from .._version import __version__
 from ..errors import InfeasibleError, RodoptError, SolverError
 
-__all__ = ["DEFAULTS", "INPUT_COLUMNS", "OUTPUT_COLUMNS", "TIMING_COLUMNS", "case_inputs",
+__all__ = ["DEFAULTS", "RETURN_TOLERANCE", "INPUT_COLUMNS", "OUTPUT_COLUMNS", "TIMING_COLUMNS", "case_inputs",
            "case_key", "run_case", "run_chunk", "stop_between_cases", "reset_stop"]
 
 #: Values of the parameters that neither the grid nor a scene set.
 DEFAULTS = {"g": 9.81, "corners": "split", "fit_method": "auto", "method": "auto",
-            "stability": "check", "stiffness": "given", "stability_margin": 0.01}
+            "stability": "check", "stiffness": "given", "stability_margin": 0.01,
+            "settle": 5.0, "damping": 0.6}
+#: A pulled rod "returns" when its final distance to the equilibrium is below this times L.
+RETURN_TOLERANCE = 1e-3
 
 #: Input columns, in table order (``rest_lo``/``rest_hi`` are ``rest_curvature_bounds``).
 INPUT_COLUMNS = ("source", "sketch", "glyph", "points", "EI", "rhoS", "g", "young", "radius",
                  "density", "segments", "tolerance", "corners", "smoothing", "corner_angle",
                  "max_curvature", "min_length", "fit_method", "rest_lo", "rest_hi",
                  "curvature_lo", "curvature_hi", "method", "stability", "stiffness",
-                 "stability_margin")
+                 "stability_margin", "pull", "settle", "damping")
 #: Output columns.
 OUTPUT_COLUMNS = ("status", "error", "stable", "EI_used", "critical_stiffness",
                   "stiffness_ratio", "ec_per_weight", "min_eigenvalue", "shape_error",
                   "residual", "k0_min", "k0_max", "n_arcs", "length", "fit_rms", "fit_max",
-                  "fit_corners", "method_used", "iterations")
+                  "fit_corners", "method_used", "iterations", "pull_deflection", "returns")
 #: Wall times (s): they differ between runs by nature; every other column does not.
-TIMING_COLUMNS = ("time_fit", "time_statics", "time_case")
+TIMING_COLUMNS = ("time_fit", "time_statics", "time_dynamics", "time_case")
 
 
 def case_inputs(sketch, point):
@@ -74,6 +77,10 @@ def case_inputs(sketch, point):
         "curvature_hi": None if curv is None else float(curv[1]),
         "method": params["method"], "stability": params["stability"],
         "stiffness": params["stiffness"], "stability_margin": _f(params["stability_margin"]),
+        # the dynamics settings only matter (and only show) with a pull
+        "pull": _f(params.get("pull")),
+        "settle": _f(params["settle"]) if params.get("pull") is not None else None,
+        "damping": _f(params["damping"]) if params.get("pull") is not None else None,
     }
 
 
@@ -146,6 +153,26 @@ def _solve(inputs, points, row):
         residual=_finite(res.residual), k0_min=float(k0.min()), k0_max=float(k0.max()),
         method_used=str(res.stats.get("method", "")),
         iterations=int(res.stats.get("iterations") or 0))
+    if inputs["pull"] is not None:
+        _pull(inputs, res, row)
+
+
+def _pull(inputs, res, row):
+    """Pull the tip down by ``pull`` times the rod's weight for a tenth of ``settle``, let go,
+    and see whether the rod comes back (implicit Euler: it settles, see docs/dynamics.md)."""
+    from ..dynamics import simulate
+
+    t0 = time.perf_counter()
+    eq = res.equilibrium
+    L = float(eq.length)
+    weight = res.material.q * L
+    traj = simulate(res, duration=inputs["settle"], tip_force=(0.0, -inputs["pull"] * weight),
+                    force_until=0.1 * inputs["settle"], damping=inputs["damping"],
+                    integrator="euler")
+    dev = traj.deviation(eq)
+    row.update(pull_deflection=float(dev.max()) / L,
+               returns=bool(dev[-1] <= RETURN_TOLERANCE * L))
+    row["time_dynamics"] = time.perf_counter() - t0
 
 
 def run_case(inputs, points, error="", index=None, key=None):
@@ -167,7 +194,7 @@ def run_case(inputs, points, error="", index=None, key=None):
     t0 = time.perf_counter()
     row = dict(inputs)
     row.update({c: None for c in OUTPUT_COLUMNS})
-    row.update(time_fit=None, time_statics=None, status="error", error="")
+    row.update(time_fit=None, time_statics=None, time_dynamics=None, status="error", error="")
     row["index"] = index
     row["key"] = key or case_key(inputs, points)
     row["rodopt_version"] = __version__

@@ -40,7 +40,7 @@ SOURCE_KINDS = ("hershey", "scenes", "folder")
 GRID_KEYS = ("EI", "young", "radius", "density", "rhoS", "g", "segments", "tolerance",
              "corners", "smoothing", "corner_angle", "max_curvature", "min_length",
              "fit_method", "rest_curvature_bounds", "curvature_bounds", "method", "stability", "stiffness",
-             "stability_margin")
+             "stability_margin", "pull", "settle", "damping")
 _SECTION = ("young", "radius", "density")
 _STABILITY = ("check", "enforce", "any")
 _STIFFNESS = ("given", "softest")
@@ -160,6 +160,9 @@ _PARSERS = {
     "stability": lambda t, k: t.string(k, options=_STABILITY),
     "stiffness": lambda t, k: t.string(k, options=_STIFFNESS),
     "stability_margin": lambda t, k: t.real(k, nonnegative=True),
+    "pull": lambda t, k: t.real(k, nonnegative=True),
+    "settle": lambda t, k: t.real(k, positive=True, maximum=60.0, unit=" s"),
+    "damping": lambda t, k: t.real(k, nonnegative=True),
 }
 
 
@@ -183,6 +186,9 @@ def _grid(source, data, only_scenes):
         raise t.error(missing, "missing (a section needs young, radius and density)")
     if "segments" in grid and "tolerance" in grid:
         raise t.error(None, "expected segments or tolerance, got both")
+    for key in ("settle", "damping"):
+        if key in grid and "pull" not in grid:
+            raise t.error(key, "only with pull (the dynamics run only for a pulled rod)")
     if not only_scenes:
         softest = grid.get("stiffness") == ("softest",)
         if not section and "rhoS" not in grid:

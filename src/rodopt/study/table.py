@@ -26,6 +26,7 @@ TABLE, CSV, PARTS = "table.parquet", "table.csv", "parts"
 
 _TYPES = {"points": "int64", "segments": "int64", "n_arcs": "int64",
           "fit_corners": "int64", "iterations": "int64", "index": "int64", "stable": "bool",
+          "returns": "bool",
           **{c: "string" for c in ("source", "sketch", "glyph", "corners", "fit_method",
                                    "method", "stability", "stiffness", "status", "error",
                                    "method_used", "key", "rodopt_version")}}
