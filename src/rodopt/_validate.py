@@ -11,7 +11,8 @@ import numpy as np
 
 from .errors import InputError
 
-__all__ = ["real_array", "real_scalar", "integer", "has_bool", "point2", "choice", "short",
+__all__ = ["real_array", "real_scalar", "integer", "has_bool", "point2", "finite_pair", "choice",
+           "short",
            "did_you_mean", "scales"]
 
 
@@ -101,6 +102,17 @@ def real_scalar(name, value, *, positive=False, nonnegative=False, allow_none=Fa
 def point2(name, value):
     """Return a 2-vector of finite floats."""
     return real_array(name, value, ndim=1, shape=(2,))
+
+
+def finite_pair(value):
+    """``(a, b)`` as floats if ``value`` is a list of two finite real numbers (not
+    booleans), else None: a ``[fx, fy]`` of a TOML or JSON document."""
+    if not (isinstance(value, list) and len(value) == 2):
+        return None
+    if any(isinstance(v, bool) or not isinstance(v, numbers.Real) or not math.isfinite(v)
+           for v in value):
+        return None
+    return float(value[0]), float(value[1])
 
 
 def choice(name, value, options):

@@ -255,7 +255,7 @@ class ElasticaRod:
             "",
             "import numpy as np",
             "",
-            f"ROD = {{key: np.array(value) if isinstance(value, list) else value",
+            "ROD = {key: np.array(value) if isinstance(value, list) else value",
             f"       for key, value in {json.dumps(rod)}.items()}}",
             f"GRAVITY = np.array({json.dumps(self.gravity.tolist())})",
             f"OPTIONS = {json.dumps(options)}",

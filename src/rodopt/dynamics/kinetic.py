@@ -38,7 +38,8 @@ import math
 
 import numpy as np
 
-from ..moments import SERIES_RADIUS, backend, moments, rotated_moments
+from ..energy import _sum
+from ..moments import SERIES_RADIUS, _horner, backend, moments, rotated_moments
 
 __all__ = ["arc_inertia", "arc_kinetic", "node_velocity_gains", "kinetic_energy", "tip_position"]
 
@@ -55,13 +56,6 @@ def _coefficients():
 
 
 _COEFFS = _coefficients()
-
-
-def _horner(coeffs, x):
-    acc = coeffs[-1]
-    for c in reversed(coeffs[:-1]):
-        acc = acc * x + c
-    return acc
 
 
 def arc_inertia(phi):
@@ -173,11 +167,3 @@ def tip_position(lengths, angles, origin):
     """Free end of the rod, shape (2,) (numpy) or two expressions (CasADi)."""
     (p0, q0), = rotated_moments(angles[:-1], angles[1:] - angles[:-1], 0)
     return origin[0] + _sum(lengths * q0), origin[1] + _sum(lengths * p0)
-
-
-def _sum(x):
-    if isinstance(x, np.ndarray):
-        return float(np.sum(x))
-    import casadi
-
-    return casadi.sum1(x)

@@ -34,7 +34,7 @@ at start and end (2 + 2), tip force (2, N), damping rate c (1/s).
 from ..moments import rotated_moments
 from .kinetic import arc_kinetic
 
-__all__ = ["data_size", "state_size", "chord_constraints", "lagrangian"]
+__all__ = ["data_size", "state_size", "lagrangian"]
 
 
 def data_size(n):
@@ -63,16 +63,6 @@ def _parts(casadi, x, n):
 
 def _with_clamp(casadi, theta, zx, zy, a, b):
     return casadi.vertcat(a, theta), casadi.vertcat(b[0], zx), casadi.vertcat(b[1], zy)
-
-
-def chord_constraints(casadi, x, a, b, lengths, n):
-    """``c_i = z_{i+1} - z_i - chord_i`` for i = 0..N-2, stacked (x's then y's)."""
-    if n == 1:
-        return casadi.SX(0, 1)
-    theta, zx, zy = _with_clamp(casadi, *_parts(casadi, x, n), a, b)
-    (p0, q0), = rotated_moments(theta[:-2], theta[1:-1] - theta[:-2], 0)
-    l = lengths[:-1]
-    return casadi.vertcat(zx[1:] - zx[:-1] - l * q0, zy[1:] - zy[:-1] - l * p0)
 
 
 def lagrangian(casadi, x, xdot, P, n, a, adot, b, bdot):

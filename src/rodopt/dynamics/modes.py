@@ -8,12 +8,11 @@ from ..energy import hessian_angles
 from ..errors import InputError
 from ..geometry import ArcSpline
 from ..material import check_material
-from ..moments import rotated_moments
 from ..tridiagonal import to_dense
-from .kinetic import kinetic_energy
+from .kinetic import kinetic_energy, node_velocity_gains
 from .model import data_size, lagrangian, state_size
 
-__all__ = ["mass_matrix", "reduced_mass", "natural_frequencies"]
+__all__ = ["mass_matrix", "reduced_mass", "build_mass", "natural_frequencies"]
 
 
 @functools.lru_cache(maxsize=16)
@@ -33,10 +32,11 @@ def _local_mass(n):
 def _node_jacobian(lengths, angles):
     """``d z_i / d theta_m`` for inner nodes i = 1..N-1 and m = 1..N: (N-1, N) twice."""
     n = lengths.size
-    (p0, q0), (p1, q1) = rotated_moments(angles[:-1], np.diff(angles), 1)
-    # d chord_j / d theta_j = i l e^{iu} (C0 - C1); d chord_j / d theta_{j+1} = i l e^{iu} C1
-    du = np.column_stack((-lengths * (p0 - p1), lengths * (q0 - q1)))
-    dv = np.column_stack((-lengths * p1, lengths * q1))
+    u, v = angles[:-1], angles[1:]
+    one, zero = np.ones(n), np.zeros(n)
+    # the chord's partials in its start and end angle: its velocity at unit rates
+    du = np.column_stack(node_velocity_gains(lengths, u, v, one, zero))
+    dv = np.column_stack(node_velocity_gains(lengths, u, v, zero, one))
     step = np.zeros((n, n, 2))           # step[j, m-1]: d chord_j / d theta_m
     idx = np.arange(n)
     step[idx, idx] += dv
@@ -83,6 +83,11 @@ def _direct_mass(n):
     T = kinetic_energy(lengths, a, casadi.vertcat(0.0, v), casadi.DM.zeros(2), rhoS)
     M = casadi.substitute(casadi.jacobian(casadi.gradient(T, v), v), v, casadi.DM.zeros(n))
     return casadi.Function("mass", [a, lengths, rhoS], [M])
+
+
+def build_mass(n):
+    """Compile (once) the function :func:`reduced_mass` uses for ``n`` arcs."""
+    return _direct_mass(n) if n <= DIRECT_MASS_MAX else _local_mass(n)
 
 
 def reduced_mass(lengths, angles, rhoS, nodes=None):

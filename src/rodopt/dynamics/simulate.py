@@ -13,7 +13,7 @@ from ..material import check_material
 from ..energy import hessian_angles, potential_angles
 from ..tridiagonal import to_dense
 from .kinetic import kinetic_energy
-from .modes import _local_mass, reduced_mass
+from .modes import build_mass, reduced_mass
 from .reduced import SCHEMES, momentum, step_residual
 from .trajectory import Trajectory
 
@@ -238,7 +238,7 @@ def simulate(rod, rest_curvatures=None, material=None, *, theta0=0.0, origin=(0.
     spd_inverse, spd_solve = _symmetric_solvers(n)
     scheme = SCHEMES[integrator]
     mom = momentum(n)
-    _local_mass(n)
+    build_mass(n)
     build = time.perf_counter() - build
 
     base = np.r_[lengths, k0, material.EI, material.rhoS, material.q, 0.0, np.zeros(8), c]
@@ -262,10 +262,13 @@ def simulate(rod, rest_curvatures=None, material=None, *, theta0=0.0, origin=(0.
     counts = {"substeps": 0, "newton": 0, "energy_splits": 0}
     next_report = 0.02
 
+    def force_at(t0, dt_):
+        """The tip force over the step from ``t0``: on while its midpoint is before ``until``."""
+        return force if t0 + 0.5 * dt_ < until else np.zeros(2)
+
     def newton(q0, p0, guess, t0, dt_):
         """The root q1 of the step residual, or None if Newton stalls."""
-        f = force if t0 + 0.5 * dt_ < until else np.zeros(2)
-        P = data(t0, dt_, f)
+        P = data(t0, dt_, force_at(t0, dt_))
         q1 = guess.copy()
         gamma, A, _ = scheme
         for it in range(_NEWTON_ITER):
@@ -305,7 +308,7 @@ def simulate(rod, rest_curvatures=None, material=None, *, theta0=0.0, origin=(0.
             if not guarded:
                 return out + (None, None, None, None)
             T1, E1, tip1, v1 = energy_of(*out)
-            f = force if t0 + 0.5 * dt_ < until else np.zeros(2)
+            f = force_at(t0, dt_)
             # with no clamp motion the energy can only grow by the tip force's work: the
             # midpoint rule's nonlinear instability (violent motion, omega h large) shows
             # as energy from nowhere, so such a step is split
@@ -350,7 +353,8 @@ def simulate(rod, rest_curvatures=None, material=None, *, theta0=0.0, origin=(0.
         kinetic = np.array([st[2] for st in kept])
         potential = np.array([st[3] - st[2] for st in kept])
     else:
-        rates_out, kinetic, potential = _frames(qs, ps, t, clamps, h, lengths, k0, material, mom)
+        rates_out, kinetic, potential = _frames(qs, ps, t, clamps, h, lengths, k0, material, mom,
+                                                spd_solve)
     frames = time.perf_counter() - frames
     angles = np.column_stack((clamps[:, 2], qs))
     stats = {"method": "dynamics", "solver": "midpoint-variational", "status": "completed",
@@ -392,7 +396,7 @@ def _newton_matrix(lengths, clamp_data, qm, material, c, h, gamma, A):
     return (1.0 + c * h * A) / h * M + h * A * gamma * to_dense(diag, off)
 
 
-def _frames(qs, ps, t, clamps, h, lengths, k0, material, mom):
+def _frames(qs, ps, t, clamps, h, lengths, k0, material, mom, spd_solve):
     """Rates and energies of every frame.
 
     Rates from the momentum, ``v = M^{-1} (p - dT/dv|_{v=0})`` (the clamp's own
@@ -409,7 +413,7 @@ def _frames(qs, ps, t, clamps, h, lengths, k0, material, mom):
         angles = np.r_[clamps[k, 2], qs[k]]
         M = reduced_mass(lengths, angles, material.rhoS)
         p_clamp = _vec(mom(angles, adot[k], np.zeros(n), bdot[k], lengths, material.rhoS))
-        v = np.linalg.solve(M, ps[k] - p_clamp)
+        v = _vec(spd_solve(M, ps[k] - p_clamp))
         rates[k] = np.r_[adot[k], v]
         kinetic[k] = kinetic_energy(lengths, angles, rates[k], bdot[k], material.rhoS)
         potential[k] = (potential_angles(lengths, angles, k0, material.EI, material.q)

@@ -33,6 +33,7 @@ def animate_stage(scene, inverse, material, progress):
         kwargs.update(base_motion=shake)
     elif spec.perturbation == "release":
         kwargs.update(start=ArcSpline(eq.lengths, inverse.rest_curvatures, eq.theta0, eq.origin))
+
     def report(fraction, t):
         if round(fraction * 50) % 5 == 0:
             progress(scene.name, "animate", 0.0, f"{fraction:.0%} ({t:.2f} s simulated)")

@@ -16,7 +16,6 @@ scene names exist; their content is read by the pipeline's sketch stage.
 """
 
 import math
-import numbers
 import re
 import sys
 from dataclasses import dataclass, field, fields
@@ -406,13 +405,10 @@ def _verify(t):
 def _animate(t):
     pull = None
     if t.has("pull"):
-        value = t.data["pull"]
-        ok = (isinstance(value, list) and len(value) == 2
-              and all(isinstance(v, numbers.Real) and not isinstance(v, bool)
-                      and math.isfinite(v) for v in value))
-        if not ok:
-            raise t.expected("pull", "a tip force [fx, fy] of two finite numbers (N)", value)
-        pull = (float(value[0]), float(value[1]))
+        pull = V.finite_pair(t.data["pull"])
+        if pull is None:
+            raise t.expected("pull", "a tip force [fx, fy] of two finite numbers (N)",
+                             t.data["pull"])
     perturbation = t.string("perturbation", "pull", options=PERTURBATIONS)
     for key, needs in (("pull", "pull"), ("amplitude", "shake"), ("frequency", "shake")):
         if t.has(key) and perturbation != needs:

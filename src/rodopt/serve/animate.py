@@ -93,13 +93,10 @@ def parse_animate(data):
     if "fps" in raw:
         values["fps"] = V.integer(_field("fps"), raw["fps"], minimum=1)
     if "pull" in raw:
-        value = raw["pull"]
-        if (not isinstance(value, list) or len(value) != 2
-                or any(isinstance(v, bool) or not isinstance(v, numbers.Real) for v in value)
-                or not all(math.isfinite(v) for v in value)):
+        values["pull"] = V.finite_pair(raw["pull"])
+        if values["pull"] is None:
             raise RequestError(f"{_field('pull')}: expected [fx, fy], two finite numbers (N), "
-                               f"got {V.short(value, 60)}")
-        values["pull"] = (float(value[0]), float(value[1]))
+                               f"got {V.short(raw['pull'], 60)}")
     return dataclasses.replace(spec, **values)
 
 
