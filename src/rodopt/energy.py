@@ -45,6 +45,8 @@ __all__ = [
     "potential_angles",
     "gradient_angles",
     "hessian_angles",
+    "terms_angles",
+    "hessian_derivative_angles",
     "elastic_stiffness",
     "gravity_hessian_angles",
     "curvature_map",
@@ -182,6 +184,76 @@ def hessian_angles(lengths, angles, EI, q):
     h_uv = -stiff + q * (t["g_tp"] - t["g_pp"])
     h_vv = stiff + q * t["g_pp"]
     return h_vv + _pad_end(h_uu[1:]), h_uv[1:]
+
+
+def terms_angles(lengths, angles, rest_curvatures, EI, q):
+    """``E_p``, its gradient and tridiagonal Hessian in node angles from one
+    evaluation of the moments (numpy only): what one Newton step needs.
+
+    Returns
+    -------
+    energy : float
+    grad : ndarray, shape (N,)
+    diag : ndarray, shape (N,)
+    off : ndarray, shape (N-1,)
+        As :func:`potential_angles`, :func:`gradient_angles` and :func:`hessian_angles`.
+    """
+    u, v = angles[:-1], angles[1:]
+    phi = v - u
+    t = segment_gravity(u, phi, lengths, lever_arms(lengths), order=2)
+    strain = phi - rest_curvatures * lengths
+    stiff = EI / lengths
+    energy = float(np.sum(0.5 * stiff * strain * strain + q * t["g"]))
+    moment = stiff * strain
+    e_u = -moment + q * (t["g_t"] - t["g_p"])
+    grad = moment + q * t["g_p"]
+    grad[:-1] += e_u[1:]
+    h_uv = -stiff + q * (t["g_tp"] - t["g_pp"])
+    diag = stiff + q * t["g_pp"]
+    diag[:-1] += stiff[1:] + q * (t["g_tt"] - 2.0 * t["g_tp"] + t["g_pp"])[1:]
+    return energy, grad, diag, h_uv[1:]
+
+
+def hessian_derivative_angles(lengths, angles, q, direction):
+    r"""Derivative of the node-angle Hessian along ``direction``: tridiagonal.
+
+    ``W[b, c] = sum_a direction_a d^3 E_p / (dtheta_a dtheta_b dtheta_c)``; only
+    gravity contributes (the elastic energy is quadratic). With one arc's third
+    partials ``g_ttt = -g_t``, ``g_ttp = -g_p``, ``g_tpp = -l (a Q2 - l Q3)``,
+    ``g_ppp = -l (a Q3 - l Q4)`` and ``d/du = d/dtheta - d/dphi``, ``d/dv = d/dphi``.
+
+    Parameters
+    ----------
+    lengths : ndarray, shape (N,)
+    angles : ndarray, shape (N+1,)
+    q : float
+    direction : ndarray, shape (N,)
+        For ``theta_1 .. theta_N`` (the clamp does not move).
+
+    Returns
+    -------
+    diag : ndarray, shape (N,)
+    off : ndarray, shape (N-1,)
+    """
+    u, v = angles[:-1], angles[1:]
+    m = rotated_moments(u, v - u, 4)
+    l, a = lengths, lever_arms(lengths)
+    g_t = l * (a * m[0][1] - l * m[1][1])
+    g_p = l * (a * m[1][1] - l * m[2][1])
+    g_tpp = -l * (a * m[2][1] - l * m[3][1])
+    g_ppp = -l * (a * m[3][1] - l * m[4][1])
+    f_vvv = g_ppp
+    f_uvv = g_tpp - g_ppp
+    f_uuv = -g_p - 2.0 * g_tpp + g_ppp
+    f_uuu = -g_t + 3.0 * g_p + 3.0 * g_tpp - g_ppp
+    lam_v = np.asarray(direction, dtype=float)
+    lam_u = np.concatenate(([0.0], lam_v[:-1]))      # the clamp's angle is fixed
+    w_uu = q * (lam_u * f_uuu + lam_v * f_uuv)
+    w_uv = q * (lam_u * f_uuv + lam_v * f_uvv)
+    w_vv = q * (lam_u * f_uvv + lam_v * f_vvv)
+    diag = w_vv.copy()
+    diag[:-1] += w_uu[1:]
+    return diag, w_uv[1:]
 
 
 def elastic_stiffness(lengths):

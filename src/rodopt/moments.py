@@ -130,32 +130,66 @@ def _series_terms(phi_max):
     return max(j, 1)
 
 
+def _series_matrix():
+    """Series coefficients as one matrix: row j multiplies ``phi**(2j)``; columns
+    ``2n`` and ``2n+1`` give ``R_n`` and ``J_n / phi``."""
+    out = np.zeros((_TERMS, 2 * len(_COEFFS)))
+    for n, (even, odd) in enumerate(_COEFFS):
+        out[:, 2 * n], out[:, 2 * n + 1] = even, odd
+    return out
+
+
+_SERIES = _series_matrix()
+
+
+def _series_numpy(p, nmax):
+    """``[(R_n, J_n)]`` of ``|p| < SERIES_RADIUS`` by one product of the powers of
+    ``p**2`` with :data:`_SERIES` (a few numpy calls instead of one Horner chain per
+    moment: the cost of small N is the number of calls)."""
+    x = p * p
+    terms = _series_terms(float(np.max(np.abs(p))))
+    powers = np.empty((p.size, terms))
+    powers[:, 0] = 1.0
+    if terms > 1:
+        powers[:, 1:] = x[:, None]
+        np.cumprod(powers[:, 1:], axis=1, out=powers[:, 1:])
+    s = powers @ _SERIES[:terms, :2 * nmax + 2]
+    return [(s[:, 2 * n], p * s[:, 2 * n + 1]) for n in range(nmax + 1)]
+
+
+def _closed_numpy(p, nmax):
+    """``[(R_n, J_n)]`` of ``|p| >= SERIES_RADIUS`` by the upward recurrence."""
+    sin_p, cos_p, half = np.sin(p), np.cos(p), np.sin(0.5 * p)
+    r, j = sin_p / p, 2.0 * half * half / p
+    out = [(r, j)]
+    for n in range(1, nmax + 1):
+        r, j = (sin_p - n * j) / p, (n * r - cos_p) / p
+        out.append((r, j))
+    return out
+
+
 def _moments_numpy(phi, nmax):
     """The same values as the symbolic path, evaluating each branch only where
     it is used and truncating the series at the accuracy the largest |phi| of
     the series part needs (the symbolic path keeps every term so that AD of any
     order stays exact)."""
+    shape = phi.shape
+    phi = phi.ravel()
     small = np.abs(phi) < SERIES_RADIUS
-    out = [(np.empty_like(phi), np.empty_like(phi)) for _ in range(nmax + 1)]
-    if small.any():
-        p = phi[small]
-        x = p * p
-        terms = _series_terms(float(np.max(np.abs(p))))
-        for n in range(nmax + 1):
-            even, odd = _COEFFS[n]
-            out[n][0][small] = _horner(even[:terms], x)
-            out[n][1][small] = p * _horner(odd[:terms], x)
-    large = ~small
-    if large.any():
-        p = phi[large]
-        sin_p, cos_p, half = np.sin(p), np.cos(p), np.sin(0.5 * p)
-        r, j = sin_p / p, 2.0 * half * half / p
-        for n in range(nmax + 1):
-            if n > 0:
-                r, j = (sin_p - n * j) / p, (n * r - cos_p) / p
-            out[n][0][large] = r
-            out[n][1][large] = j
-    return out
+    if phi.size == 0:
+        out = [(phi.copy(), phi.copy()) for _ in range(nmax + 1)]
+    elif small.all():
+        out = _series_numpy(phi, nmax)
+    elif not small.any():
+        out = _closed_numpy(phi, nmax)
+    else:
+        out = [(np.empty_like(phi), np.empty_like(phi)) for _ in range(nmax + 1)]
+        large = ~small
+        for mask, part in ((small, _series_numpy(phi[small], nmax)),
+                           (large, _closed_numpy(phi[large], nmax))):
+            for (r, j), (rp, jp) in zip(out, part):
+                r[mask], j[mask] = rp, jp
+    return [(r.reshape(shape), j.reshape(shape)) for r, j in out]
 
 
 def rotated_moments(theta, phi, nmax):

@@ -46,6 +46,8 @@ from .forward import RESIDUAL_TOL, newton_statics, residual_ratio
 from .formulations.base import Flags, Method
 from .objective import objective
 from .problem import violation
+from .projected import MAX_N as PROJECTED_MAX_N
+from .projected import solve_projected
 from .stability import stability_report
 
 __all__ = ["Candidate", "solve_bounded", "verify", "snap", "settle", "equilibrium_start",
@@ -58,6 +60,9 @@ __all__ = ["Candidate", "solve_bounded", "verify", "snap", "settle", "equilibriu
 def auto_max_iter(n):
     """IPOPT's iteration limit for an ``auto`` NLP candidate of ``n`` arcs."""
     return int(min(500, max(150, 60000 // max(n, 1))))
+#: Iterations of the projected-Newton candidate (converged solves took 1 to 20 on the
+#: battery; the stalled ones of soft rods gain little after this).
+PROJECTED_ITERATIONS = 30
 #: Relative allowance on bounds for rounding (of ``max(1/L, |bound|)``).
 BOUND_RTOL = 1e-12
 #: Relative allowance on curvature bounds (the curvatures are differences of node
@@ -333,7 +338,22 @@ def solve_bounded(problem, start, tic):
                 col.settle_and_add(source, angles, k0)
             else:
                 col.add(source, angles, k0)
-    # 2. the NLP from the baseline settled from the sketch (nearest the sketch: the start
+    # 2. projected Newton on k0 along stable equilibria (rest bounds only), from the best
+    #    baseline: every iterate an admissible stable equilibrium; converged (a KKT point
+    #    of the box problem) and verified, it is the answer (the fast path)
+    if not problem.curvature_bounded and problem.n <= PROJECTED_MAX_N:
+        seed = col.best()
+        if seed is not None:
+            res = solve_projected(problem, seed.rest_curvatures, seed.angles,
+                                  max_iter=PROJECTED_ITERATIONS)
+            if res is not None:
+                cand = col.add("projected", res.angles, res.rest_curvatures,
+                               dict(res.stats, solver="projected-newton"))
+                log.append(f"projected: {res.stats['status']}, "
+                           f"{'verified' if cand.verified else cand.reason}")
+                if cand.verified and res.converged:
+                    return _answer(problem, col, log, dict(cand.stats), tic)
+    # 3. the NLP from the baseline settled from the sketch (nearest the sketch: the start
     #    that needs the fewest iterations), else from the best candidate so far
     enforce = problem.stability == "enforce"
     flags = Flags(stability=enforce, curvature_bounds=problem.curvature_bounded)
@@ -343,11 +363,11 @@ def solve_bounded(problem, start, tic):
         start = dict(start, angles=first.angles, rest_curvatures=first.rest_curvatures)
     cand, nlp_stats, why = _run_nlp(problem, flags, start, col, "nlp")
     log.append(f"nlp: {'verified' if cand is not None and cand.verified else why}")
-    # 3. a second NLP, stability constrained, from the best verified candidate, when the
-    #    first gave no verified answer better than the candidates it started among
+    # 4. a second NLP, stability constrained, from the best verified candidate, when no
+    #    solver gave a verified answer better than the candidates it started among
     best = col.best()
-    nlp_won = best is not None and "nlp" in best.source
-    if problem.stability != "any" and not nlp_won:
+    solved = best is not None and ("nlp" in best.source or best.source == "projected")
+    if problem.stability != "any" and not solved:
         seed = best if best is not None else first
         s_start = dict(start) if seed is None else {
             "angles": seed.angles, "rest_curvatures": seed.rest_curvatures, "EI": EI}
@@ -357,17 +377,24 @@ def solve_bounded(problem, start, tic):
         log.append(f"nlp-stable: {'verified' if cand2 is not None and cand2.verified else why2}")
         if cand2 is not None and cand2.verified:
             nlp_stats = stats2
+    return _answer(problem, col, log, nlp_stats, tic)
+
+
+def _answer(problem, col, log, solver_stats, tic):
+    """The best verified candidate, the distinct alternatives and the statistics;
+    InfeasibleError / SolverError when none verified."""
     best = col.best()
     if best is None:
         reasons = "; ".join(f"{c.source}: {c.reason}" for c in col.items) or "; ".join(log)
         if problem.curvature_bounded:
             raise InfeasibleError(_conflict(problem, col.items, reasons))
         raise SolverError(f"inverse_statics: no verified stable equilibrium within the bounds "
-                          f"({reasons})", nlp_stats)
+                          f"({reasons})", solver_stats)
     alternatives = _distinct([c for c in col.items if c.verified])
-    stats = dict(nlp_stats)
-    stats.update(method=Method.NLP_ANGLES.value if "nlp" in best.source else "baseline",
-                 answer_source=best.source, candidates=len(col.items),
+    stats = dict(solver_stats)
+    method = ("projected" if best.source == "projected" else
+              Method.NLP_ANGLES.value if "nlp" in best.source else "baseline")
+    stats.update(method=method, answer_source=best.source, candidates=len(col.items),
                  verified_candidates=sum(c.verified for c in col.items),
                  strategy="; ".join(log), objective=best.objective,
                  bound_violation=max(violation(best.rest_curvatures, *problem.rest),
