@@ -62,7 +62,7 @@ def auto_max_iter(n):
     return int(min(500, max(150, 60000 // max(n, 1))))
 #: Iterations of the projected-Newton candidate (converged solves took 1 to 20 on the
 #: battery; the stalled ones of soft rods gain little after this).
-PROJECTED_ITERATIONS = 30
+PROJECTED_ITERATIONS = 60
 #: Relative allowance on bounds for rounding (of ``max(1/L, |bound|)``).
 BOUND_RTOL = 1e-12
 #: Relative allowance on curvature bounds (the curvatures are differences of node

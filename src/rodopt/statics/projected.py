@@ -44,9 +44,14 @@ __all__ = ["ProjectedResult", "solve_projected", "MAX_N"]
 
 
 #: Largest N ``auto`` hands to this method (the dense O(N^3) iteration).
-MAX_N = 400
+MAX_N = 150
 #: Converged when the predicted decrease of a full step is below this fraction of F.
 DECREASE_RTOL = 1e-12
+#: Converged at the stability limit when the full step leaves the stable branch and
+#: its predicted decrease is below this fraction of F (what the answer gives away).
+LIMIT_RTOL = 1e-6
+#: Least eigenvalue of the Newton model, relative to the largest.
+EIG_FLOOR = 1e-8
 #: Largest change of a node angle (rad) the first trial of a line search predicts.
 STEP_CAP = 0.5
 #: Equilibrium tolerance of the settled trial points (of each arc's moment scale).
@@ -126,7 +131,7 @@ class _Context:
         """Stable equilibrium of ``k0`` from ``theta``: ``(theta, diag, off)`` or None."""
         lengths, EI, q = self.lengths, self.EI, self.q
         theta = np.array(theta, dtype=float)
-        best = np.inf
+        best, kept = np.inf, None
         for _ in range(8):
             _, grad, diag, off = terms_angles(lengths, theta, k0, EI, q)
             moments = np.abs(np.cumsum(grad[::-1])[::-1])
@@ -135,11 +140,12 @@ class _Context:
             if ratio <= SETTLE_TOL:
                 break
             if not ratio < 0.5 * best:
-                if ratio <= RESIDUAL_TOL:
-                    break            # the rounding floor of this problem's scale
-                theta = None         # not contracting: the globalised Newton
+                # not contracting: the rounding floor of this problem's scale, or Newton
+                # overshooting near a fold; the best iterate if accepted, else forward
+                # statics' globalised Newton
+                theta, diag, off = kept if best <= RESIDUAL_TOL else (None, None, None)
                 break
-            best = ratio
+            best, kept = ratio, (theta, diag, off)
             try:
                 step = _solve_tridiagonal(diag, off, -grad)
             except np.linalg.LinAlgError:
@@ -183,18 +189,20 @@ def _solve_tridiagonal(diag, off, rhs):
 
 
 def _convexified(H):
-    """``H`` itself when positive definite, else ``V |Lambda| V^T`` (eigenvalues
-    replaced by their absolute values, floored at 1e-10 of the largest): a
-    positive-definite model that keeps the scale of every direction, so that the
-    steps along weakly curved ones are not shrunk as by a uniform shift."""
+    """``H`` itself when its eigenvalues are at least :data:`EIG_FLOOR` of the
+    largest, else ``V max(|Lambda|, floor) V^T``: a positive-definite model that
+    keeps the scale of every direction (steps along weakly curved ones are not
+    shrunk as by a uniform shift), its condition number at most ``1/EIG_FLOOR``
+    (the rest-curvature modes the shape hardly sees stay put)."""
+    top = float(np.max(np.abs(np.diag(H)), initial=0.0)) or 1.0
     try:
-        np.linalg.cholesky(H)
+        np.linalg.cholesky(H - EIG_FLOOR * top * np.eye(H.shape[0]))
         return H
     except np.linalg.LinAlgError:
         pass
     lam, V = np.linalg.eigh(0.5 * (H + H.T))
     top = float(np.max(np.abs(lam), initial=0.0)) or 1.0
-    lam = np.maximum(np.abs(lam), 1e-10 * top)
+    lam = np.maximum(np.abs(lam), EIG_FLOOR * top)
     return (V * lam) @ V.T
 
 
@@ -204,8 +212,11 @@ def box_qp(H, g, lo, hi, *, max_iter=40):
     Primal-dual active sets (Hintermueller, Ito and Kunisch, *SIAM J. Optim.* 13,
     2002): from the multiplier estimate ``nu = -(H d + g)`` the entries with
     ``d + nu / h_ii`` beyond a bound are fixed on it, the others solve the
-    reduced system; stops when the sets repeat (finitely for the matrices met
-    here). ``H`` is first made positive definite by the least shift.
+    reduced system; stops when the sets repeat. First on ``H`` itself (accepted
+    when the free block is positive definite); else on the positive-definite
+    :func:`_convexified` ``H``, and when the sets do not settle within
+    ``max_iter``, gradient projection with subspace Newton steps finishes
+    (:func:`_gradient_projection_qp`).
 
     Returns
     -------
@@ -213,58 +224,93 @@ def box_qp(H, g, lo, hi, *, max_iter=40):
     model : float
         ``g.d + d.H.d/2`` (<= 0).
     converged : bool
+        Whether the active sets settled (else the fallback's answer).
     """
-    H = _convexified(H)
-    scale = np.maximum(np.diag(H), 1e-300)
-    d = np.clip(-g / scale, lo, hi)
-    up = lw = None
-    converged = False
-    for _ in range(max_iter):
-        nu = -(H @ d + g)
-        trial = d + nu / scale
-        new_up, new_lw = trial > hi, trial < lo
-        if up is not None and np.array_equal(new_up, up) and np.array_equal(new_lw, lw):
-            converged = True
-            break
-        up, lw = new_up, new_lw
-        free = ~(up | lw)
-        d = np.where(up, hi, np.where(lw, lo, 0.0))
-        if free.any():
-            rhs = -g[free] - H[np.ix_(free, ~free)] @ d[~free]
-            d[free] = np.linalg.solve(H[np.ix_(free, free)], rhs)
-    d = np.clip(d, lo, hi)
+    # Newton's model itself first: when the active sets settle with a positive-definite
+    # free block, that is a local minimiser of the model and the outer iteration keeps
+    # its quadratic convergence (an indefinite H often curves only along held entries)
+    d, free, converged = _active_sets(H, g, lo, hi, max_iter)
+    if converged:
+        try:
+            np.linalg.cholesky(H[np.ix_(free, free)])
+        except np.linalg.LinAlgError:
+            converged = False
     if not converged:
-        d = _projected_newton_qp(H, g, lo, hi, d)
+        H = _convexified(H)
+        d, free, converged = _active_sets(H, g, lo, hi, max_iter)
+        if not converged:
+            d = _gradient_projection_qp(H, g, lo, hi, d)
     model = float(g @ d + 0.5 * d @ H @ d)
     if not model < 0.0:
         d, model = np.zeros_like(g), 0.0
     return d, model, converged
 
 
-def _projected_newton_qp(H, g, lo, hi, d, max_iter=60):
-    """The fallback of :func:`box_qp` (``H`` positive definite): projected Newton
-    on the model from ``d``, the held set the bounds pushed against, backtracking
-    along the projection arc; monotone in the model."""
-    value = float(g @ d + 0.5 * d @ H @ d)
+def _active_sets(H, g, lo, hi, max_iter):
+    """Primal-dual active-set iterations: ``(d, free, settled)``."""
+    scale = np.maximum(np.abs(np.diag(H)), 1e-300)
+    d = np.clip(-g / scale, lo, hi)
+    up = lw = None
+    free = np.ones(g.size, dtype=bool)
+    for _ in range(max_iter):
+        nu = -(H @ d + g)
+        trial = d + nu / scale
+        new_up, new_lw = trial > hi, trial < lo
+        if up is not None and np.array_equal(new_up, up) and np.array_equal(new_lw, lw):
+            return d, free, True
+        up, lw = new_up, new_lw
+        free = ~(up | lw)
+        d = np.where(up, hi, np.where(lw, lo, 0.0))
+        if free.any():
+            rhs = -g[free] - H[np.ix_(free, ~free)] @ d[~free]
+            try:
+                d[free] = np.linalg.solve(H[np.ix_(free, free)], rhs)
+            except np.linalg.LinAlgError:
+                return np.clip(d, lo, hi), free, False
+    return np.clip(d, lo, hi), free, False
+
+
+def _gradient_projection_qp(H, g, lo, hi, d, max_iter=50):
+    """The fallback of :func:`box_qp` (``H`` positive definite), after More and
+    Toraldo (*SIAM J. Optim.* 1, 1991): a projected-gradient (Cauchy) step that
+    always lowers the model, then Newton on the entries off their bounds with a
+    projected search; monotone, stops when the projected gradient vanishes
+    (``1e-10`` of ``|g|``)."""
+    def model(x):
+        return float(g @ x + 0.5 * x @ (H @ x))
+
+    value = model(d)
     if value > 0.0:
         d, value = np.zeros_like(g), 0.0
+    tol = 1e-10 * float(np.max(np.abs(g), initial=0.0))
     for _ in range(max_iter):
         grad = g + H @ d
-        held = ((d <= lo) & (grad > 0)) | ((d >= hi) & (grad < 0))
-        free = ~held
-        step = np.zeros_like(g)
-        if free.any():
-            step[free] = np.linalg.solve(H[np.ix_(free, free)], -grad[free])
-        alpha, moved = 1.0, False
-        while alpha > 1e-12:
-            trial = np.clip(d + alpha * step, lo, hi)
-            t_value = float(g @ trial + 0.5 * trial @ H @ trial)
-            if t_value < value - 1e-15 * abs(value):
-                d, value, moved = trial, t_value, True
-                break
-            alpha *= 0.5
-        if not moved:
+        if not float(np.max(np.abs(d - np.clip(d - grad, lo, hi)), initial=0.0)) > tol:
             break
+        curv = float(grad @ (H @ grad))
+        t = float(grad @ grad) / curv if curv > 0 else 1.0
+        for _ in range(60):
+            trial = np.clip(d - t * grad, lo, hi)
+            t_value = model(trial)
+            if t_value <= value + 1e-4 * float(grad @ (trial - d)):
+                break
+            t *= 0.5
+        else:
+            break
+        d, value = trial, t_value
+        free = (d > lo) & (d < hi)
+        if free.any():
+            grad = g + H @ d
+            step = np.linalg.solve(H[np.ix_(free, free)], -grad[free])
+            alpha = 1.0
+            while alpha > 1e-12:
+                trial = d.copy()
+                trial[free] = np.clip(d[free] + alpha * step, lo[free], hi[free])
+                t_value = model(trial)
+                if t_value <= value:
+                    d, value = trial, t_value
+                    break
+                alpha *= 0.5
     return d
 
 
@@ -274,7 +320,7 @@ def solve_projected(problem, rest_curvatures, angles, *, max_iter=60):
     Each iteration solves the box QP of Newton's model (:func:`box_qp`; the
     model made positive definite by absolute eigenvalues where ``hess F`` is
     not), then backtracks along that step from the first trial that moves no
-    node angle by more than :data:`STEP_CAP`, settling every trial point from
+    node angle by more than an adaptive cap (:data:`STEP_CAP` at first), settling every trial point from
     ``theta + Z dk0``; Armijo's test on ``F``.
 
     Parameters
@@ -300,6 +346,7 @@ def solve_projected(problem, rest_curvatures, angles, *, max_iter=60):
     if cur is None:
         return None
     status, decrease, converged, it = "max_iter", np.inf, False, 0
+    cap = STEP_CAP
     for it in range(1, max_iter + 1):
         x, g = cur.k0, cur.grad
         d, model, _ = box_qp(cur.hess, g, lo - x, hi - x)
@@ -308,11 +355,13 @@ def solve_projected(problem, rest_curvatures, angles, *, max_iter=60):
             status, converged = "converged", True
             break
         slope = float(g @ d)
-        # the first trial moves no node angle by more than STEP_CAP (the predictor's reach)
+        # the first trial moves no node angle by more than `cap` (the predictor's reach):
+        # STEP_CAP at first, four times more after a first trial accepted, the reach
+        # taken after a backtracking
         dtheta = cur.Z @ d
         reach = float(np.max(np.abs(dtheta), initial=0.0))
-        alpha = min(1.0, STEP_CAP / reach) if reach > 0 else 1.0
-        nxt = None
+        alpha = first = min(1.0, cap / reach) if reach > 0 else 1.0
+        nxt, left = None, False
         allowance = 1e-14 * abs(cur.value)
         while alpha > 1e-10:
             xt = np.clip(x + alpha * d, lo, hi)
@@ -322,13 +371,22 @@ def solve_projected(problem, rest_curvatures, angles, *, max_iter=60):
             if trial is not None and trial.value <= cur.value + 1e-4 * alpha * slope + allowance:
                 nxt = trial
                 break
+            left = left or trial is None
             alpha *= 0.5
         if nxt is None:
             # no descent at this resolution: the objective's rounding floor, or stalled
             status = "converged" if decrease < 1e-8 else "stalled"
             converged = status == "converged"
             break
+        gained = (cur.value - nxt.value) / max(cur.value, 1e-300)
         cur = nxt
+        cap = 4.0 * cap if alpha == first else max(alpha * reach, STEP_CAP / 8.0)
+        if left and (decrease <= LIMIT_RTOL or gained <= LIMIT_RTOL):
+            # the longer trials left the stable branch (a fold: the optimum sits on the
+            # stability limit, approached by halving steps, each gaining about what
+            # remains); what remains is below LIMIT_RTOL of F
+            status, converged = "stability limit", True
+            break
     stats = {"iterations": it, "settle_iterations": ctx.settle_iterations,
              "decrease": decrease, "active": int(np.sum((cur.k0 <= lo) | (cur.k0 >= hi))),
              "status": status}

@@ -1,0 +1,177 @@
+"""Projected Newton on the rest curvatures (rodopt.statics.projected) and the energy pieces
+it needs: derivatives against finite differences, the box QP against its optimality
+conditions, answers against nlp-angles and the project's verification."""
+
+import numpy as np
+import pytest
+
+import rodopt
+from rodopt import energy
+from rodopt.bench import battery, battery_run
+from rodopt.geometry import ArcSpline
+from rodopt.statics import projected
+from rodopt.statics.objective import objective
+from rodopt.statics.problem import InverseProblem
+
+DEFAULTS = dict(rest_curvature_bounds=None, curvature_bounds=None, stability="check",
+                stiffness="given", method="auto", stiffness_bounds=None, smoothness=0.0,
+                tangent_weight=1.0, stability_margin=0.01, shape_tolerance=0.0, options=None)
+
+
+def make_problem(spline, material, **kwargs):
+    return InverseProblem.from_arguments(spline, material, **dict(DEFAULTS, **kwargs))
+
+
+def random_rod(rng, n):
+    """Lengths, node angles (about a third of the arcs straight: zero curvature) and k0."""
+    lengths = rng.uniform(0.05, 0.3, n)
+    turning = np.where(rng.random(n) < 0.3, 0.0, rng.normal(size=n) * 0.8)
+    angles = np.cumsum(np.concatenate(([rng.normal()], turning)))
+    return lengths, angles, rng.normal(size=n)
+
+
+@pytest.mark.parametrize("n", [1, 2, 7, 40])
+def test_fused_terms_equal_the_separate_functions(n):
+    rng = np.random.default_rng(n)
+    lengths, angles, k0 = random_rod(rng, n)
+    e, g, d, o = energy.terms_angles(lengths, angles, k0, 0.7, 9.81)
+    assert e == pytest.approx(energy.potential_angles(lengths, angles, k0, 0.7, 9.81), rel=1e-14)
+    np.testing.assert_allclose(g, energy.gradient_angles(lengths, angles, k0, 0.7, 9.81),
+                               rtol=1e-13, atol=1e-13 * np.abs(g).max())
+    d2, o2 = energy.hessian_angles(lengths, angles, 0.7, 9.81)
+    np.testing.assert_array_equal(d, d2)
+    np.testing.assert_array_equal(o, o2)
+
+
+@pytest.mark.parametrize("n", [1, 3, 25])
+def test_hessian_derivative_against_finite_differences(n):
+    rng = np.random.default_rng(10 + n)
+    lengths, angles, _ = random_rod(rng, n)
+    direction = rng.normal(size=n)
+    w_d, w_o = energy.hessian_derivative_angles(lengths, angles, 9.81, direction)
+    h = 1e-5
+    plus, minus = angles.copy(), angles.copy()
+    plus[1:] += h * direction
+    minus[1:] -= h * direction
+    dp, op = energy.hessian_angles(lengths, plus, 1.0, 9.81)
+    dm, om = energy.hessian_angles(lengths, minus, 1.0, 9.81)
+    scale = np.abs(w_d).max()
+    np.testing.assert_allclose(w_d, (dp - dm) / (2 * h), atol=1e-8 * scale)
+    np.testing.assert_allclose(w_o, (op - om) / (2 * h), atol=1e-8 * scale)
+
+
+def test_reduced_derivatives_against_finite_differences(wave):
+    """grad F and hess F (through dtheta/dk0 and the Hessian's derivative along the
+    adjoint) against central differences of F and grad F over settled equilibria."""
+    sketch = wave(9, theta0=0.4)
+    mat = rodopt.Material(EI=0.8, rhoS=1.0)
+    k0c = energy.equilibrium_rest_curvatures(sketch, mat.EI, mat.q)
+    problem = make_problem(sketch, mat, smoothness=0.01,
+                           rest_curvature_bounds=(-0.5 * np.abs(k0c).max(), np.inf))
+    ctx = projected._Context(problem)
+    k0, theta = start_of(problem)
+    start = ctx.point(k0, theta)
+    assert start is not None
+    # the objective of the point is the NLPs' objective
+    assert start.value == pytest.approx(objective(ctx.data, start.theta, k0), rel=1e-13)
+    n, h = k0.size, 1e-6
+    fd_grad, fd_hess = np.zeros(n), np.zeros((n, n))
+    for j in range(n):
+        e = np.zeros(n)
+        e[j] = h
+        a, b = ctx.point(k0 + e, start.theta), ctx.point(k0 - e, start.theta)
+        fd_grad[j] = (a.value - b.value) / (2 * h)
+        fd_hess[:, j] = (a.grad - b.grad) / (2 * h)
+    np.testing.assert_allclose(start.grad, fd_grad, atol=1e-8 * np.abs(fd_grad).max())
+    np.testing.assert_allclose(start.hess, fd_hess, atol=1e-7 * np.abs(fd_hess).max())
+    np.testing.assert_allclose(start.hess, start.hess.T, atol=1e-12 * np.abs(start.hess).max())
+
+
+@pytest.mark.parametrize("seed", range(6))
+@pytest.mark.parametrize("conditioning", [1e-1, 1e-6])
+def test_box_qp_meets_its_optimality_conditions(seed, conditioning):
+    """The minimiser of a convex box QP is where the projected gradient vanishes."""
+    rng = np.random.default_rng(seed)
+    n = [3, 8, 30, 60, 5, 12][seed]
+    U, _ = np.linalg.qr(rng.normal(size=(n, n)))
+    H = (U * np.logspace(0, np.log10(conditioning), n)) @ U.T
+    g = rng.normal(size=n)
+    lo, hi = -rng.uniform(0, 1, n), rng.uniform(0, 1, n)
+    lo[rng.random(n) < 0.2] = -np.inf
+    d, model, _ = projected.box_qp(H, g, lo, hi)
+    assert np.all(d >= lo) and np.all(d <= hi)
+    grad = g + H @ d
+    assert np.max(np.abs(d - np.clip(d - grad, lo, hi))) <= 1e-7 * np.abs(g).max()
+    assert model == pytest.approx(g @ d + 0.5 * d @ H @ d, rel=1e-12)
+    assert model <= 0.0
+
+
+def test_box_qp_nonconvex_model_still_descends():
+    H = np.diag([1.0, -2.0, 0.5])
+    g = np.array([1.0, 0.1, -1.0])
+    d, model, _ = projected.box_qp(H, g, -np.ones(3), np.ones(3))
+    assert g @ d < 0 and model < 0
+
+
+def battery_problem(index):
+    p = battery.problem(index)
+    return p, make_problem(p.spline, p.material, **p.kwargs)
+
+
+def start_of(problem):
+    k0 = np.clip(energy.equilibrium_rest_curvatures(problem.spline, problem.material.EI,
+                                                    problem.q), *problem.rest)
+    theta = rodopt.statics.bounded.settle(problem.spline.lengths, k0, problem.material.EI,
+                                          problem.q, problem.spline.angles())
+    return k0, theta
+
+
+@pytest.mark.parametrize("index", [36, 3, 51])
+def test_converges_to_the_nlp_optimum(index):
+    """Stiff rods with active bounds (a wave at 0.3 of its rest curvatures, N = 32; a rising
+    rod, N = 116, and one at 0.3, N = 108): the answer is verified independently
+    and its objective is nlp-angles' to 1e-7."""
+    p, problem = battery_problem(index)
+    k0, theta = start_of(problem)
+    res = projected.solve_projected(problem, k0, theta)
+    assert res.converged and res.stats["status"] == "converged"
+    eq = ArcSpline.from_angles(p.spline.lengths, res.angles, p.spline.origin)
+    verdict = battery_run.check_answer(p, eq, res.rest_curvatures)
+    assert verdict.ok, verdict.reason
+    ref = rodopt.inverse_statics(p.spline, p.material, method="nlp-angles", **p.kwargs)
+    data = problem.data(problem.material.EI)
+    f_ref = objective(data, ref.equilibrium.angles(), ref.rest_curvatures)
+    assert res.objective <= f_ref * (1 + 1e-7)
+    assert res.objective == pytest.approx(objective(data, res.angles, res.rest_curvatures),
+                                          rel=1e-13)
+    # never worse than where it started
+    start = objective(data, theta, k0)
+    assert res.objective <= start
+
+
+def test_optimum_on_the_stability_limit():
+    """A soft curl (EI = 7.2e-3 q L^3, per-arc bounds): the best shape is marginally stable;
+    the iterates approach the fold and stop when what remains is below LIMIT_RTOL."""
+    p, problem = battery_problem(98)
+    k0, theta = start_of(problem)
+    res = projected.solve_projected(problem, k0, theta)
+    assert res.stats["status"] == "stability limit" and res.converged
+    eq = ArcSpline.from_angles(p.spline.lengths, res.angles, p.spline.origin)
+    verdict = battery_run.check_answer(p, eq, res.rest_curvatures)
+    assert verdict.ok, verdict.reason
+    report = rodopt.stability_report(eq, p.material)
+    # marginal: the least eigenvalue is far below the rod's bending scale EI / L
+    assert 0 < report.min_eigenvalue < 1e-3 * p.material.EI / p.spline.length
+
+
+def test_auto_answers_with_projected_and_is_deterministic():
+    p36, _ = battery_problem(36)
+    first = rodopt.inverse_statics(p36.spline, p36.material, **p36.kwargs)
+    assert first.stats["answer_source"] == "projected"
+    assert first.stats["method"] == "projected"
+    for other in (3, 98, 2):
+        q, _ = battery_problem(other)
+        rodopt.inverse_statics(q.spline, q.material, **q.kwargs)
+    again = rodopt.inverse_statics(p36.spline, p36.material, **p36.kwargs)
+    np.testing.assert_array_equal(first.rest_curvatures, again.rest_curvatures)
+    np.testing.assert_array_equal(first.equilibrium.angles(), again.equilibrium.angles())
