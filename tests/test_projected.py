@@ -35,9 +35,8 @@ def test_fused_terms_equal_the_separate_functions(n):
     rng = np.random.default_rng(n)
     lengths, angles, k0 = random_rod(rng, n)
     e, g, d, o = energy.terms_angles(lengths, angles, k0, 0.7, 9.81)
-    assert e == pytest.approx(energy.potential_angles(lengths, angles, k0, 0.7, 9.81), rel=1e-14)
-    np.testing.assert_allclose(g, energy.gradient_angles(lengths, angles, k0, 0.7, 9.81),
-                               rtol=1e-13, atol=1e-13 * np.abs(g).max())
+    assert e == energy.potential_angles(lengths, angles, k0, 0.7, 9.81)
+    np.testing.assert_array_equal(g, energy.gradient_angles(lengths, angles, k0, 0.7, 9.81))
     d2, o2 = energy.hessian_angles(lengths, angles, 0.7, 9.81)
     np.testing.assert_array_equal(d, d2)
     np.testing.assert_array_equal(o, o2)

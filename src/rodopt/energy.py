@@ -75,7 +75,7 @@ def lever_arms(lengths):
     return casadi.cumsum(lengths[::-1])[::-1]
 
 
-def segment_gravity(theta, phi, length, lever, order=2):
+def segment_gravity(theta, phi, length, lever, order=2, moments=None):
     """Gravity energy of arcs per unit weight ``q``, with partials in (theta, phi).
 
     Parameters
@@ -84,6 +84,9 @@ def segment_gravity(theta, phi, length, lever, order=2):
         Start angle, turning angle ``k l``, arc length and lever ``a = L - s``.
     order : {0, 1, 2}
         Highest derivative returned.
+    moments : list, optional
+        ``rotated_moments(theta, phi, n)`` with ``n >= order + 1``, when the caller
+        has them already.
 
     Returns
     -------
@@ -91,7 +94,7 @@ def segment_gravity(theta, phi, length, lever, order=2):
         ``g`` and, by order, ``g_t``, ``g_p``, ``g_tt``, ``g_tp``, ``g_pp``
         (units: length^2 per radian^order).
     """
-    m = rotated_moments(theta, phi, order + 1)
+    m = rotated_moments(theta, phi, order + 1) if moments is None else moments
     l, a = length, lever
     out = {"g": l * (a * m[0][0] - l * m[1][0])}
     if order >= 1:
@@ -186,9 +189,10 @@ def hessian_angles(lengths, angles, EI, q):
     return h_vv + _pad_end(h_uu[1:]), h_uv[1:]
 
 
-def terms_angles(lengths, angles, rest_curvatures, EI, q):
+def terms_angles(lengths, angles, rest_curvatures, EI, q, moments=None):
     """``E_p``, its gradient and tridiagonal Hessian in node angles from one
     evaluation of the moments (numpy only): what one Newton step needs.
+    ``moments``: ``rotated_moments`` of the arcs up to order 3 or more, if at hand.
 
     Returns
     -------
@@ -200,21 +204,23 @@ def terms_angles(lengths, angles, rest_curvatures, EI, q):
     """
     u, v = angles[:-1], angles[1:]
     phi = v - u
-    t = segment_gravity(u, phi, lengths, lever_arms(lengths), order=2)
+    t = segment_gravity(u, phi, lengths, lever_arms(lengths), order=2, moments=moments)
+    # (each term rounded as in potential_angles, gradient_angles and hessian_angles)
     strain = phi - rest_curvatures * lengths
-    stiff = EI / lengths
-    energy = float(np.sum(0.5 * stiff * strain * strain + q * t["g"]))
-    moment = stiff * strain
+    energy = float(np.sum(0.5 * EI * strain * strain / lengths + q * t["g"]))
+    moment = EI * (phi / lengths - rest_curvatures)
     e_u = -moment + q * (t["g_t"] - t["g_p"])
     grad = moment + q * t["g_p"]
     grad[:-1] += e_u[1:]
+    stiff = EI / lengths
+    h_uu = stiff + q * (t["g_tt"] - 2.0 * t["g_tp"] + t["g_pp"])
     h_uv = -stiff + q * (t["g_tp"] - t["g_pp"])
     diag = stiff + q * t["g_pp"]
-    diag[:-1] += stiff[1:] + q * (t["g_tt"] - 2.0 * t["g_tp"] + t["g_pp"])[1:]
+    diag[:-1] += h_uu[1:]
     return energy, grad, diag, h_uv[1:]
 
 
-def hessian_derivative_angles(lengths, angles, q, direction):
+def hessian_derivative_angles(lengths, angles, q, direction, moments=None):
     r"""Derivative of the node-angle Hessian along ``direction``: tridiagonal.
 
     ``W[b, c] = sum_a direction_a d^3 E_p / (dtheta_a dtheta_b dtheta_c)``; only
@@ -229,6 +235,8 @@ def hessian_derivative_angles(lengths, angles, q, direction):
     q : float
     direction : ndarray, shape (N,)
         For ``theta_1 .. theta_N`` (the clamp does not move).
+    moments : list, optional
+        ``rotated_moments`` of the arcs up to order 4 or more, if at hand.
 
     Returns
     -------
@@ -236,7 +244,7 @@ def hessian_derivative_angles(lengths, angles, q, direction):
     off : ndarray, shape (N-1,)
     """
     u, v = angles[:-1], angles[1:]
-    m = rotated_moments(u, v - u, 4)
+    m = rotated_moments(u, v - u, 4) if moments is None else moments
     l, a = lengths, lever_arms(lengths)
     g_t = l * (a * m[0][1] - l * m[1][1])
     g_p = l * (a * m[1][1] - l * m[2][1])

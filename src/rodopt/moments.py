@@ -143,53 +143,53 @@ _SERIES = _series_matrix()
 
 
 def _series_numpy(p, nmax):
-    """``[(R_n, J_n)]`` of ``|p| < SERIES_RADIUS`` by one product of the powers of
-    ``p**2`` with :data:`_SERIES` (a few numpy calls instead of one Horner chain per
-    moment: the cost of small N is the number of calls)."""
-    x = p * p
+    """``(R, J)``, each shape ``(nmax+1, p.size)``, of ``|p| < SERIES_RADIUS`` by one
+    product of :data:`_SERIES` with the powers of ``p**2`` (a few numpy calls instead
+    of one Horner chain per moment: the cost of small N is the number of calls)."""
     terms = _series_terms(float(np.max(np.abs(p))))
-    powers = np.empty((p.size, terms))
-    powers[:, 0] = 1.0
-    if terms > 1:
-        powers[:, 1:] = x[:, None]
-        np.cumprod(powers[:, 1:], axis=1, out=powers[:, 1:])
-    s = powers @ _SERIES[:terms, :2 * nmax + 2]
-    return [(s[:, 2 * n], p * s[:, 2 * n + 1]) for n in range(nmax + 1)]
+    powers = np.vander(p * p, terms, increasing=True)
+    rows = _SERIES[:terms, :2 * nmax + 2].T @ powers.T
+    return rows[0::2], p * rows[1::2]
 
 
 def _closed_numpy(p, nmax):
-    """``[(R_n, J_n)]`` of ``|p| >= SERIES_RADIUS`` by the upward recurrence."""
+    """``(R, J)``, each shape ``(nmax+1, p.size)``, of ``|p| >= SERIES_RADIUS`` by the
+    upward recurrence."""
     sin_p, cos_p, half = np.sin(p), np.cos(p), np.sin(0.5 * p)
     r, j = sin_p / p, 2.0 * half * half / p
-    out = [(r, j)]
+    rs, js = [r], [j]
     for n in range(1, nmax + 1):
         r, j = (sin_p - n * j) / p, (n * r - cos_p) / p
-        out.append((r, j))
-    return out
+        rs.append(r)
+        js.append(j)
+    return np.array(rs), np.array(js)
+
+
+def _moment_rows(phi, nmax):
+    """``(R, J)`` of a 1-d ``phi``, each shape ``(nmax+1, phi.size)``: the series where
+    ``|phi| < SERIES_RADIUS`` (truncated at the accuracy the largest ``|phi|`` of that
+    part needs; the symbolic path keeps every term so that AD of any order stays
+    exact), the closed form elsewhere, each branch evaluated only where it is used."""
+    small = np.abs(phi) < SERIES_RADIUS
+    if phi.size == 0:
+        return np.zeros((nmax + 1, 0)), np.zeros((nmax + 1, 0))
+    if small.all():
+        return _series_numpy(phi, nmax)
+    if not small.any():
+        return _closed_numpy(phi, nmax)
+    R, J = np.empty((nmax + 1, phi.size)), np.empty((nmax + 1, phi.size))
+    R[:, small], J[:, small] = _series_numpy(phi[small], nmax)
+    large = ~small
+    R[:, large], J[:, large] = _closed_numpy(phi[large], nmax)
+    return R, J
 
 
 def _moments_numpy(phi, nmax):
-    """The same values as the symbolic path, evaluating each branch only where
-    it is used and truncating the series at the accuracy the largest |phi| of
-    the series part needs (the symbolic path keeps every term so that AD of any
-    order stays exact)."""
-    shape = phi.shape
-    phi = phi.ravel()
-    small = np.abs(phi) < SERIES_RADIUS
-    if phi.size == 0:
-        out = [(phi.copy(), phi.copy()) for _ in range(nmax + 1)]
-    elif small.all():
-        out = _series_numpy(phi, nmax)
-    elif not small.any():
-        out = _closed_numpy(phi, nmax)
-    else:
-        out = [(np.empty_like(phi), np.empty_like(phi)) for _ in range(nmax + 1)]
-        large = ~small
-        for mask, part in ((small, _series_numpy(phi[small], nmax)),
-                           (large, _closed_numpy(phi[large], nmax))):
-            for (r, j), (rp, jp) in zip(out, part):
-                r[mask], j[mask] = rp, jp
-    return [(r.reshape(shape), j.reshape(shape)) for r, j in out]
+    """The same values as the symbolic path, as a list of ``(R_n, J_n)``."""
+    R, J = _moment_rows(phi.ravel(), nmax)
+    if phi.ndim == 1:
+        return list(zip(R, J))
+    return [(r.reshape(phi.shape), j.reshape(phi.shape)) for r, j in zip(R, J)]
 
 
 def rotated_moments(theta, phi, nmax):
@@ -205,5 +205,11 @@ def rotated_moments(theta, phi, nmax):
     list of (P_n, Q_n) for n = 0 .. nmax.
     """
     ops = backend(theta, phi)
+    if (ops is _NUMPY and isinstance(theta, np.ndarray) and isinstance(phi, np.ndarray)
+            and theta.ndim == 1 and theta.shape == phi.shape):
+        # all orders at once on (nmax+1, N) rows: six numpy calls
+        R, J = _moment_rows(phi.astype(float, copy=False), nmax)
+        c, s = np.cos(theta), np.sin(theta)
+        return list(zip(s * R + c * J, c * R - s * J))
     c, s = ops.cos(theta), ops.sin(theta)
     return [(s * r + c * j, c * r - s * j) for r, j in moments(phi, nmax)]

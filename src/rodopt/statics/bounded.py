@@ -9,18 +9,25 @@ passes the project's own verification:
 1. **baseline**: clipped closed form, settled from the (clipped) sketch and from
    its own rest shape; with curvature bounds also the clipped sketch and the rod
    turning down as fast as the bounds allow, each with its closed-form ``k0``;
-2. **nlp**: ``nlp-angles`` from the baseline settled from the sketch (exactly
+2. **projected** (rest bounds only, N <= :data:`rodopt.statics.projected.MAX_N`):
+   projected Newton on ``k0`` along stable equilibria from the best baseline
+   (:mod:`rodopt.statics.projected`), every iterate an admissible stable
+   equilibrium. Converged inside the stability limit and verified, it is the
+   answer and no NLP runs; stopped at the stability limit, only step 5 runs,
+   from it;
+3. **nlp**: ``nlp-angles`` from the baseline settled from the sketch (exactly
    the start of ``method="nlp-angles"``), stability constrained when asked
    (``stability="enforce"``), at most :func:`auto_max_iter` iterations; its last
    iterate is kept even when IPOPT stops without converging (``strict=False``):
    a stalled solve that verifies is an answer;
-3. **settled nlp**: when the NLP's answer is not itself verified (a stalled
+4. **settled nlp**: when the NLP's answer is not itself verified (a stalled
    iterate, an unstable equilibrium, rest curvatures off the bounds after the
    polish), its rest curvatures clipped to the bounds and settled from its shape:
    an exact, stable equilibrium near it;
-4. **nlp-stable**: when the NLP's answer is not the best verified candidate (its
-   optimum was unstable, it stalled, or a baseline is closer), ``nlp-angles`` again
-   with the stability constraint, from the best verified candidate.
+5. **nlp-stable**: when no NLP answer is the best verified candidate (its
+   optimum was unstable, it stalled, a baseline is closer, or the projected
+   iterates stopped at the stability limit), ``nlp-angles`` again with the
+   stability constraint, from the best verified candidate.
 
 Verification (:func:`verify`) is independent of the solvers: rest curvatures
 inside their bounds, equilibrium curvatures inside theirs, every arc's moment
@@ -30,7 +37,7 @@ margin with ``stability="enforce"``). Candidates are ranked by their squared
 node distances to the sketch plus the smoothness term
 (:func:`rodopt.statics.objective.objective` without the node-angle regulariser),
 evaluated here for every one. Nothing depends on earlier calls: IPOPT starts
-afresh every solve.
+afresh every solve, and the projected iteration is plain numpy.
 """
 
 import dataclasses
@@ -339,8 +346,11 @@ def solve_bounded(problem, start, tic):
             else:
                 col.add(source, angles, k0)
     # 2. projected Newton on k0 along stable equilibria (rest bounds only), from the best
-    #    baseline: every iterate an admissible stable equilibrium; converged (a KKT point
-    #    of the box problem) and verified, it is the answer (the fast path)
+    #    baseline: every iterate an admissible stable equilibrium. Converged (a KKT point
+    #    of the box problem, inside the stability limit) and verified, it is the answer
+    #    (the fast path); stopped at the stability limit, the stability-constrained NLP
+    #    continues from it along that limit
+    at_limit = False
     if not problem.curvature_bounded and problem.n <= PROJECTED_MAX_N:
         seed = col.best()
         if seed is not None:
@@ -351,8 +361,9 @@ def solve_bounded(problem, start, tic):
                                dict(res.stats, solver="projected-newton"))
                 log.append(f"projected: {res.stats['status']}, "
                            f"{'verified' if cand.verified else cand.reason}")
-                if cand.verified and res.converged:
+                if cand.verified and res.stats["status"] == "converged":
                     return _answer(problem, col, log, dict(cand.stats), tic)
+                at_limit = cand.verified and res.stats["status"] == "stability limit"
     # 3. the NLP from the baseline settled from the sketch (nearest the sketch: the start
     #    that needs the fewest iterations), else from the best candidate so far
     enforce = problem.stability == "enforce"
@@ -361,12 +372,14 @@ def solve_bounded(problem, start, tic):
     first = next((c for c in col.items if c.source == "baseline"), col.best())
     if first is not None:
         start = dict(start, angles=first.angles, rest_curvatures=first.rest_curvatures)
-    cand, nlp_stats, why = _run_nlp(problem, flags, start, col, "nlp")
-    log.append(f"nlp: {'verified' if cand is not None and cand.verified else why}")
+    nlp_stats = {}
+    if not at_limit:
+        cand, nlp_stats, why = _run_nlp(problem, flags, start, col, "nlp")
+        log.append(f"nlp: {'verified' if cand is not None and cand.verified else why}")
     # 4. a second NLP, stability constrained, from the best verified candidate, when no
     #    solver gave a verified answer better than the candidates it started among
     best = col.best()
-    solved = best is not None and ("nlp" in best.source or best.source == "projected")
+    solved = best is not None and "nlp" in best.source
     if problem.stability != "any" and not solved:
         seed = best if best is not None else first
         s_start = dict(start) if seed is None else {
@@ -392,6 +405,7 @@ def _answer(problem, col, log, solver_stats, tic):
                           f"({reasons})", solver_stats)
     alternatives = _distinct([c for c in col.items if c.verified])
     stats = dict(solver_stats)
+    stats.update(best.stats)      # the statistics of the solve that produced the answer
     method = ("projected" if best.source == "projected" else
               Method.NLP_ANGLES.value if "nlp" in best.source else "baseline")
     stats.update(method=method, answer_source=best.source, candidates=len(col.items),

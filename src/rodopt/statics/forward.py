@@ -30,7 +30,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .. import _validate as V
-from ..energy import elastic_stiffness, gradient_angles, hessian_angles, potential_angles
+from ..energy import (elastic_stiffness, gradient_angles, potential_angles,
+                      terms_angles)
 from ..tridiagonal import ldl_factor, ldl_solve, negative_direction
 from ..errors import InputError, SolverError
 from ..geometry import ArcSpline, node_angles
@@ -137,11 +138,10 @@ def newton_statics(lengths, rest_curvatures, EI, q, angles, *, tol=1e-12, max_it
     e_cur = energy(theta)
     tau = 0.0
     for it in range(max_iter):
-        grad = gradient_angles(lengths, theta, k0, EI, q)
+        _, grad, diag, off = terms_angles(lengths, theta, k0, EI, q)
         moments = np.abs(np.cumsum(grad[::-1])[::-1])
         res = float(np.max(moments))
         ratio = float(np.max(moments / moment_scales(lengths, theta, k0, EI, q)))
-        diag, off = hessian_angles(lengths, theta, EI, q)
         d, m = ldl_factor(diag, off)
         pd = min(d) > 0.0
         info.update(iterations=it, moment_residual=res, relative_residual=ratio)

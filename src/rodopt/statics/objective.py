@@ -16,9 +16,9 @@ from ..moments import rotated_moments
 __all__ = ["objective_angles", "objective"]
 
 
-def _chord_parts(lengths, angles):
+def _chord_parts(lengths, angles, moments=None):
     """Chords and their first and second partials in the end angles (complex)."""
-    m = rotated_moments(angles[:-1], np.diff(angles), 2)
+    m = rotated_moments(angles[:-1], np.diff(angles), 2) if moments is None else moments
     c = [q + 1j * p for p, q in m]           # e^{i theta} C_n
     l = lengths
     chord = l * c[0]
@@ -30,7 +30,7 @@ def _chord_parts(lengths, angles):
     return chord, d_u, d_v, d_uu, d_uv, d_vv
 
 
-def objective_angles(data, angles, order=2):
+def objective_angles(data, angles, order=2, moments=None):
     """Shape error ``J`` of :mod:`rodopt.statics.formulations.base` and its derivatives in node angles.
 
     Parameters
@@ -39,6 +39,8 @@ def objective_angles(data, angles, order=2):
     angles : ndarray, shape (N+1,)
         Node angles, ``angles[0] = theta0``.
     order : {0, 1, 2}
+    moments : list, optional
+        ``rotated_moments`` of the arcs up to order 2 or more, if at hand.
 
     Returns
     -------
@@ -50,7 +52,7 @@ def objective_angles(data, angles, order=2):
     """
     l, L = data.lengths, data.length
     n = l.size
-    chord, d_u, d_v, d_uu, d_uv, d_vv = _chord_parts(l, angles)
+    chord, d_u, d_v, d_uu, d_uv, d_vv = _chord_parts(l, angles, moments)
     target = (data.target[1:, 0] - data.target[0, 0]) + 1j * (data.target[1:, 1] - data.target[0, 1])
     r = (np.cumsum(chord) - target) / L
     h = 0.5 * (l + np.append(l[1:], 0.0)) / L

@@ -8,8 +8,12 @@ problem in ``k0``: every admissible ``k0`` has stable equilibria
 
 with ``J`` and ``R`` the NLPs' shape error and smoothness term
 (:mod:`rodopt.statics.objective`). Every iterate is an exact, stable equilibrium
-inside the bounds: the method answers from its first iterate on and only
-improves it, with no solver state carried across calls.
+inside the bounds, stable with the NLPs' least margin (``H - f EI K`` positive
+definite, ``f = MARGIN_FLOOR / (1 + MARGIN_FLOOR)``, ``K`` the elastic stiffness):
+the method answers from its first iterate on and only improves it, with no
+solver state carried across calls. When the best shape lies on the stability
+limit the iterates approach it and stop (status ``"stability limit"``): moving
+along that limit is the stability-constrained NLP's work.
 
 Derivatives (node angles ``theta_1..theta_N``, ``H`` the tridiagonal Hessian of
 ``E_p``). The gradient of ``E_p`` is linear in ``k0`` with the constant
@@ -35,10 +39,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..energy import hessian_derivative_angles, terms_angles
+from ..energy import elastic_stiffness, hessian_derivative_angles, terms_angles
+from ..moments import rotated_moments
 from ..errors import SolverError
 from .forward import RESIDUAL_TOL, moment_scales, newton_statics
 from .objective import objective_angles
+from .problem import MARGIN_FLOOR
 
 __all__ = ["ProjectedResult", "solve_projected", "MAX_N"]
 
@@ -89,7 +95,7 @@ class ProjectedResult:
 class _Point:
     """One iterate: equilibrium, objective and its first and second derivatives in k0."""
 
-    def __init__(self, ctx, theta, k0, diag, off):
+    def __init__(self, ctx, theta, k0, diag, off, moments):
         self.theta, self.k0 = theta, k0
         n = k0.size
         hess = np.diag(diag)
@@ -97,12 +103,12 @@ class _Point:
             idx = np.arange(n - 1)
             hess[idx, idx + 1] = off
             hess[idx + 1, idx] = off
-        J, g_theta, J_tt = objective_angles(ctx.data, theta, order=2)
+        J, g_theta, J_tt = objective_angles(ctx.data, theta, order=2, moments=moments)
         # Z = EI H^{-1} (I - U) and the adjoint lambda = H^{-1} grad_theta J, one solve
         sol = np.linalg.solve(hess, np.column_stack((ctx.i_minus_u, g_theta)))
         self.Z = ctx.EI * sol[:, :n]
         lam = sol[:, n]
-        w_d, w_o = hessian_derivative_angles(ctx.lengths, theta, ctx.q, lam)
+        w_d, w_o = hessian_derivative_angles(ctx.lengths, theta, ctx.q, lam, moments)
         J_tt[np.diag_indices(n)] -= w_d
         if n > 1:
             J_tt[idx, idx + 1] -= w_o
@@ -126,53 +132,57 @@ class _Context:
         self.smooth_matrix = 2.0 * self.data.smoothness * self.data.length**2 * (diff.T @ diff)
         self.lo, self.hi = problem.rest
         self.settle_iterations = 0
+        self.k_diag, self.k_off = elastic_stiffness(self.lengths)
+        f = MARGIN_FLOOR
+        self.floor = f / (1.0 + f) * self.EI
 
     def settle(self, k0, theta):
-        """Stable equilibrium of ``k0`` from ``theta``: ``(theta, diag, off)`` or None."""
+        """Stable equilibrium of ``k0`` from ``theta``: ``(theta, diag, off, moments)``
+        (the Hessian and the arcs' moments there) or None."""
         lengths, EI, q = self.lengths, self.EI, self.q
         theta = np.array(theta, dtype=float)
         best, kept = np.inf, None
         for _ in range(8):
-            _, grad, diag, off = terms_angles(lengths, theta, k0, EI, q)
-            moments = np.abs(np.cumsum(grad[::-1])[::-1])
-            ratio = float(np.max(moments / moment_scales(lengths, theta, k0, EI, q)))
+            m = rotated_moments(theta[:-1], np.diff(theta), 4)
+            _, grad, diag, off = terms_angles(lengths, theta, k0, EI, q, moments=m)
+            ratio = float(np.max(np.abs(np.cumsum(grad[::-1])[::-1])
+                                 / moment_scales(lengths, theta, k0, EI, q)))
             self.settle_iterations += 1
             if ratio <= SETTLE_TOL:
-                break
+                return theta, diag, off, m
             if not ratio < 0.5 * best:
-                # not contracting: the rounding floor of this problem's scale, or Newton
-                # overshooting near a fold; the best iterate if accepted, else forward
-                # statics' globalised Newton
-                theta, diag, off = kept if best <= RESIDUAL_TOL else (None, None, None)
-                break
-            best, kept = ratio, (theta, diag, off)
+                break                # not contracting (a rounding floor, or near a fold)
+            best, kept = ratio, (theta, diag, off, m)
             try:
                 step = _solve_tridiagonal(diag, off, -grad)
             except np.linalg.LinAlgError:
-                theta = None
                 break
             theta = theta.copy()
             theta[1:] += step
-        if theta is None:
-            try:
-                theta, info = newton_statics(lengths, k0, EI, q, self._last_start, max_iter=50)
-            except SolverError:
-                return None
-            self.settle_iterations += info["iterations"]
-            _, _, diag, off = terms_angles(lengths, theta, k0, EI, q)
-        return theta, diag, off
+        if best <= RESIDUAL_TOL:
+            return kept              # the best iterate is accepted
+        # far from the prediction: forward statics' globalised Newton
+        try:
+            theta, info = newton_statics(lengths, k0, EI, q, self._last_start, max_iter=50)
+        except SolverError:
+            return None
+        self.settle_iterations += info["iterations"]
+        m = rotated_moments(theta[:-1], np.diff(theta), 4)
+        _, _, diag, off = terms_angles(lengths, theta, k0, EI, q, moments=m)
+        return theta, diag, off, m
 
     def point(self, k0, theta):
         self._last_start = theta
         out = self.settle(k0, theta)
         if out is None:
             return None
-        theta, diag, off = out
+        theta, diag, off, m = out
         try:
-            np.linalg.cholesky(_dense(diag, off))
+            # stable with the least margin of the NLPs: H - f EI K positive definite
+            np.linalg.cholesky(_dense(diag - self.floor * self.k_diag, off - self.floor * self.k_off))
         except np.linalg.LinAlgError:
-            return None              # a saddle: not an answer
-        return _Point(self, theta, k0, diag, off)
+            return None              # unstable, or within the floor of the stability limit
+        return _Point(self, theta, k0, diag, off, m)
 
 
 def _dense(diag, off):
