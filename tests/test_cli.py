@@ -295,7 +295,7 @@ def test_given_tangents_are_used(tmp_path, capsys):
 
 
 def test_bounded_scenes_reuse_the_solver(tmp_path, capsys):
-    extra = "[statics]\nrest_curvature_bounds = [-0.5, 0.5]\n"
+    extra = "[statics]\nmethod = \"nlp-angles\"\nrest_curvature_bounds = [-0.5, 0.5]\n"
     a = scene(tmp_path, "a", extra=extra)
     b = scene(tmp_path, "b", extra=extra.replace("0.5]", "0.6]"))
     out = tmp_path / "out"

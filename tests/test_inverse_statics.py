@@ -86,13 +86,17 @@ def test_inactive_bounds_give_the_closed_form(wave, material, method):
     assert np.max(np.abs(res.rest_curvatures - k0)) <= 1e-6 * np.max(np.abs(k0))
 
 
-def test_auto_keeps_nlp_angles(wave, material, clipped_bounds):
-    """nlp-reduced is asked for by name only (it can find worse local optima)."""
+def test_auto_answers_without_nlp_reduced(wave, material, clipped_bounds):
+    """nlp-reduced is asked for by name only (it can find worse local optima); with rest
+    bounds on a stiff wave auto's projected Newton converges and no NLP is built."""
     spline = wave(20)
     for extra in ({}, {"stability": "enforce"}):
+        before = nlp._cached.cache_info().misses
         res = rodopt.inverse_statics(spline, material,
                                      rest_curvature_bounds=clipped_bounds(spline, material)["rest"], **extra)
-        assert res.stats["method"] == "nlp-angles"
+        assert res.stats["method"] == "projected"
+        assert res.stats["solver"] == "projected-newton" and res.stats["build_time"] == 0.0
+        assert nlp._cached.cache_info().misses == before
 
 
 def test_no_bounds_builds_no_solver(wave, material):
@@ -105,15 +109,17 @@ def test_no_bounds_builds_no_solver(wave, material):
 def test_solver_is_reused(wave, material, clipped_bounds):
     spline = wave(19)
     b = clipped_bounds(spline, material)
-    first = rodopt.inverse_statics(spline, material, rest_curvature_bounds=b["rest"])
-    second = rodopt.inverse_statics(spline, material.with_EI(0.7), rest_curvature_bounds=b["rest"])
+    first = rodopt.inverse_statics(spline, material, rest_curvature_bounds=b["rest"],
+                                   method="nlp-angles")
+    second = rodopt.inverse_statics(spline, material.with_EI(0.7), rest_curvature_bounds=b["rest"],
+                                    method="nlp-angles")
     assert second.stats["build_time"] == 0.0
     assert first.stats["method"] == second.stats["method"] == "nlp-angles"
 
 
 def test_clear_solver_caches_forces_a_rebuild(wave, material, clipped_bounds):
     spline = wave(11)
-    kw = dict(rest_curvature_bounds=clipped_bounds(spline, material)["rest"])
+    kw = dict(rest_curvature_bounds=clipped_bounds(spline, material)["rest"], method="nlp-angles")
     rodopt.inverse_statics(spline, material, **kw)
     assert rodopt.inverse_statics(spline, material, **kw).stats["build_time"] == 0.0
     assert rodopt.clear_solver_caches() >= 1

@@ -154,7 +154,7 @@ def test_optimum_on_the_stability_limit():
     p, problem = battery_problem(98)
     k0, theta = start_of(problem)
     res = projected.solve_projected(problem, k0, theta)
-    assert res.stats["status"] == "stability limit" and res.converged
+    assert res.stats["status"] == "stability limit" and not res.converged
     eq = ArcSpline.from_angles(p.spline.lengths, res.angles, p.spline.origin)
     verdict = battery_run.check_answer(p, eq, res.rest_curvatures)
     assert verdict.ok, verdict.reason

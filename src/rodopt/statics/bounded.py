@@ -358,7 +358,7 @@ def solve_bounded(problem, start, tic):
                                   max_iter=PROJECTED_ITERATIONS)
             if res is not None:
                 cand = col.add("projected", res.angles, res.rest_curvatures,
-                               dict(res.stats, solver="projected-newton"))
+                               dict(res.stats, solver="projected-newton", build_time=0.0))
                 log.append(f"projected: {res.stats['status']}, "
                            f"{'verified' if cand.verified else cand.reason}")
                 if cand.verified and res.stats["status"] == "converged":

@@ -174,7 +174,13 @@ def newton_statics(lengths, rest_curvatures, EI, q, angles, *, tol=1e-12, max_it
             v *= (0.1 if ratio <= 1e-6 else 0.5) / max(np.max(np.abs(v)), 1e-300)
             if float(grad @ v) > 0.0:
                 v = -v
-            moves = [_descend(energy, theta, e_cur, v) or _descend(energy, theta, e_cur, -v)]
+            if ratio <= 1e-6:
+                # at a stationary point the gradient's sign is rounding noise: both sides,
+                # the lower wins (a cubic term puts a shallow minimum beside a barely
+                # unstable equilibrium on one side; the rod falls towards the other)
+                moves = [_descend(energy, theta, e_cur, v), _descend(energy, theta, e_cur, -v)]
+            else:
+                moves = [_descend(energy, theta, e_cur, v) or _descend(energy, theta, e_cur, -v)]
             if ratio > 1e-6:
                 tau = max(tau * 0.25, 1e-3 * tau_scale)
                 while True:

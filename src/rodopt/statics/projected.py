@@ -62,6 +62,13 @@ EIG_FLOOR = 1e-8
 STEP_CAP = 0.5
 #: Equilibrium tolerance of the settled trial points (of each arc's moment scale).
 SETTLE_TOL = 1e-12
+#: When Newton stops contracting (a rounding floor, or near a fold), its best iterate
+#: is accepted below this (10 times inside the verification's RESIDUAL_TOL).
+SETTLE_FLOOR = 1e-9
+#: Backtracking steps of one line search.
+HALVINGS = 12
+#: Iterations of forward statics' globalised Newton for a trial the fast settle misses.
+FALLBACK_ITERATIONS = 20
 
 
 @dataclass(frozen=True)
@@ -78,11 +85,13 @@ class ProjectedResult:
         ``F`` there.
     converged : bool
         The predicted decrease fell below :data:`DECREASE_RTOL` of ``F`` (a KKT
-        point of the box problem to that accuracy).
+        point of the box problem to that accuracy, inside the stability limit).
     stats : dict
         ``iterations``, ``settle_iterations`` (Newton steps of the trial points),
         ``decrease`` (last predicted decrease, relative to F), ``active`` (held
-        bounds), ``status``.
+        bounds), ``status``: ``"converged"``, ``"stability limit"`` (the iterates
+        stopped next to a fold: the longer trials left the stable branch),
+        ``"stalled"`` or ``"max_iter"``.
     """
 
     angles: np.ndarray
@@ -159,11 +168,13 @@ class _Context:
                 break
             theta = theta.copy()
             theta[1:] += step
-        if best <= RESIDUAL_TOL:
+        if best <= SETTLE_FLOOR:
             return kept              # the best iterate is accepted
         # far from the prediction: forward statics' globalised Newton
+        self.fell_back = True
         try:
-            theta, info = newton_statics(lengths, k0, EI, q, self._last_start, max_iter=50)
+            theta, info = newton_statics(lengths, k0, EI, q, self._last_start,
+                                         max_iter=FALLBACK_ITERATIONS)
         except SolverError:
             return None
         self.settle_iterations += info["iterations"]
@@ -173,6 +184,7 @@ class _Context:
 
     def point(self, k0, theta):
         self._last_start = theta
+        self.fell_back = False
         out = self.settle(k0, theta)
         if out is None:
             return None
@@ -373,7 +385,7 @@ def solve_projected(problem, rest_curvatures, angles, *, max_iter=60):
         alpha = first = min(1.0, cap / reach) if reach > 0 else 1.0
         nxt, left = None, False
         allowance = 1e-14 * abs(cur.value)
-        while alpha > 1e-10:
+        for _ in range(HALVINGS):
             xt = np.clip(x + alpha * d, lo, hi)
             pred = cur.theta.copy()
             pred[1:] += alpha * dtheta
@@ -381,11 +393,14 @@ def solve_projected(problem, rest_curvatures, angles, *, max_iter=60):
             if trial is not None and trial.value <= cur.value + 1e-4 * alpha * slope + allowance:
                 nxt = trial
                 break
-            left = left or trial is None
+            # (a trial the fast settle missed is off this branch, or beyond its fold)
+            left = left or trial is None or ctx.fell_back
             alpha *= 0.5
         if nxt is None:
-            # no descent at this resolution: the objective's rounding floor, or stalled
-            status = "converged" if decrease < 1e-8 else "stalled"
+            # no descent within HALVINGS: the objective's rounding floor, the stability
+            # limit (the trials left the stable branch), or stalled
+            status = ("converged" if decrease < 1e-8 else
+                      "stability limit" if left else "stalled")
             converged = status == "converged"
             break
         gained = (cur.value - nxt.value) / max(cur.value, 1e-300)
@@ -395,7 +410,7 @@ def solve_projected(problem, rest_curvatures, angles, *, max_iter=60):
             # the longer trials left the stable branch (a fold: the optimum sits on the
             # stability limit, approached by halving steps, each gaining about what
             # remains); what remains is below LIMIT_RTOL of F
-            status, converged = "stability limit", True
+            status = "stability limit"
             break
     stats = {"iterations": it, "settle_iterations": ctx.settle_iterations,
              "decrease": decrease, "active": int(np.sum((cur.k0 <= lo) | (cur.k0 >= hi))),
