@@ -174,3 +174,17 @@ def test_auto_answers_with_projected_and_is_deterministic():
     again = rodopt.inverse_statics(p36.spline, p36.material, **p36.kwargs)
     np.testing.assert_array_equal(first.rest_curvatures, again.rest_curvatures)
     np.testing.assert_array_equal(first.equilibrium.angles(), again.equilibrium.angles())
+
+
+def test_enforced_margin_is_met_by_the_projected_answer():
+    """stability="enforce" (margin 0.01 or 0.1): the iterates keep H - m/(1+m) EI K positive
+    definite, so the converged answer meets the margin (checked independently)."""
+    for index in (1, 13):
+        p, _ = battery_problem(index)
+        assert p.kwargs["stability"] == "enforce"
+        res = rodopt.inverse_statics(p.spline, p.material, **p.kwargs)
+        assert res.stats["answer_source"] == "projected"
+        verdict = battery_run.check_answer(p, res.equilibrium, res.rest_curvatures)
+        assert verdict.ok, verdict.reason
+        margin = p.kwargs["stability_margin"]
+        assert res.critical_stiffness * (1 + margin) <= p.material.EI * (1 + 1e-9)

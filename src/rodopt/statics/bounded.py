@@ -67,9 +67,12 @@ __all__ = ["Candidate", "solve_bounded", "verify", "snap", "settle", "equilibriu
 def auto_max_iter(n):
     """IPOPT's iteration limit for an ``auto`` NLP candidate of ``n`` arcs."""
     return int(min(500, max(150, 60000 // max(n, 1))))
-#: Iterations of the projected-Newton candidate (converged solves took 1 to 20 on the
-#: battery; the stalled ones of soft rods gain little after this).
-PROJECTED_ITERATIONS = 60
+def projected_max_iter(n):
+    """Iterations of the projected-Newton candidate of ``n`` arcs: ``clip(1800 / N, 15,
+    60)``. On the battery 68 % of the converged solves took fewer than 10 iterations;
+    those that do not converge (soft rods crawling towards far optima) cost O(N^3) an
+    iteration, and the NLPs follow them anyway."""
+    return int(min(60, max(15, 1800 // max(n, 1))))
 #: Relative allowance on bounds for rounding (of ``max(1/L, |bound|)``).
 BOUND_RTOL = 1e-12
 #: Relative allowance on curvature bounds (the curvatures are differences of node
@@ -355,7 +358,7 @@ def solve_bounded(problem, start, tic):
         seed = col.best()
         if seed is not None:
             res = solve_projected(problem, seed.rest_curvatures, seed.angles,
-                                  max_iter=PROJECTED_ITERATIONS)
+                                  max_iter=projected_max_iter(problem.n))
             if res is not None:
                 cand = col.add("projected", res.angles, res.rest_curvatures,
                                dict(res.stats, solver="projected-newton", build_time=0.0))

@@ -9,7 +9,8 @@ problem in ``k0``: every admissible ``k0`` has stable equilibria
 with ``J`` and ``R`` the NLPs' shape error and smoothness term
 (:mod:`rodopt.statics.objective`). Every iterate is an exact, stable equilibrium
 inside the bounds, stable with the NLPs' least margin (``H - f EI K`` positive
-definite, ``f = MARGIN_FLOOR / (1 + MARGIN_FLOOR)``, ``K`` the elastic stiffness):
+definite, ``f = m / (1 + m)``, ``m = MARGIN_FLOOR`` or with ``stability="enforce"``
+the margin asked for, ``K`` the elastic stiffness):
 the method answers from its first iterate on and only improves it, with no
 solver state carried across calls. When the best shape lies on the stability
 limit the iterates approach it and stop (status ``"stability limit"``): moving
@@ -142,7 +143,8 @@ class _Context:
         self.lo, self.hi = problem.rest
         self.settle_iterations = 0
         self.k_diag, self.k_off = elastic_stiffness(self.lengths)
-        f = MARGIN_FLOOR
+        # with stability="enforce" the margin itself: every iterate then meets it
+        f = max(MARGIN_FLOOR, problem.margin) if problem.stability == "enforce" else MARGIN_FLOOR
         self.floor = f / (1.0 + f) * self.EI
 
     def settle(self, k0, theta):
