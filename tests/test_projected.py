@@ -149,8 +149,9 @@ def test_converges_to_the_nlp_optimum(index):
 
 
 def test_optimum_on_the_stability_limit():
-    """A soft curl (EI = 7.2e-3 q L^3, per-arc bounds): the best shape is marginally stable;
-    the iterates approach the fold and stop when what remains is below LIMIT_RTOL."""
+    """A soft curl (EI = 7.2e-3 q L^3, per-arc bounds): the best shape is on the stability
+    limit; the iterates approach the fold, stop there, and auto continues with the
+    stability-constrained NLP from that answer, ending at least as close to the sketch."""
     p, problem = battery_problem(98)
     k0, theta = start_of(problem)
     res = projected.solve_projected(problem, k0, theta)
@@ -158,9 +159,12 @@ def test_optimum_on_the_stability_limit():
     eq = ArcSpline.from_angles(p.spline.lengths, res.angles, p.spline.origin)
     verdict = battery_run.check_answer(p, eq, res.rest_curvatures)
     assert verdict.ok, verdict.reason
-    report = rodopt.stability_report(eq, p.material)
-    # marginal: the least eigenvalue is far below the rod's bending scale EI / L
-    assert 0 < report.min_eigenvalue < 1e-3 * p.material.EI / p.spline.length
+    data = problem.data(problem.material.EI)
+    assert res.objective < objective(data, theta, k0)
+    auto = rodopt.inverse_statics(p.spline, p.material, **p.kwargs)
+    assert "projected: stability limit" in auto.stats["strategy"]
+    assert "nlp-stable" in auto.stats["strategy"] and "nlp:" not in auto.stats["strategy"]
+    assert auto.stats["shape_rms"] <= battery_run.shape_rms(p, eq) * (1 + 1e-12)
 
 
 def test_auto_answers_with_projected_and_is_deterministic():

@@ -68,11 +68,13 @@ def auto_max_iter(n):
     """IPOPT's iteration limit for an ``auto`` NLP candidate of ``n`` arcs."""
     return int(min(500, max(150, 60000 // max(n, 1))))
 def projected_max_iter(n):
-    """Iterations of the projected-Newton candidate of ``n`` arcs: ``clip(1800 / N, 15,
-    60)``. On the battery 68 % of the converged solves took fewer than 10 iterations;
-    those that do not converge (soft rods crawling towards far optima) cost O(N^3) an
-    iteration, and the NLPs follow them anyway."""
-    return int(min(60, max(15, 1800 // max(n, 1))))
+    """Iterations of the projected-Newton candidate of ``n`` arcs: ``clip(1500 / N, 15,
+    40)``. On the battery the median converged solve took 5 to 12 iterations and 95 %
+    fewer than 36; those that do not converge (soft rods crawling towards far optima)
+    cost O(N^3) an iteration, and the NLPs follow them anyway."""
+    return int(min(40, max(15, 1500 // max(n, 1))))
+
+
 #: Relative allowance on bounds for rounding (of ``max(1/L, |bound|)``).
 BOUND_RTOL = 1e-12
 #: Relative allowance on curvature bounds (the curvatures are differences of node

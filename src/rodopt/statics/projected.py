@@ -59,6 +59,9 @@ DECREASE_RTOL = 1e-12
 LIMIT_RTOL = 1e-6
 #: Least eigenvalue of the Newton model, relative to the largest.
 EIG_FLOOR = 1e-8
+#: Iterations in a row whose longer trials left the stable branch before the
+#: iteration stops at the stability limit.
+LEFT_PATIENCE = 3
 #: Largest change of a node angle (rad) the first trial of a line search predicts.
 STEP_CAP = 0.5
 #: Equilibrium tolerance of the settled trial points (of each arc's moment scale).
@@ -370,7 +373,7 @@ def solve_projected(problem, rest_curvatures, angles, *, max_iter=60):
     if cur is None:
         return None
     status, decrease, converged, it = "max_iter", np.inf, False, 0
-    cap = STEP_CAP
+    cap, fenced = STEP_CAP, 0
     for it in range(1, max_iter + 1):
         x, g = cur.k0, cur.grad
         d, model, _ = box_qp(cur.hess, g, lo - x, hi - x)
@@ -408,10 +411,12 @@ def solve_projected(problem, rest_curvatures, angles, *, max_iter=60):
         gained = (cur.value - nxt.value) / max(cur.value, 1e-300)
         cur = nxt
         cap = 4.0 * cap if alpha == first else max(alpha * reach, STEP_CAP / 8.0)
-        if left and (decrease <= LIMIT_RTOL or gained <= LIMIT_RTOL):
+        fenced = fenced + 1 if left else 0
+        if left and (decrease <= LIMIT_RTOL or gained <= LIMIT_RTOL or fenced >= LEFT_PATIENCE):
             # the longer trials left the stable branch (a fold: the optimum sits on the
             # stability limit, approached by halving steps, each gaining about what
-            # remains); what remains is below LIMIT_RTOL of F
+            # remains); what remains is below LIMIT_RTOL of F, or LEFT_PATIENCE iterations
+            # in a row were fenced by it (the crawl along the fold is the NLP's work)
             status = "stability limit"
             break
     stats = {"iterations": it, "settle_iterations": ctx.settle_iterations,
