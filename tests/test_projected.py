@@ -13,9 +13,10 @@ from rodopt.statics import projected
 from rodopt.statics.objective import objective
 from rodopt.statics.problem import InverseProblem
 
-DEFAULTS = dict(rest_curvature_bounds=None, curvature_bounds=None, stability="check",
-                stiffness="given", method="auto", stiffness_bounds=None, smoothness=0.0,
-                tangent_weight=1.0, stability_margin=0.01, shape_tolerance=0.0, options=None)
+DEFAULTS = {"rest_curvature_bounds": None, "curvature_bounds": None, "stability": "check",
+            "stiffness": "given", "method": "auto", "stiffness_bounds": None, "smoothness": 0.0,
+            "tangent_weight": 1.0, "stability_margin": 0.01, "shape_tolerance": 0.0,
+            "options": None}
 
 
 def make_problem(spline, material, **kwargs):

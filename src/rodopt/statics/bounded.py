@@ -49,8 +49,8 @@ import numpy as np
 from ..energy import equilibrium_rest_curvatures
 from ..errors import InfeasibleError, SolverError
 from ..geometry import ArcSpline, node_angles
-from .forward import RESIDUAL_TOL, newton_statics, residual_ratio
 from .formulations.base import Flags, Method
+from .forward import RESIDUAL_TOL, newton_statics, residual_ratio
 from .objective import objective
 from .problem import violation
 from .projected import MAX_N as PROJECTED_MAX_N

@@ -32,8 +32,8 @@ Iteration: Newton's step is the minimiser of the quadratic model over the box
 not convex), then Armijo backtracking on ``F`` along it. A trial point is
 settled by Newton from the first-order prediction ``theta + Z dk0`` (a few O(N)
 steps; forward statics' globalised Newton when they do not contract). Cost per
-iteration O(N^3) (dense ``Z``): meant for N up to a
-few hundred (:data:`MAX_N`).
+iteration O(N^3) (dense ``Z``): meant for N up to
+:data:`MAX_N`.
 """
 
 from dataclasses import dataclass, field
@@ -41,9 +41,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..energy import elastic_stiffness, hessian_derivative_angles, terms_angles
-from ..moments import rotated_moments
 from ..errors import SolverError
-from .forward import RESIDUAL_TOL, moment_scales, newton_statics
+from ..moments import rotated_moments
+from ..tridiagonal import to_dense
+from .forward import moment_scales, newton_statics
 from .objective import objective_angles
 from .problem import MARGIN_FLOOR
 
@@ -111,11 +112,8 @@ class _Point:
     def __init__(self, ctx, theta, k0, diag, off, moments):
         self.theta, self.k0 = theta, k0
         n = k0.size
-        hess = np.diag(diag)
-        if n > 1:
-            idx = np.arange(n - 1)
-            hess[idx, idx + 1] = off
-            hess[idx + 1, idx] = off
+        hess = to_dense(diag, off)
+        idx = np.arange(n - 1)
         J, g_theta, J_tt = objective_angles(ctx.data, theta, order=2, moments=moments)
         # Z = EI H^{-1} (I - U) and the adjoint lambda = H^{-1} grad_theta J, one solve
         sol = np.linalg.solve(hess, np.column_stack((ctx.i_minus_u, g_theta)))
@@ -196,23 +194,14 @@ class _Context:
         theta, diag, off, m = out
         try:
             # stable with the least margin of the NLPs: H - f EI K positive definite
-            np.linalg.cholesky(_dense(diag - self.floor * self.k_diag, off - self.floor * self.k_off))
+            np.linalg.cholesky(to_dense(diag - self.floor * self.k_diag, off - self.floor * self.k_off))
         except np.linalg.LinAlgError:
             return None              # unstable, or within the floor of the stability limit
         return _Point(self, theta, k0, diag, off, m)
 
 
-def _dense(diag, off):
-    out = np.diag(diag)
-    if off.size:
-        idx = np.arange(off.size)
-        out[idx, idx + 1] = off
-        out[idx + 1, idx] = off
-    return out
-
-
 def _solve_tridiagonal(diag, off, rhs):
-    return np.linalg.solve(_dense(diag, off), rhs)
+    return np.linalg.solve(to_dense(diag, off), rhs)
 
 
 def _convexified(H):
@@ -359,7 +348,7 @@ def solve_projected(problem, rest_curvatures, angles, *, max_iter=60):
     angles : ndarray, shape (N+1,)
         A stable equilibrium of ``rest_curvatures`` (or a start near one).
     max_iter : int
-        Trial points at most.
+        Newton iterations at most (each with up to :data:`HALVINGS` trial points).
 
     Returns
     -------
@@ -379,7 +368,14 @@ def solve_projected(problem, rest_curvatures, angles, *, max_iter=60):
         d, model, _ = box_qp(cur.hess, g, lo - x, hi - x)
         decrease = -model / max(cur.value, 1e-300)
         if not decrease > DECREASE_RTOL:
-            status, converged = "converged", True
+            # the QP's answer against the projected-gradient (Cauchy) decrease, so that a
+            # box QP that failed is not taken for a KKT point
+            pg = x - np.clip(x - g, lo, hi)
+            ref = float(np.max(np.abs(np.diag(cur.hess)), initial=0.0))
+            curv = max(float(pg @ cur.hess @ pg), 1e-8 * ref * float(pg @ pg), 1e-300)
+            cauchy = float(pg @ pg) ** 2 / (2.0 * curv) / max(cur.value, 1e-300)
+            status = "converged" if not cauchy > 1e3 * DECREASE_RTOL else "stalled"
+            converged = status == "converged"
             break
         slope = float(g @ d)
         # the first trial moves no node angle by more than `cap` (the predictor's reach):
