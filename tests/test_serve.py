@@ -450,15 +450,41 @@ def children(pid):
     return out
 
 
+def _stat_fields(pid):
+    """Fields of /proc/PID/stat after the command name, or None when the process is gone."""
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except OSError:
+        return None
+
+
+def start_time(pid):
+    fields = _stat_fields(pid)
+    return None if fields is None else fields[19]
+
+
+def alive(pid, started):
+    """The process ``pid`` that started at ``started`` runs (not gone, not a zombie, not
+    its pid reused by another process)."""
+    fields = _stat_fields(pid)
+    return fields is not None and fields[0] != "Z" and fields[19] == started
+
+
 def test_serve_prints_its_url_and_stops_cleanly():
     s = Server("--workers", "2")
     assert s.first_line.strip() == f"rodopt serve: http://127.0.0.1:{s.port}/ (Ctrl-C stops)"
-    workers = children(s.proc.pid) if Path("/proc/self/stat").exists() else []
+    workers = ([(pid, start_time(pid)) for pid in children(s.proc.pid)]
+               if Path("/proc/self/stat").exists() else [])
     code, rest = s.stop()
     # stopped like Ctrl-C: the command's "interrupted" line and status, no traceback
     assert code == 130 and rest == "rodopt: interrupted\n"
-    for pid in workers:      # the solver processes went with it
-        assert not Path(f"/proc/{pid}").exists() or "Z" in Path(f"/proc/{pid}/stat").read_text().split()[2]
+    # the solver processes went with it (within seconds on a loaded machine: a worker that
+    # was running when the server stopped finishes its exit after the parent's)
+    for pid, started in workers:
+        deadline = time.monotonic() + 10.0
+        while alive(pid, started) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert not alive(pid, started), f"solver process {pid} outlived the server"
 
 
 def test_serve_on_another_host_warns():
