@@ -51,8 +51,10 @@ from .problem import MARGIN_FLOOR
 __all__ = ["ProjectedResult", "solve_projected", "MAX_N"]
 
 
-#: Largest N ``auto`` hands to this method (the dense O(N^3) iteration).
-MAX_N = 150
+#: Largest N ``auto`` hands to this method: on the battery, at 101 to 150 arcs its answers
+#: were only 15 % faster than the NLPs' and its unconverged attempts doubled the time of
+#: the other problems (O(N^3) iterations).
+MAX_N = 100
 #: Converged when the predicted decrease of a full step is below this fraction of F.
 DECREASE_RTOL = 1e-12
 #: Converged at the stability limit when the full step leaves the stable branch and
