@@ -155,9 +155,8 @@ def potential_angles(lengths, angles, rest_curvatures, EI, q):
     """
     u, v = angles[:-1], angles[1:]
     phi = v - u
-    g = segment_gravity(u, phi, lengths, lever_arms(lengths), order=0)["g"]
-    strain = phi - rest_curvatures * lengths
-    return _sum(0.5 * EI * strain * strain / lengths + q * g)
+    t = segment_gravity(u, phi, lengths, lever_arms(lengths), order=0)
+    return _sum(_arc_energies(t, phi, lengths, rest_curvatures, EI, q))
 
 
 def gradient_angles(lengths, angles, rest_curvatures, EI, q):
@@ -165,10 +164,7 @@ def gradient_angles(lengths, angles, rest_curvatures, EI, q):
     u, v = angles[:-1], angles[1:]
     phi = v - u
     t = segment_gravity(u, phi, lengths, lever_arms(lengths), order=1)
-    moment = EI * (phi / lengths - rest_curvatures)
-    e_u = -moment + q * (t["g_t"] - t["g_p"])
-    e_v = moment + q * t["g_p"]
-    return e_v + _pad_end(e_u[1:])
+    return _gradient_of(t, phi, lengths, rest_curvatures, EI, q)
 
 
 def hessian_angles(lengths, angles, EI, q):
@@ -182,11 +178,7 @@ def hessian_angles(lengths, angles, EI, q):
     """
     u, v = angles[:-1], angles[1:]
     t = segment_gravity(u, v - u, lengths, lever_arms(lengths), order=2)
-    stiff = EI / lengths
-    h_uu = stiff + q * (t["g_tt"] - 2.0 * t["g_tp"] + t["g_pp"])
-    h_uv = -stiff + q * (t["g_tp"] - t["g_pp"])
-    h_vv = stiff + q * t["g_pp"]
-    return h_vv + _pad_end(h_uu[1:]), h_uv[1:]
+    return _hessian_of(t, lengths, EI, q)
 
 
 def terms_angles(lengths, angles, rest_curvatures, EI, q, moments=None):
@@ -200,24 +192,38 @@ def terms_angles(lengths, angles, rest_curvatures, EI, q, moments=None):
     grad : ndarray, shape (N,)
     diag : ndarray, shape (N,)
     off : ndarray, shape (N-1,)
-        As :func:`potential_angles`, :func:`gradient_angles` and :func:`hessian_angles`.
+        As :func:`potential_angles`, :func:`gradient_angles` and :func:`hessian_angles`
+        (the same expressions, so the same rounding).
     """
     u, v = angles[:-1], angles[1:]
     phi = v - u
     t = segment_gravity(u, phi, lengths, lever_arms(lengths), order=2, moments=moments)
-    # (each term rounded as in potential_angles, gradient_angles and hessian_angles)
+    energy = float(_sum(_arc_energies(t, phi, lengths, rest_curvatures, EI, q)))
+    diag, off = _hessian_of(t, lengths, EI, q)
+    return energy, _gradient_of(t, phi, lengths, rest_curvatures, EI, q), diag, off
+
+
+def _arc_energies(t, phi, lengths, rest_curvatures, EI, q):
+    """Each arc's E_p from its :func:`segment_gravity` terms (backend-generic)."""
     strain = phi - rest_curvatures * lengths
-    energy = float(np.sum(0.5 * EI * strain * strain / lengths + q * t["g"]))
+    return 0.5 * EI * strain * strain / lengths + q * t["g"]
+
+
+def _gradient_of(t, phi, lengths, rest_curvatures, EI, q):
+    """Node-angle gradient from the arcs' :func:`segment_gravity` terms (order >= 1)."""
     moment = EI * (phi / lengths - rest_curvatures)
     e_u = -moment + q * (t["g_t"] - t["g_p"])
-    grad = moment + q * t["g_p"]
-    grad[:-1] += e_u[1:]
+    e_v = moment + q * t["g_p"]
+    return e_v + _pad_end(e_u[1:])
+
+
+def _hessian_of(t, lengths, EI, q):
+    """Tridiagonal node-angle Hessian from the arcs' :func:`segment_gravity` terms (order 2)."""
     stiff = EI / lengths
     h_uu = stiff + q * (t["g_tt"] - 2.0 * t["g_tp"] + t["g_pp"])
     h_uv = -stiff + q * (t["g_tp"] - t["g_pp"])
-    diag = stiff + q * t["g_pp"]
-    diag[:-1] += h_uu[1:]
-    return energy, grad, diag, h_uv[1:]
+    h_vv = stiff + q * t["g_pp"]
+    return h_vv + _pad_end(h_uu[1:]), h_uv[1:]
 
 
 def hessian_derivative_angles(lengths, angles, q, direction, moments=None):

@@ -67,6 +67,8 @@ __all__ = ["Candidate", "solve_bounded", "verify", "snap", "settle", "equilibriu
 def auto_max_iter(n):
     """IPOPT's iteration limit for an ``auto`` NLP candidate of ``n`` arcs."""
     return int(min(500, max(150, 60000 // max(n, 1))))
+
+
 def projected_max_iter(n):
     """Iterations of the projected-Newton candidate of ``n`` arcs: ``clip(1500 / N, 15,
     40)``. On the battery the median converged solve took 5 to 12 iterations and 95 %

@@ -134,7 +134,6 @@ class _Point:
 
 class _Context:
     def __init__(self, problem):
-        self.problem = problem
         self.data = problem.data(problem.material.EI)
         self.lengths = problem.spline.lengths
         self.EI, self.q = problem.material.EI, problem.q
@@ -149,11 +148,13 @@ class _Context:
         # with stability="enforce" the margin itself: every iterate then meets it
         f = max(MARGIN_FLOOR, problem.margin) if problem.stability == "enforce" else MARGIN_FLOOR
         self.floor = f / (1.0 + f) * self.EI
+        self.fell_back = False       # the last point needed forward statics' Newton
 
     def settle(self, k0, theta):
         """Stable equilibrium of ``k0`` from ``theta``: ``(theta, diag, off, moments)``
         (the Hessian and the arcs' moments there) or None."""
         lengths, EI, q = self.lengths, self.EI, self.q
+        start = theta
         theta = np.array(theta, dtype=float)
         best, kept = np.inf, None
         for _ in range(8):
@@ -178,7 +179,7 @@ class _Context:
         # far from the prediction: forward statics' globalised Newton
         self.fell_back = True
         try:
-            theta, info = newton_statics(lengths, k0, EI, q, self._last_start,
+            theta, info = newton_statics(lengths, k0, EI, q, start,
                                          max_iter=FALLBACK_ITERATIONS)
         except SolverError:
             return None
@@ -188,7 +189,6 @@ class _Context:
         return theta, diag, off, m
 
     def point(self, k0, theta):
-        self._last_start = theta
         self.fell_back = False
         out = self.settle(k0, theta)
         if out is None:
