@@ -11,6 +11,8 @@ linear algebra on them:
 * :class:`OddEvenLDL`, :func:`inertia`: a vectorised block ``L D L^T`` by
   odd-even reduction (inertia and solves in ``log2 n`` numpy steps, for large n);
 * :func:`solve`: a general (non-symmetric) tridiagonal solve by cyclic reduction;
+* :func:`spd_solve`: a symmetric positive definite solve, by whichever of the two is
+  faster at its size;
 * :func:`matvec`, :func:`to_dense`.
 """
 
@@ -19,7 +21,7 @@ import math
 import numpy as np
 
 __all__ = ["ldl_factor", "ldl_solve", "ldl_pivots", "negative_direction", "OddEvenLDL",
-           "inertia", "solve", "matvec", "to_dense"]
+           "inertia", "solve", "spd_solve", "matvec", "to_dense"]
 
 _TINY = np.finfo(float).tiny
 
@@ -174,6 +176,24 @@ class OddEvenLDL:
             out[0::2], out[1::2] = x, xo
             x = out
         return x
+
+
+#: Up to this size :func:`spd_solve` runs the natural-order LDL (Python floats: 26
+#: against 128 microseconds for cyclic reduction at n = 101, 140 against 166 at 500,
+#: 585 against 225 at 2000; 2026-12-15).
+SPD_LOOP_MAX_N = 500
+
+
+def spd_solve(diag, off, rhs):
+    """Solve ``A x = rhs`` for a symmetric positive definite tridiagonal ``A = (diag, off)``.
+
+    No pivoting is needed (positive definite); shapes (n,), (n-1,), (n,).
+    """
+    diag = np.asarray(diag, dtype=float)
+    off = np.asarray(off, dtype=float)
+    if diag.size <= SPD_LOOP_MAX_N:
+        return ldl_solve(*ldl_factor(diag, off), rhs)
+    return solve(np.concatenate(([0.0], off)), diag, np.concatenate((off, [0.0])), rhs)
 
 
 def inertia(diag, off):

@@ -237,8 +237,9 @@ def solve_closed_form(gates, angles):
     dp = np.diff(gates, axis=0)
     b = -np.einsum("ij,ij->i", nrm, dp)
     off = -np.einsum("ij,ij->i", nrm[:-1], nrm[1:])
-    lam = tridiagonal.solve(np.concatenate(([0.0], off)), np.full(b.size, 2.0),
-                            np.concatenate((off, [0.0])), b)
+    # the normal matrix 2 I + off-diagonals of modulus <= 1 is positive definite (its
+    # quadratic form is at least that of |x| under tridiag(-1, 2, -1))
+    lam = tridiagonal.spd_solve(np.full(b.size, 2.0), off, b)
     r = np.zeros_like(gates)
     r[:-1] -= lam[:, None] * nrm
     r[1:] += lam[:, None] * nrm

@@ -124,20 +124,29 @@ def estimate_noise(points, s):
         return 0.0
     idx = np.arange(m - 4)[:, None] + np.arange(5)[None, :]
     t = s[idx] - s[idx[:, 2:3]]
-    scale = np.abs(t).max(axis=1, keepdims=True)
-    keep = scale[:, 0] > 0           # a run of repeated vertices (a subsample of one) has none
+    scale = np.maximum(t[:, 4], -t[:, 0])      # s increases along the run
+    keep = scale > 0           # a run of repeated vertices (a subsample of one) has none
     if not keep.any():
         return 0.0
-    idx, t = idx[keep], t[keep] / scale[keep]
-    basis = np.stack((np.ones_like(t), t, t * t, t * t * t), axis=-1)
+    idx, t = idx[keep], t[keep] / scale[keep, None]
+    # the residual of a cubic through five points is their projection on the one
+    # vector orthogonal to all cubics: the weights of the fourth divided difference,
+    # w_k = 1 / prod_{j != k} (t_k - t_j), |w_k| in [1/16, 1e56] for t in [-1, 1]
+    # (no normal equations to solve, none singular)
+    gap = t[:, :, None] - t[:, None, :]
+    gap[:, np.arange(5), np.arange(5)] = 1.0
+    # equal parameters are equal points (a subsample that went back and forth): a
+    # cubic then passes through the run's four distinct points, residual 0
+    repeated = np.zeros(t.shape[0], bool)
+    if not np.all(np.diff(s) > 0):
+        repeated = (gap == 0.0).any(axis=(1, 2))
+        gap[repeated] = 1.0
+    w = 1.0 / (gap[:, :, 0] * gap[:, :, 1] * gap[:, :, 2] * gap[:, :, 3] * gap[:, :, 4])
     x = points[idx] - points[idx[:, 2:3]]      # relative to the run's middle vertex
-    gram = np.einsum("gki,gkj->gij", basis, basis)
-    # a run whose arc lengths bunch up (a far outlier beside near points) makes the
-    # normal matrix singular: a relative 1e-12 ridge keeps every solve defined
-    gram += 1e-12 * np.trace(gram, axis1=1, axis2=2)[:, None, None] * np.eye(4)
-    coef = np.linalg.solve(gram, np.einsum("gki,gkd->gid", basis, x))
-    r = x - np.einsum("gki,gid->gkd", basis, coef)
-    return 1.8 * float(np.median(np.sqrt(np.sum(r * r, axis=(1, 2)) / 2.0)))
+    wx = np.einsum("gk,gkd->gd", w, x)
+    rss = np.einsum("gd,gd->g", wx, wx) / np.einsum("gk,gk->g", w, w)
+    rss[repeated] = 0.0
+    return 1.8 * float(np.median(np.sqrt(rss / 2.0)))
 
 
 def is_noisy(points, s, noise, spacing):
@@ -196,9 +205,10 @@ def _wrap(angle):
 def _interp(points, s_vertices, s):
     """Points of a polyline at arc lengths ``s`` (any shape), clipped to its ends."""
     s = np.clip(np.asarray(s, dtype=float), 0.0, s_vertices[-1])
-    i = np.clip(np.searchsorted(s_vertices, s, side="right") - 1, 0, s_vertices.size - 2)
-    t = ((s - s_vertices[i]) / (s_vertices[i + 1] - s_vertices[i]))[..., None]
-    return points[i] * (1.0 - t) + points[i + 1] * t
+    i = np.searchsorted(s_vertices[1:-1], s, side="right")      # segment, in [0, M - 2]
+    t = (s - s_vertices[i]) / (s_vertices[i + 1] - s_vertices[i])
+    x, y, j = points[:, 0], points[:, 1], i + 1       # one coordinate at a time: 1-D gathers
+    return np.stack((x[i] * (1.0 - t) + x[j] * t, y[i] * (1.0 - t) + y[j] * t), axis=-1)
 
 
 def _local_quadratic(points, s_vertices, s, lo, hi, window, samples):
@@ -530,11 +540,11 @@ class Sketch:
         tau = t / radius[:, None]
         weight = np.where(valid, (1.0 - np.clip(np.abs(tau) / 1.5, 0.0, 1.0) ** 3) ** 3, 0.0)
         basis = np.stack((np.ones_like(tau), tau, tau * tau), axis=-1)
-        normal = np.einsum("gk,gki,gkj->gij", weight, basis, basis)
+        weighted = (weight[..., None] * basis).transpose(0, 2, 1)
+        normal = weighted @ basis
         normal += 1e-12 * np.trace(normal, axis1=1, axis2=2)[:, None, None] * np.eye(3)
         ref = self.points[np.clip(centre, 0, m - 1)]  # relative fit, as in _local_quadratic
-        coef = np.linalg.solve(normal, np.einsum("gk,gki,gkd->gid", weight, basis,
-                                                 self.points[idx] - ref[:, None, :]))
+        coef = np.linalg.solve(normal, weighted @ (self.points[idx] - ref[:, None, :]))
         return coef[:, 0, :] + ref, coef[:, 1, :], radius
 
     def gates(self, segments, split_corners=True):

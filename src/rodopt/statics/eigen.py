@@ -225,9 +225,10 @@ def min_generalized_eigenvalue(g_diag, g_off, k_diag, k_off, rtol=1e-14, *, leng
 
 
 #: Up to this many arcs :func:`smallest_eigenvalue` uses the dense symmetric
-#: eigensolver (0.05 ms against 0.6 ms for inverse iteration at N = 30; equal
-#: near N = 100, where O(N^3) takes over; benchmarks/README.md).
-DENSE_MAX_N = 64
+#: eigensolver (one OpenBLAS thread, 2026-12-15: 0.46 ms against 0.83 ms for
+#: inverse iteration at N = 100, 0.80 against 0.85 at N = 128, 0.95 against 0.93
+#: at N = 140, where O(N^3) takes over; benchmarks/README.md).
+DENSE_MAX_N = 128
 
 
 def dense_min_eigenvalue(g_diag, g_off, lengths):
