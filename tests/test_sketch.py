@@ -234,17 +234,26 @@ def test_noisy_input_is_smoothed_but_errors_use_the_raw_points():
 
 
 @pytest.mark.parametrize("samples", [9, 41, 65])
-def test_window_sums_are_the_three_operand_einsum_bitwise(samples):
-    """The smoothing's normal equations: the faster per-entry sums are the same numbers."""
-    from rodopt.fit.sketch import _window_sums
+def test_weighted_quadratics_are_the_least_squares_fits(samples):
+    """The smoothing's 3 x 3 Cholesky written out equals LAPACK's least squares, row by row,
+    including one-sided windows (tau in [0, 1]) and windows of zero weight at some samples."""
+    from rodopt.fit.quadratic import weighted_quadratic
 
     rng = np.random.default_rng(samples)
-    weight = rng.random((300, samples)) + 1e-3
-    tau = rng.uniform(-1.0, 1.0, (300, samples))
-    basis = np.stack((np.ones_like(tau), tau, tau * tau), axis=-1)
-    x = rng.normal(size=(300, samples, 2)) * 1e3
-    weighted = weight[..., None] * basis
-    np.testing.assert_array_equal(_window_sums(weighted, basis),
-                                  np.einsum("gk,gki,gkj->gij", weight, basis, basis))
-    np.testing.assert_array_equal(_window_sums(weighted, x),
-                                  np.einsum("gk,gki,gkd->gid", weight, basis, x))
+    g = 300
+    weight = rng.random((g, samples)) + 1e-3
+    weight[:50, : samples // 3] = 0.0
+    tau = np.sort(rng.uniform(-1.0, 1.0, (g, samples)), axis=1)
+    tau[100:150] = np.abs(tau[100:150])
+    dx, dy = rng.normal(size=(2, g, samples)) * 1e3
+    value, slope = weighted_quadratic(weight, tau, dx, dy)
+    for row in range(g):
+        root = np.sqrt(weight[row])[:, None]
+        basis = np.vander(tau[row], 3, increasing=True) * root
+        # with the relative 1e-12 ridge, as rows of sqrt(ridge) I
+        ridge = 1e-12 * np.sum(basis * basis)
+        basis = np.vstack((basis, math.sqrt(ridge) * np.eye(3)))
+        rhs = np.vstack((np.c_[dx[row], dy[row]] * root, np.zeros((3, 2))))
+        coef = np.linalg.lstsq(basis, rhs, rcond=None)[0]
+        np.testing.assert_allclose(value[row], coef[0], rtol=1e-9, atol=1e-9)
+        np.testing.assert_allclose(slope[row], coef[1], rtol=1e-9, atol=1e-9)

@@ -29,6 +29,7 @@ import numpy as np
 
 from .. import _validate as V
 from ..errors import InputError
+from .quadratic import interp, local_quadratic, weighted_quadratic
 
 __all__ = [
     "decimate",
@@ -202,58 +203,6 @@ def _wrap(angle):
     return np.angle(np.exp(1j * angle))
 
 
-def _interp(points, s_vertices, s):
-    """Points of a polyline at arc lengths ``s`` (any shape), clipped to its ends."""
-    s = np.clip(np.asarray(s, dtype=float), 0.0, s_vertices[-1])
-    i = np.searchsorted(s_vertices[1:-1], s, side="right")      # segment, in [0, M - 2]
-    t = (s - s_vertices[i]) / (s_vertices[i + 1] - s_vertices[i])
-    x, y, j = points[:, 0], points[:, 1], i + 1       # one coordinate at a time: 1-D gathers
-    return np.stack((x[i] * (1.0 - t) + x[j] * t, y[i] * (1.0 - t) + y[j] * t), axis=-1)
-
-
-def _local_quadratic(points, s_vertices, s, lo, hi, window, samples):
-    """Weighted least-squares quadratic fits of a polyline around arc lengths ``s``.
-
-    The polyline is sampled at ``samples`` points evenly over ``[lo, hi]``
-    (per evaluation point), weighted by the tricube of ``|t - s| / window``
-    (plus 1e-3, so a cut window keeps its far samples).
-
-    Returns
-    -------
-    value : ndarray, shape (G, 2)
-        Fitted position at ``s``.
-    slope : ndarray, shape (G, 2)
-        Fitted derivative at ``s``, per unit of the local scale.
-    scale : ndarray, shape (G,)
-        ``max(s - lo, hi - s)``, the unit of the slope.
-    """
-    grid = np.linspace(0.0, 1.0, samples)
-    t = lo[:, None] + (hi - lo)[:, None] * grid[None, :]
-    x = _interp(points, s_vertices, t)
-    scale = np.maximum(np.maximum(s - lo, hi - s), 1e-300)
-    tau = (t - s[:, None]) / scale[:, None]
-    weight = (1.0 - np.clip(np.abs(t - s[:, None]) / window, 0.0, 1.0) ** 3) ** 3 + 1e-3
-    basis = np.stack((np.ones_like(tau), tau, tau * tau), axis=-1)
-    weighted = weight[..., None] * basis
-    normal = _window_sums(weighted, basis)
-    normal += 1e-12 * np.trace(normal, axis1=1, axis2=2)[:, None, None] * np.eye(3)
-    # fit relative to a point of each window: the ridge term above then biases
-    # nothing at the scale of the coordinates (translation invariance)
-    ref = x[:, samples // 2, :]
-    coef = np.linalg.solve(normal, _window_sums(weighted, x - ref[:, None, :]))
-    return coef[:, 0, :] + ref, coef[:, 1, :], scale
-
-
-def _window_sums(a, b):
-    """``sum_k a[g, k, i] b[g, k, j]``: bitwise ``einsum("gk,gki,gkj->gij", w, basis, basis)``
-    for ``a = w[..., None] * basis``, 3x faster (checked in ``tests/test_sketch.py``)."""
-    out = np.empty((a.shape[0], a.shape[2], b.shape[2]))
-    for i in range(a.shape[2]):
-        for j in range(b.shape[2]):
-            out[:, i, j] = np.einsum("gk,gk->g", a[:, :, i], b[:, :, j])
-    return out
-
-
 def _window_samples(window, spacing):
     """Polyline samples per window: several per vertex, so no vertex is skipped."""
     return int(np.clip(2 * math.ceil(4.0 * window / spacing) + 1,
@@ -332,7 +281,7 @@ class Sketch:
             raw, param = pts, s
             for _ in range(2):
                 w0 = window if window is not None else default_window(spacing, noise, True)
-                smooth, _, _ = _local_quadratic(raw, param, param, np.maximum(param - w0, 0.0),
+                smooth, _, _ = local_quadratic(raw, param, param, np.maximum(param - w0, 0.0),
                                                 np.minimum(param + w0, param[-1]), w0,
                                                 _window_samples(w0, spacing))
                 keep = np.concatenate(([True], np.hypot(*np.diff(smooth, axis=0).T)
@@ -366,7 +315,7 @@ class Sketch:
     # -- polyline evaluation ------------------------------------------------
     def at(self, s):
         """Points of the working polyline at arc lengths ``s`` (any shape), clipped to [0, L]."""
-        return _interp(self.points, self.s, s)
+        return interp(self.points, self.s, s)
 
     def to_raw(self, s):
         """Arc length along the raw polyline of the point at ``s`` on the working one."""
@@ -374,7 +323,7 @@ class Sketch:
 
     def raw_at(self, s):
         """Points of the raw polyline at working arc lengths ``s``."""
-        return _interp(self.raw_points, self.raw_s, self.to_raw(s))
+        return interp(self.raw_points, self.raw_s, self.to_raw(s))
 
     def heading(self, s, right=None):
         """Unwrapped direction of the curve at arc lengths ``s``, for unwrapping tangents.
@@ -494,7 +443,7 @@ class Sketch:
         if self.dense:
             points, slope, scale = self._vertex_quadratic(s, lo, hi)
         else:
-            points, slope, scale = _local_quadratic(self.points, self.s, s, lo, hi, w,
+            points, slope, scale = local_quadratic(self.points, self.s, s, lo, hi, w,
                                                     self._samples)
         norm = np.hypot(slope[:, 0], slope[:, 1])
         raw = np.arctan2(slope[:, 1], slope[:, 0])
@@ -510,7 +459,7 @@ class Sketch:
         Vectorised over the gates. Uses the vertices in the gate's corner-free
         piece within ``max(window, r5)`` of ``s``, ``r5`` the distance to the
         fifth nearest one, with tricube weights over 1.5 times that radius.
-        Same returns as :func:`_local_quadratic`.
+        Same returns as :func:`rodopt.fit.quadratic.local_quadratic`.
         """
         w = self.window
         m = self.s.size
@@ -538,14 +487,13 @@ class Sketch:
         radius = np.maximum(w, np.where(np.isfinite(fifth), fifth, dist.min(axis=1)))
         radius = np.where(np.isfinite(radius), radius, w)
         tau = t / radius[:, None]
-        weight = np.where(valid, (1.0 - np.clip(np.abs(tau) / 1.5, 0.0, 1.0) ** 3) ** 3, 0.0)
-        basis = np.stack((np.ones_like(tau), tau, tau * tau), axis=-1)
-        weighted = (weight[..., None] * basis).transpose(0, 2, 1)
-        normal = weighted @ basis
-        normal += 1e-12 * np.trace(normal, axis1=1, axis2=2)[:, None, None] * np.eye(3)
-        ref = self.points[np.clip(centre, 0, m - 1)]  # relative fit, as in _local_quadratic
-        coef = np.linalg.solve(normal, weighted @ (self.points[idx] - ref[:, None, :]))
-        return coef[:, 0, :] + ref, coef[:, 1, :], radius
+        r = np.minimum(np.abs(tau) / 1.5, 1.0)
+        r = 1.0 - r * r * r
+        weight = np.where(valid, r * r * r, 0.0)
+        ref = self.points[np.clip(centre, 0, m - 1)]  # relative fit, as in local_quadratic
+        value, slope = weighted_quadratic(weight, tau, self.points[idx, 0] - ref[:, 0:1],
+                                           self.points[idx, 1] - ref[:, 1:2])
+        return value + ref, slope, radius
 
     def gates(self, segments, split_corners=True):
         """Gate arc lengths, positions and unwrapped tangent angles for N = ``segments``.
