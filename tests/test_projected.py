@@ -106,6 +106,32 @@ def test_box_qp_meets_its_optimality_conditions(seed, conditioning):
     assert model <= 0.0
 
 
+@pytest.mark.parametrize("seed", range(8))
+def test_primal_active_set_reaches_the_box_minimiser_from_any_face(seed):
+    """The fallback for cycling active sets: from a random face (entries held on random
+    bounds), it ends at the KKT point, the same as gradient projection run to its end."""
+    rng = np.random.default_rng(100 + seed)
+    n = [4, 10, 30, 60, 100, 7, 20, 45][seed]
+    U, _ = np.linalg.qr(rng.normal(size=(n, n)))
+    H = (U * np.logspace(0, -rng.uniform(1, 8), n)) @ U.T
+    g = rng.normal(size=n) * 10 ** rng.uniform(-3, 3)
+    lo, hi = -rng.uniform(0, 1, n), rng.uniform(0, 1, n)
+    lo[rng.random(n) < 0.1] = -np.inf
+    hi[rng.random(n) < 0.1] = np.inf
+    held = rng.random(n) < 0.5
+    d0 = np.where(held, np.where(rng.random(n) < 0.5, lo, hi), 0.0)
+    d0 = np.where(np.isfinite(d0), d0, 0.0)
+    d, settled = projected._primal_active_set(H, g, lo, hi, d0, ~(held & np.isfinite(d0)),
+                                              4 * n + 10)
+    assert settled
+    assert np.all(d >= lo) and np.all(d <= hi)
+    grad = g + H @ d
+    assert np.max(np.abs(d - np.clip(d - grad, lo, hi))) <= 1e-9 * np.abs(g).max()
+    ref = projected._gradient_projection_qp(H, g, lo, hi, np.zeros(n), max_iter=500)
+    model = g @ d + 0.5 * d @ H @ d
+    assert model <= g @ ref + 0.5 * ref @ H @ ref + 1e-12 * abs(model)
+
+
 def test_box_qp_nonconvex_model_still_descends():
     H = np.diag([1.0, -2.0, 0.5])
     g = np.array([1.0, 0.1, -1.0])

@@ -10,10 +10,12 @@ passes the project's own verification:
    its own rest shape; with curvature bounds also the clipped sketch and the rod
    turning down as fast as the bounds allow, each with its closed-form ``k0``;
 2. **projected** (rest bounds only, N <= :data:`rodopt.statics.projected.MAX_N`):
-   projected Newton on ``k0`` along stable equilibria from the best baseline
-   (:mod:`rodopt.statics.projected`), every iterate an admissible stable
-   equilibrium. Converged inside the stability limit and verified, it is the
-   answer and no NLP runs; stopped at the stability limit, only step 5 runs,
+   projected Newton on ``k0`` along stable equilibria from the baseline settled
+   from the sketch (:mod:`rodopt.statics.projected`), every iterate an admissible
+   stable equilibrium. Converged inside the stability limit and verified, it is
+   the answer and no NLP runs (nor the baseline from the rest shape); else the
+   baseline from the rest shape follows, and projected Newton again from it when
+   it is the better start. Stopped at the stability limit, only step 5 runs,
    from it;
 3. **nlp**: ``nlp-angles`` from the baseline settled from the sketch (exactly
    the start of ``method="nlp-angles"``), stability constrained when asked
@@ -51,7 +53,7 @@ from ..errors import InfeasibleError, SolverError
 from ..geometry import ArcSpline, node_angles
 from .formulations.base import Flags, Method
 from .forward import RESIDUAL_TOL, newton_statics, residual_ratio
-from .objective import objective
+from .objective import objective_and_score
 from .problem import violation
 from .projected import MAX_N as PROJECTED_MAX_N
 from .projected import solve_projected
@@ -239,11 +241,11 @@ class _Collector:
         p = self.problem
         eq = ArcSpline.from_angles(p.spline.lengths, angles, p.spline.origin)
         ok, reason, report = verify(p, eq, k0, p.material)
-        cand = Candidate(source=source, equilibrium=eq, rest_curvatures=np.asarray(k0, float),
-                         objective=objective(self.data, angles, np.asarray(k0, float)),
-                         score=objective(self.data, angles, np.asarray(k0, float), tangent=False),
-                         verified=ok, reason=reason, report=report, stats=dict(stats or {}),
-                         angles=np.array(angles, dtype=float))
+        k0 = np.asarray(k0, float)
+        value, score = objective_and_score(self.data, angles, k0)
+        cand = Candidate(source=source, equilibrium=eq, rest_curvatures=k0, objective=value,
+                         score=score, verified=ok, reason=reason, report=report,
+                         stats=dict(stats or {}), angles=np.array(angles, dtype=float))
         self.items.append(cand)
         return cand
 
@@ -333,13 +335,20 @@ def solve_bounded(problem, start, tic):
     lengths = problem.spline.lengths
     log = []
     # 1. the baseline: the clipped closed form, settled from the sketch and from its
-    #    own rest shape (the latter reaches soft rods whose rest turning is huge)
+    #    own rest shape (the latter reaches soft rods whose rest turning is huge; it is
+    #    settled only when the projected candidate from the former is not the answer:
+    #    on the battery the answer was then the same on all 150 problems where it was)
     kc = start["rest_curvatures"]
-    for source, angles in (("baseline", start["angles"]),
-                           ("baseline from rest", node_angles(lengths, kc, problem.spline.theta0))):
+    rest_angles = node_angles(lengths, kc, problem.spline.theta0)
+
+    def add_baseline(source, angles):
         settled = settle(lengths, kc, EI, q, angles)
-        if settled is not None:
-            col.add(source, settled, kc)
+        return None if settled is None else col.add(source, settled, kc)
+
+    add_baseline("baseline", start["angles"])
+    projectable = not problem.curvature_bounded and problem.n <= PROJECTED_MAX_N
+    if not projectable:
+        add_baseline("baseline from rest", rest_angles)
     if problem.curvature_bounded:
         # shapes inside the curvature bounds with their own closed-form k0: the clipped
         # sketch, and the rod turning down as fast as the bounds allow (hanging rods
@@ -358,19 +367,19 @@ def solve_bounded(problem, start, tic):
     #    (the fast path); stopped at the stability limit, the stability-constrained NLP
     #    continues from it along that limit
     at_limit = False
-    if not problem.curvature_bounded and problem.n <= PROJECTED_MAX_N:
+    if projectable:
         seed = col.best()
-        if seed is not None:
-            res = solve_projected(problem, seed.rest_curvatures, seed.angles,
-                                  max_iter=projected_max_iter(problem.n))
-            if res is not None:
-                cand = col.add("projected", res.angles, res.rest_curvatures,
-                               dict(res.stats, solver="projected-newton", build_time=0.0))
-                log.append(f"projected: {res.stats['status']}, "
-                           f"{'verified' if cand.verified else cand.reason}")
-                if cand.verified and res.stats["status"] == "converged":
-                    return _answer(problem, col, log, dict(cand.stats), tic)
-                at_limit = cand.verified and res.stats["status"] == "stability limit"
+        status, cand = _projected(problem, col, seed, log)
+        if status == "converged" and cand.verified:
+            return _answer(problem, col, log, dict(cand.stats), tic)
+        # not the answer: the baseline from the rest shape too, and projected Newton
+        # again from it when it is the better start
+        other = add_baseline("baseline from rest", rest_angles)
+        if other is not None and other.verified and (seed is None or other.score < seed.score):
+            status, cand = _projected(problem, col, other, log)
+            if status == "converged" and cand.verified:
+                return _answer(problem, col, log, dict(cand.stats), tic)
+        at_limit = cand is not None and cand.verified and status == "stability limit"
     # 3. the NLP from the baseline settled from the sketch (nearest the sketch: the start
     #    that needs the fewest iterations), else from the best candidate so far
     enforce = problem.stability == "enforce"
@@ -398,6 +407,22 @@ def solve_bounded(problem, start, tic):
         if cand2 is not None and cand2.verified:
             nlp_stats = stats2
     return _answer(problem, col, log, nlp_stats, tic)
+
+
+def _projected(problem, col, seed, log):
+    """Projected Newton from the candidate ``seed``, its answer added to ``col``:
+    ``(status, candidate)``, ``(None, None)`` without a seed or a stable start."""
+    if seed is None:
+        return None, None
+    res = solve_projected(problem, seed.rest_curvatures, seed.angles,
+                          max_iter=projected_max_iter(problem.n))
+    if res is None:
+        return None, None
+    cand = col.add("projected", res.angles, res.rest_curvatures,
+                   dict(res.stats, solver="projected-newton", build_time=0.0))
+    log.append(f"projected: {res.stats['status']}, "
+               f"{'verified' if cand.verified else cand.reason}")
+    return res.stats["status"], cand
 
 
 def _answer(problem, col, log, solver_stats, tic):

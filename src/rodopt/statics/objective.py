@@ -7,13 +7,11 @@ minimises (:mod:`rodopt.statics.formulations.base`), evaluated here for any
 candidate answer so that candidates from different solvers compare on one scale.
 """
 
-import dataclasses
-
 import numpy as np
 
 from ..moments import rotated_moments
 
-__all__ = ["objective_angles", "objective"]
+__all__ = ["objective_angles", "objective", "objective_and_score"]
 
 
 def _chord_parts(lengths, angles, moments=None):
@@ -92,8 +90,22 @@ def objective_angles(data, angles, order=2, moments=None):
     return value, grad, hess
 
 
-# ---------------------------------------------------------------------------
-# third derivatives of the gravity energy
+def _position_and_tangent_sums(data, angles):
+    """``sum |r_i|^2`` and ``sum (h_i dtheta_i)^2`` of ``J`` (one evaluation of the chords)."""
+    l, L = data.lengths, data.length
+    (p0, q0), = rotated_moments(angles[:-1], np.diff(angles), 0)
+    target = data.target[1:] - data.target[0]
+    rx = (np.cumsum(l * q0) - target[:, 0]) / L
+    ry = (np.cumsum(l * p0) - target[:, 1]) / L
+    h = 0.5 * (l + np.append(l[1:], 0.0)) / L
+    dt = angles[1:] - data.target_angles[1:]
+    return float(np.sum(rx * rx + ry * ry)), float(np.sum((h * dt) ** 2))
+
+
+def _smoothness(data, rest_curvatures):
+    if data.smoothness and rest_curvatures.size > 1:
+        return data.smoothness * float(np.sum((data.length * np.diff(rest_curvatures)) ** 2))
+    return 0.0
 
 
 def objective(data, angles, rest_curvatures, *, tangent=True):
@@ -103,9 +115,18 @@ def objective(data, angles, rest_curvatures, *, tangent=True):
     squared node distances (in L) plus the smoothness term, the measure answers
     are ranked by (:mod:`rodopt.statics.bounded`).
     """
-    if not tangent:
-        data = dataclasses.replace(data, tangent_weight=0.0)
-    value = objective_angles(data, angles, order=0)
-    if data.smoothness and rest_curvatures.size > 1:
-        value += data.smoothness * float(np.sum((data.length * np.diff(rest_curvatures)) ** 2))
-    return value
+    value, score = objective_and_score(data, angles, rest_curvatures)
+    return value if tangent else score
+
+
+def objective_and_score(data, angles, rest_curvatures):
+    """:func:`objective` with and without the node-angle regulariser, from one evaluation.
+
+    Returns
+    -------
+    (float, float)
+        ``J + w R`` and the ranking score (``tangent=False``).
+    """
+    positions, tangents = _position_and_tangent_sums(data, angles)
+    smooth = _smoothness(data, np.asarray(rest_curvatures, dtype=float))
+    return positions + data.tangent_weight * tangents + smooth, positions + smooth

@@ -43,7 +43,7 @@ import numpy as np
 from ..energy import elastic_stiffness, hessian_derivative_angles, terms_angles
 from ..errors import SolverError
 from ..moments import rotated_moments
-from ..tridiagonal import to_dense
+from ..tridiagonal import ldl_factor, ldl_solve, to_dense
 from .forward import moment_scales, newton_statics
 from .objective import objective_angles
 from .problem import MARGIN_FLOOR
@@ -194,15 +194,19 @@ class _Context:
         if out is None:
             return None
         theta, diag, off, m = out
-        try:
-            # stable with the least margin of the NLPs: H - f EI K positive definite
-            np.linalg.cholesky(to_dense(diag - self.floor * self.k_diag, off - self.floor * self.k_off))
-        except np.linalg.LinAlgError:
+        # stable with the least margin of the NLPs: H - f EI K positive definite
+        pivots, _ = ldl_factor(diag - self.floor * self.k_diag, off - self.floor * self.k_off)
+        if not min(pivots) > 0.0:
             return None              # unstable, or within the floor of the stability limit
         return _Point(self, theta, k0, diag, off, m)
 
 
 def _solve_tridiagonal(diag, off, rhs):
+    """Newton's step: O(N) by the pivots when ``H`` is positive definite (a stable
+    branch), else LAPACK's pivoted LU on the dense matrix (near a fold)."""
+    d, m = ldl_factor(diag, off)
+    if min(d) > 0.0:
+        return ldl_solve(d, m, rhs)
     return np.linalg.solve(to_dense(diag, off), rhs)
 
 
@@ -233,8 +237,10 @@ def box_qp(H, g, lo, hi, *, max_iter=40):
     reduced system; stops when the sets repeat. First on ``H`` itself (accepted
     when the free block is positive definite); else on the positive-definite
     :func:`_convexified` ``H``, and when the sets do not settle within
-    ``max_iter``, gradient projection with subspace Newton steps finishes
-    (:func:`_gradient_projection_qp`).
+    ``max_iter`` (they can cycle), a primal active-set method finishes
+    (:func:`_primal_active_set`, which cannot cycle), from the last face or the
+    vertex the gradient points to, whichever is lower, and should it not end,
+    gradient projection with subspace Newton steps (:func:`_gradient_projection_qp`).
 
     Returns
     -------
@@ -257,11 +263,24 @@ def box_qp(H, g, lo, hi, *, max_iter=40):
         H = _convexified(H)
         d, free, converged = _active_sets(H, g, lo, hi, max_iter)
         if not converged:
+            # from the better of the last face and the vertex the gradient points to
+            # (optima with most entries held are reached from there in a few releases)
+            vertex = np.where(g > 0, lo, hi)
+            held = np.isfinite(vertex)
+            vertex = np.where(held, vertex, 0.0)
+            if _model(H, g, vertex) < _model(H, g, d):
+                d, free = vertex, ~held
+            d, converged = _primal_active_set(H, g, lo, hi, d, free, 4 * g.size + 10)
+        if not converged:
             d = _gradient_projection_qp(H, g, lo, hi, d)
     model = float(g @ d + 0.5 * d @ H @ d)
     if not model < 0.0:
         d, model = np.zeros_like(g), 0.0
     return d, model, converged
+
+
+def _model(H, g, d):
+    return float(g @ d + 0.5 * d @ (H @ d))
 
 
 def _active_sets(H, g, lo, hi, max_iter):
@@ -270,12 +289,18 @@ def _active_sets(H, g, lo, hi, max_iter):
     d = np.clip(-g / scale, lo, hi)
     up = lw = None
     free = np.ones(g.size, dtype=bool)
+    seen = set()
     for _ in range(max_iter):
         nu = -(H @ d + g)
         trial = d + nu / scale
         new_up, new_lw = trial > hi, trial < lo
         if up is not None and np.array_equal(new_up, up) and np.array_equal(new_lw, lw):
             return d, free, True
+        # the next sets depend on these alone: sets seen before (not the last) are a cycle
+        key = new_up.tobytes() + new_lw.tobytes()
+        if key in seen:
+            return np.clip(d, lo, hi), free, False
+        seen.add(key)
         up, lw = new_up, new_lw
         free = ~(up | lw)
         d = np.where(up, hi, np.where(lw, lo, 0.0))
@@ -286,6 +311,54 @@ def _active_sets(H, g, lo, hi, max_iter):
             except np.linalg.LinAlgError:
                 return np.clip(d, lo, hi), free, False
     return np.clip(d, lo, hi), free, False
+
+
+def _primal_active_set(H, g, lo, hi, d, free, max_iter):
+    """Primal active-set method for ``H`` positive definite (Nocedal and Wright,
+    *Numerical Optimization*, algorithm 16.3, on bounds), from the primal-dual
+    iterate ``d`` whose entries off ``free`` are on a bound: the minimiser on the
+    current face, or the step to the first bound it crosses (which joins the
+    face); at a face's minimiser the held entry whose multiplier has the wrong sign
+    most is released. The model decreases at every step, so no face repeats: it
+    ends, where primal-dual active sets can cycle (indefinite or far from an
+    M-matrix). Returns ``(d, settled)``."""
+    at_hi = ~free & (d >= hi)
+    at_lo = ~free & ~at_hi & (d <= lo)
+    d = np.where(at_hi, hi, np.where(at_lo, lo, np.clip(d, lo, hi)))
+    scale = float(np.max(np.abs(g), initial=0.0)) + float(np.max(np.abs(np.diag(H)), initial=0.0))
+    at_minimum = False
+    for _ in range(max_iter):
+        grad = g + H @ d
+        if at_minimum:
+            # at a lower bound the minimum needs grad >= 0, at an upper one grad <= 0
+            wrong = np.where(at_lo, -grad, np.where(at_hi, grad, 0.0))
+            j = int(np.argmax(wrong))
+            if not wrong[j] > 1e-13 * scale * (1.0 + float(np.max(np.abs(d), initial=0.0))):
+                return d, True
+            at_lo[j] = at_hi[j] = False
+            at_minimum = False
+            continue
+        free = ~(at_hi | at_lo)
+        step = np.zeros_like(g)
+        if free.any():
+            try:
+                step[free] = np.linalg.solve(H[np.ix_(free, free)], -grad[free])
+            except np.linalg.LinAlgError:
+                return d, False
+        with np.errstate(divide="ignore", invalid="ignore"):
+            room = np.where(step > 0, (hi - d) / step, np.where(step < 0, (lo - d) / step, np.inf))
+        room = np.where(free, np.maximum(room, 0.0), np.inf)
+        j = int(np.argmin(room))
+        if room[j] >= 1.0:
+            d = d + step
+            at_minimum = True
+            continue
+        d = d + room[j] * step
+        if step[j] > 0:
+            at_hi[j], d[j] = True, hi[j]
+        else:
+            at_lo[j], d[j] = True, lo[j]
+    return d, False
 
 
 def _gradient_projection_qp(H, g, lo, hi, d, max_iter=50):
