@@ -124,6 +124,49 @@ def test_conflicting_curvature_bounds_name_the_arcs(wave, material):
                                curvature_bounds=(-1, 1))
 
 
+def test_reachable_curvatures_contain_every_equilibrium():
+    """The certificate's bound |k - k0| <= (q/EI) mean over the arc of (L - s)^2 / 2 holds for
+    the closed form of random shapes (3,000; curvatures up to 50/L), and is nearly attained."""
+    rng = np.random.default_rng(0)
+    worst = 0.0
+    for _ in range(3000):
+        n = int(rng.integers(1, 60))
+        lengths = rng.dirichlet(np.ones(n)) * rng.uniform(0.1, 3.0)
+        sketch = rodopt.ArcSpline(lengths, rng.normal(size=n) * rng.choice([0.1, 1, 10, 50]),
+                                  rng.uniform(-7, 7))
+        mat = rodopt.Material(EI=10 ** rng.uniform(-3, 1), rhoS=1.0)
+        k0 = equilibrium_rest_curvatures(sketch, mat.EI, mat.q)
+        lo, hi = bounded.reachable_curvatures(lengths, (k0, k0), mat.EI, mat.q)
+        spread = 0.5 * (hi - lo)
+        worst = max(worst, float(np.max(np.abs(sketch.curvatures - k0) / spread)))
+    assert 0.99 < worst <= 1.0 + 1e-9
+
+
+def test_provably_infeasible_bounds_are_refused_without_a_solve():
+    """The battery's infeasible problems (k >= kappa, k0 <= kappa - q L^2/EI - 0.5/L): all 24
+    refused by the certificate, naming arcs, before any NLP is built."""
+    from rodopt.bench import battery
+
+    refused = 0
+    for index in range(500):
+        p = battery.problem(index)
+        if p.bound_kind != "infeasible":
+            continue
+        with pytest.raises(rodopt.InfeasibleError, match=r"no equilibrium exists .* arc \d+ needs"):
+            rodopt.inverse_statics(p.spline, p.material, method="nlp-angles", **p.kwargs)
+        refused += 1
+    assert refused == 24
+
+
+def test_curvature_bounds_the_sketch_meets_are_not_refused(wave, material):
+    sketch = wave(12)
+    k, k0 = sketch.curvatures, equilibrium_rest_curvatures(sketch, material.EI, material.q)
+    res = rodopt.inverse_statics(sketch, material, rest_curvature_bounds=(k0.min() + 0.1,
+                                                                          k0.max() - 0.1),
+                                 curvature_bounds=(k.min() - 0.5, k.max() + 0.5))
+    assert res.stable and res.stats["bound_violation"] <= 1e-9
+
+
 def test_verify_rejects_what_is_not_an_answer(wave, material, clipped_bounds):
     sketch = wave(10)
     problem = rodopt.statics.problem.InverseProblem.from_arguments(

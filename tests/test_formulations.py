@@ -245,12 +245,14 @@ def test_reduced_objective_matches_scipy_at_its_best(wave, material, clipped_bou
 
 def test_explicit_reduced_reports_infeasibility_as_a_solver_failure(material):
     spline = rodopt.ArcSpline(np.full(12, 1 / 12), np.ones(12), theta0=0.3)
-    kw = dict(rest_curvature_bounds=(5, 5), curvature_bounds=(-1, 1))
+    # a straight rod at 0.3 rad with a straight rest shape is no equilibrium, though within
+    # the certificate's reach (bounded.reachable_curvatures): the solvers find it out
+    kw = dict(rest_curvature_bounds=(0, 0), curvature_bounds=(-1e-3, 1e-3))
     with pytest.raises(InfeasibleError, match="nlp-angles: ipopt reports Infeasible_Problem_Detected"):
         rodopt.inverse_statics(spline, material.with_EI(50.0), method="nlp-angles", **kw)
     # auto tries every candidate, then names the arcs and bounds in conflict
     with pytest.raises(InfeasibleError, match=r"curvature_bounds: no stable equilibrium .* "
-                                              r"\(arc 0 needs k in \[-1, 1\]"):
+                                              r"\(arc 0 needs k in \[-0.001, 0.001\]"):
         rodopt.inverse_statics(spline, material.with_EI(50.0), **kw)
     # the SQP has no infeasibility detection: its failure is reported as such, never as a result
     with pytest.raises(SolverError, match="nlp-reduced: sqpmethod/qpoases did not converge"):
@@ -382,7 +384,7 @@ def test_earlier_solves_change_a_single_optimum_only_at_rounding_level(wave, mat
 
 def test_failed_solves_in_a_row_print_nothing(wave, material, clipped_bounds, capfd):
     spline = rodopt.ArcSpline(np.full(12, 1 / 12), np.ones(12), theta0=0.3)
-    kw = dict(rest_curvature_bounds=(5, 5), curvature_bounds=(-1, 1), method="nlp-reduced")
+    kw = dict(rest_curvature_bounds=(0, 0), curvature_bounds=(-1e-3, 1e-3), method="nlp-reduced")
     for _ in range(3):
         with pytest.raises(SolverError):
             rodopt.inverse_statics(spline, material.with_EI(50.0), **kw)

@@ -264,8 +264,10 @@ def test_closed_form_method_refuses_violated_bounds(wave, material):
 
 @pytest.mark.parametrize("method", FORMULATIONS)
 def test_contradictory_bounds_are_infeasible(material, method):
+    """Refused before any solve by the reachable-curvature certificate (IPOPT's own
+    detection of the same problem is tested in test_formulations.py)."""
     spline = rodopt.ArcSpline(np.full(12, 1 / 12), np.ones(12), theta0=0.3)
-    with pytest.raises(InfeasibleError, match="Infeasible_Problem_Detected"):
+    with pytest.raises(InfeasibleError, match=r"no equilibrium exists .*arc 0 needs k in \[-1, 1\]"):
         rodopt.inverse_statics(spline, material.with_EI(50.0), rest_curvature_bounds=(5, 5),
                                curvature_bounds=(-1, 1), method=method)
 

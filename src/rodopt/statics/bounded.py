@@ -60,7 +60,7 @@ from .projected import solve_projected
 from .stability import stability_report
 
 __all__ = ["Candidate", "solve_bounded", "verify", "snap", "settle", "equilibrium_start",
-           "clipped_angles", "auto_max_iter"]
+           "clipped_angles", "auto_max_iter", "reachable_curvatures", "check_reachable"]
 
 #: IPOPT iterations of each NLP candidate unless the caller's options say otherwise:
 #: ``clip(60000 / N, 150, 500)``, so that a stalled solve costs about the same at any
@@ -178,6 +178,57 @@ def equilibrium_start(spline, start, q):
     """
     angles = settle(spline.lengths, start["rest_curvatures"], start["EI"], q, start["angles"])
     return start if angles is None else dict(start, angles=angles)
+
+
+def reachable_curvatures(lengths, rest, EI, q):
+    """Bounds on the curvature of every equilibrium with rest curvatures in ``rest``.
+
+    At equilibrium ``EI (k_i - k0_i)`` is minus the gravity moment averaged over arc
+    ``i`` (the closed form, :func:`rodopt.energy.equilibrium_rest_curvatures`), and
+    the moment at arc length ``s`` of the rod beyond it is at most ``q (L - s)^2 / 2``
+    (no point is farther than its arc length away), whatever the shape. So
+    ``|k_i - k0_i| <= (q / EI) ((L - s_i)^3 - (L - s_{i+1})^3) / (6 l_i)``.
+
+    Returns
+    -------
+    lo, hi : ndarray, shape (N,)
+        ``rest[0] - spread`` and ``rest[1] + spread`` (infinite where the rest bound is).
+    """
+    a = np.cumsum(lengths[::-1])[::-1]
+    b = a - lengths
+    spread = (q / EI) * (a**3 - b**3) / (6.0 * lengths)
+    return rest[0] - spread, rest[1] + spread
+
+
+def check_reachable(problem):
+    """InfeasibleError when a curvature bound excludes every equilibrium on some arc.
+
+    A certificate (:func:`reachable_curvatures`), not a search: arcs whose
+    curvature bounds miss the curvatures an equilibrium can have there, by more
+    than a rounding allowance of ``1e-9`` of the numbers compared.
+    """
+    if not problem.curvature_bounded:
+        return
+    lengths = problem.spline.lengths
+    lo, hi = reachable_curvatures(lengths, problem.rest, problem.material.EI, problem.q)
+    klo, khi = problem.curvature
+    with np.errstate(invalid="ignore"):
+        size = np.nanmax(np.abs(np.where(np.isfinite(np.c_[lo, hi, klo, khi]),
+                                         np.c_[lo, hi, klo, khi], np.nan)), axis=1,
+                         initial=1.0 / problem.spline.length)
+        slack = 1e-9 * size
+        bad = np.flatnonzero((klo > hi + slack) | (khi < lo - slack))
+    if not bad.size:
+        return
+    shown = ", ".join(f"arc {j} needs k in [{klo[j]:.6g}, {khi[j]:.6g}] but its equilibria "
+                      f"have k in [{lo[j]:.6g}, {hi[j]:.6g}]" for j in bad[:4])
+    more = f" and {bad.size - 4} more arcs" if bad.size > 4 else ""
+    raise InfeasibleError(
+        f"curvature_bounds: no equilibrium exists with rest curvatures in "
+        f"rest_curvature_bounds ({shown}{more}: a rest curvature bound plus the largest "
+        f"gravity moment of the rod beyond, q (L - s)^2 / 2 over EI, cannot reach the "
+        f"curvature bound); widen one of the two bounds, or lower EI (a softer rod bends "
+        f"farther from its rest shape)")
 
 
 def verify(problem, equilibrium, k0, material):

@@ -24,7 +24,7 @@ from ..energy import equilibrium_rest_curvatures
 from ..errors import InfeasibleError, InputError
 from ..geometry import ArcSpline
 from ..material import Material
-from .bounded import clipped_angles, equilibrium_start, polish, solve_bounded
+from .bounded import check_reachable, clipped_angles, equilibrium_start, polish, solve_bounded
 from .forward import moment_scales, moments
 from .formulations.base import Flags, Method
 from .problem import InverseProblem, violation
@@ -313,6 +313,7 @@ def _given(problem):
                               "use method='auto' or an NLP formulation")
     if meth in ("auto", Method.CLOSED_FORM.value) and not violations:
         return (k0, material, _closed_stats(), report), None
+    check_reachable(problem)         # curvature bounds no equilibrium can meet: no solve
     flags = Flags(stability=problem.stability == "enforce",
                   curvature_bounds=problem.curvature_bounded)
     start = {"angles": clipped_angles(spline, curv), "EI": material.EI,
