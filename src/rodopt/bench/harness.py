@@ -419,11 +419,20 @@ def _targets(results):
             "error_objective": ang["error_objective"], "error_bounds": ang["error_bounds"],
             "error_equilibrium": ang["error_equilibrium"]}
     a30 = {r["method"]: r for r in results.get("bounded", []) if r["N"] == 30 and not r.get("failed")}
-    ours = [a30[m] for m in ("nlp-reduced", "nlp-angles", "nlp-angles-tight") if m in a30]
+    ours = [a30[m] for m in ("auto", "nlp-reduced", "nlp-angles", "nlp-angles-tight") if m in a30]
     for name in ("scipy", "scipy-trust-constr"):
         ref = a30.get(name)
         if ref is None or not ours:
             continue
+        if "auto" in a30:    # the default on its own, whether or not it is the fastest
+            auto = a30["auto"]
+            out[f"bounded_N30_default_vs_{name}"] = {
+                "target_speedup": 10.0, "time_s": auto["time_s"],
+                "error_objective": auto["error_objective"], "error_bounds": auto["error_bounds"],
+                "scipy_time_s": ref["time_s"], "scipy_error_objective": ref["error_objective"],
+                "speedup": ref["time_s"] / auto["time_s"],
+                "objective_equal_or_better":
+                    bool(auto["error_objective"] <= ref["error_objective"] + 1e-12)}
         # equal objective: within 1e-12 relative (the scale of a 5e-15 bound violation)
         fair = [r for r in ours if r["error_objective"] <= ref["error_objective"] + 1e-12]
         chosen = min(fair or ours, key=lambda r: r["time_s"])

@@ -148,8 +148,9 @@ class Inverse:
 class Bounded:
     """Rest-curvature bounds: objective against the best found, bound and equilibrium violations.
 
-    ``nlp-reduced`` (dense SQP, by name: ``auto`` runs ``nlp-angles``) costs
-    O(N^3) per QP, so the time cap stops it early.
+    ``auto`` is the default (:func:`rodopt.inverse_statics` without ``method``: here the
+    projected-Newton candidate up to N = 100, ``nlp-angles`` above). ``nlp-reduced``
+    (dense SQP, by name only) costs O(N^3) per QP, so the time cap stops it early.
 
     ``nlp-angles-tight`` is ``nlp-angles`` with :data:`TIGHT_IPOPT` (same start,
     polish and stability report as :func:`rodopt.inverse_statics`), for the
@@ -158,7 +159,7 @@ class Bounded:
 
     name = "bounded"
     errors = ("error_objective", "error_bounds", "error_equilibrium")
-    methods = ("nlp-reduced", "nlp-angles", "nlp-angles-tight", "nlp-curvature", "scipy",
+    methods = ("auto", "nlp-reduced", "nlp-angles", "nlp-angles-tight", "nlp-curvature", "scipy",
                "scipy-trust-constr")
 
     def __init__(self):
@@ -199,7 +200,9 @@ class Bounded:
         first = timer.first
         build = first[2]["build_time"] if isinstance(first, tuple) else first.stats.get("build_time", 0.0)
         row = _row(method, n, (timing[0], build))
-        row.update(bounded_errors(spline, eq, k0, stats["nlp_moment_residual"], lo, hi),
+        # (auto's answer is an exact equilibrium: its residual is the verified one)
+        residual = stats.get("nlp_moment_residual", stats.get("moment_residual"))
+        row.update(bounded_errors(spline, eq, k0, residual, lo, hi),
                    iterations=stats.get("iterations"))
         return row
 
