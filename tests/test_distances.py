@@ -14,7 +14,8 @@ from rodopt.moments import rotated_moments
 
 def random_arc(rng, kind):
     phi = [rng.uniform(-6.2, 6.2), 0.0, rng.choice([-1, 1]) * 10 ** rng.uniform(-16, -9),
-           rng.uniform(-math.pi, math.pi), rng.choice([-1, 1]) * rng.uniform(3.1, 3.2)][kind]
+           rng.uniform(-math.pi, math.pi), rng.choice([-1, 1]) * rng.uniform(3.1, 3.2),
+           rng.choice([-1, 1]) * rng.uniform(2 * math.pi, 4 * math.pi)][kind]
     length = 10 ** rng.uniform(-3, 3)
     return rng.uniform(-7, 7), phi, length, rng.normal(size=2) * length
 
@@ -26,8 +27,10 @@ def sampled_arc_distance(q, start, theta, phi, length, samples=200_001):
     return np.array([np.min(np.hypot(*(pts - p).T)) for p in q])
 
 
-@pytest.mark.parametrize("kind", range(5))
+@pytest.mark.parametrize("kind", range(6))
 def test_arc_distance_without_arctangent_equals_the_footpoint_form(kind):
+    """Kinds: any turning, straight, subnormal to 1e-9, up to pi, near pi, beyond a full circle
+    (given tangent angles may turn an arc by more; it then covers its whole circle)."""
     rng = np.random.default_rng(kind)
     for _ in range(200):
         theta, phi, length, a = random_arc(rng, kind)
@@ -42,7 +45,7 @@ def test_arc_distance_without_arctangent_equals_the_footpoint_form(kind):
 
 def test_arc_distance_matches_a_dense_sampling_of_the_arc():
     rng = np.random.default_rng(7)
-    for kind in (0, 3, 4):
+    for kind in (0, 3, 4, 5):
         theta, phi, length, a = random_arc(rng, kind)
         q = a + rng.normal(size=(20, 2)) * length
         ref = sampled_arc_distance(q, a, theta, phi, length)
@@ -114,6 +117,25 @@ def test_localized_hausdorff_equals_its_definition(seed):
         args = (bent, sketch.raw_points, sketch.raw_s, sketch.to_raw(gs))
         np.testing.assert_allclose(D.localized_hausdorff(*args, chunk=1), reference_hausdorff(*args),
                                    rtol=1e-12)
+
+
+def test_fit_of_an_arc_turning_more_than_a_circle_measures_its_error():
+    """A coarse fit of a spiral (one arc, 1.3 turns): the error measure against the distance to
+    a dense sampling of the spline, both ways."""
+    t = np.linspace(0.0, 2.6 * math.pi, 400)
+    pts = np.c_[(1 + 0.05 * t) * np.cos(t), (1 + 0.05 * t) * np.sin(t)]
+    fit = rodopt.fit_arcs(pts, segments=1)
+    assert abs(fit.spline.turning[0]) > 2 * math.pi
+    sp = fit.spline
+    u = np.linspace(0.0, 1.0, 100_001)
+    dense = D.arc_points(np.broadcast_to(sp.origin, (u.size, 2)), sp.theta0, sp.turning[0],
+                         sp.lengths[0], u)
+    to_spline = max(np.min(np.hypot(*(dense - p).T)) for p in pts)
+    to_sketch = float(np.max(D.segment_distance(dense[::50, None, :], pts[None, :-1],
+                                                pts[None, 1:]).min(axis=1)))
+    # (an arc over a full circle classed as open gave 2.11 here)
+    assert fit.max_error == pytest.approx(to_spline, rel=1e-6)
+    assert to_sketch <= 1.01 * fit.max_error
 
 
 def test_noise_estimate_equals_cubic_least_squares_residuals():

@@ -119,6 +119,7 @@ class _Arcs:
         self.lsinc = lengths * _sinc(turn)
         self.cos_turn = np.cos(turn)
         self.big = turn > np.pi
+        self.full = turn >= 2.0 * np.pi      # covers its whole circle (given tangents may)
 
     def distance(self, qx, qy, j):
         """Distance from points ``(qx, qy)`` to arcs ``j`` (same shape; no arctangent).
@@ -128,7 +129,7 @@ class _Arcs:
         ``[0, |phi|]`` from the start: ``x >= 0`` (``psi <= pi``) and
         ``sin(|phi| - psi) >= 0``, i.e. ``l sinc|phi| (1 - k y) - x cos|phi| >= 0``
         (which tends to ``x <= l`` on a straight arc); either one for arcs that
-        turn by more than pi.
+        turn by more than pi, and always for those that turn by a full circle or more.
         """
         dx, dy = qx - self.ax[j], qy - self.ay[j]
         c, s = self.c[j], self.s[j]
@@ -137,7 +138,7 @@ class _Arcs:
         k = self.k[j]
         ahead = x >= 0.0
         before_end = self.lsinc[j] * (1.0 - k * y) >= x * self.cos_turn[j]
-        on = np.where(self.big[j], ahead | before_end, ahead & before_end)
+        on = np.where(self.big[j], ahead | before_end | self.full[j], ahead & before_end)
         d2 = np.minimum(dx * dx + dy * dy, (qx - self.ex[j]) ** 2 + (qy - self.ey[j]) ** 2)
         return np.where(on, _radial(x, y, k), np.sqrt(d2))
 

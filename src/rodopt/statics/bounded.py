@@ -196,7 +196,8 @@ def reachable_curvatures(lengths, rest, EI, q):
     """
     a = np.cumsum(lengths[::-1])[::-1]
     b = a - lengths
-    spread = (q / EI) * (a**3 - b**3) / (6.0 * lengths)
+    # (a^3 - b^3) / (6 l) without the cancellation of short arcs far from the end
+    spread = (q / EI) * (a * a + a * b + b * b) / 6.0
     return rest[0] - spread, rest[1] + spread
 
 
@@ -205,7 +206,8 @@ def check_reachable(problem):
 
     A certificate (:func:`reachable_curvatures`), not a search: arcs whose
     curvature bounds miss the curvatures an equilibrium can have there, by more
-    than a rounding allowance of ``1e-9`` of the numbers compared.
+    than ``1e-6`` of the numbers compared (a margin far above rounding and the
+    verification's tolerances: only clear infeasibility is refused unsolved).
     """
     if not problem.curvature_bounded:
         return
@@ -216,7 +218,7 @@ def check_reachable(problem):
         size = np.nanmax(np.abs(np.where(np.isfinite(np.c_[lo, hi, klo, khi]),
                                          np.c_[lo, hi, klo, khi], np.nan)), axis=1,
                          initial=1.0 / problem.spline.length)
-        slack = 1e-9 * size
+        slack = 1e-6 * size
         bad = np.flatnonzero((klo > hi + slack) | (khi < lo - slack))
     if not bad.size:
         return
@@ -427,7 +429,9 @@ def solve_bounded(problem, start, tic):
         # again from it when it is the better start
         other = add_baseline("baseline from rest", rest_angles)
         if other is not None and other.verified and (seed is None or other.score < seed.score):
-            status, cand = _projected(problem, col, other, log)
+            again = _projected(problem, col, other, log)
+            if again[1] is not None:       # (else the first run's status stands)
+                status, cand = again
             if status == "converged" and cand.verified:
                 return _answer(problem, col, log, dict(cand.stats), tic)
         at_limit = cand is not None and cand.verified and status == "stability limit"
