@@ -291,6 +291,12 @@ def _given(problem):
     rest, curv = problem.rest, problem.curvature
     if problem.stability == "none":
         k0, report = equilibrium_rest_curvatures(spline, material.EI, material.q), None
+    elif problem.bounded and meth != Method.CLOSED_FORM.value:
+        # bounded: the report only when the closed form meets the bounds (else it is no
+        # answer whatever its stability, and the eigenvalue is not needed)
+        k0 = equilibrium_rest_curvatures(spline, material.EI, material.q)
+        inside = violation(k0, *rest) <= 0 and violation(spline.curvatures, *curv) <= 0
+        report = stability_report(spline, material) if inside else None
     else:
         # k0 and the stability report from one evaluation of the moments
         k0, report = closed_form_with_stability(spline, material)
@@ -299,11 +305,13 @@ def _given(problem):
         violations.append("the closed-form rest curvatures violate rest_curvature_bounds")
     if violation(spline.curvatures, *curv) > 0:
         violations.append("the sketch's curvatures violate curvature_bounds")
-    if problem.stability == "check" and problem.bounded and not report.stable:
+    if report is None:
+        pass                         # (no stability test asked, or bounds already missed)
+    elif problem.stability == "check" and problem.bounded and not report.stable:
         violations.append(f"the sketch is not a stable equilibrium (EI = {material.EI:.6g} < "
                           f"EI_c = {report.critical_stiffness:.6g}), and a bounded solve "
                           "answers with a stable one (stability='any' for any equilibrium)")
-    if problem.stability == "enforce":
+    elif problem.stability == "enforce":
         ec, m = report.critical_stiffness, problem.margin
         if not material.EI >= (1.0 + m) * ec or ec == np.inf:
             violations.append(f"the sketch is not stable with margin {m} "
