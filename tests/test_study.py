@@ -183,6 +183,18 @@ def test_unreachable_scheduler_exit_2_nothing_written(small, tmp_path, capsys):
     assert not out.exists()
 
 
+@pytest.mark.parametrize("value", ["0", "-1", "nan", "inf", "soon"])
+def test_study_timeout_must_be_a_positive_number(small, tmp_path, capsys, value):
+    """Checked as serve's --time-limit is (one argparse type), before anything runs."""
+    out = tmp_path / "out"
+    with pytest.raises(SystemExit) as exc:
+        main(["study", str(small), "--out", str(out), "--timeout", value])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert f"argument --timeout: expected a positive number, got '{value}'" in err
+    assert not out.exists()
+
+
 def test_out_folder_of_something_else_is_refused(small, tmp_path, capsys):
     out = tmp_path / "mine"
     out.mkdir()

@@ -300,7 +300,7 @@ def _add_study(sub):
     study.add_argument("--scheduler", metavar="ADDRESS",
                        help="run on a Dask distributed cluster, e.g. tcp://HOST:8786 "
                             "(--jobs is then ignored)")
-    study.add_argument("--timeout", type=float, default=10.0, metavar="S",
+    study.add_argument("--timeout", type=_seconds, default=10.0, metavar="S",
                        help="seconds to wait for the scheduler (default 10)")
     study.add_argument("--limit", type=_jobs, metavar="N",
                        help="run only the first N cases (try a study before the whole)")
@@ -317,10 +317,6 @@ def _cmd_study(args):
 
     if not str(args.out).strip():
         print("rodopt: error: --out: expected a folder name, got an empty string",
-              file=sys.stderr)
-        return EXIT_INPUT
-    if not args.timeout > 0:
-        print(f"rodopt: error: --timeout: expected a positive number, got {args.timeout}",
               file=sys.stderr)
         return EXIT_INPUT
     study = Study.load(args.study)
