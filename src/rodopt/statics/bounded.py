@@ -7,8 +7,10 @@ solver's failure; it collects candidate answers and returns the best one that
 passes the project's own verification:
 
 1. **baseline**: clipped closed form, settled from the (clipped) sketch and from
-   its own rest shape; with curvature bounds also the clipped sketch and the rod
-   turning down as fast as the bounds allow, each with its closed-form ``k0``;
+   its own rest shape (with curvature bounds the latter only when the first NLP's
+   answer is not the best candidate); with curvature bounds also the clipped sketch
+   and the rod turning down as fast as the bounds allow, each with its closed-form
+   ``k0``;
 2. **projected** (rest bounds only, N <= :data:`rodopt.statics.projected.MAX_N`):
    projected Newton on ``k0`` along stable equilibria from the baseline settled
    from the sketch (:mod:`rodopt.statics.projected`), every iterate an admissible
@@ -398,9 +400,12 @@ def solve_bounded(problem, start, tic):
         settled = settle(lengths, kc, EI, q, angles)
         return None if settled is None else col.add(source, settled, kc)
 
-    add_baseline("baseline", start["angles"])
+    base = add_baseline("baseline", start["angles"])
     projectable = not problem.curvature_bounded and problem.n <= PROJECTED_MAX_N
-    if not projectable:
+    # with curvature bounds the baseline from the rest shape was never the answer on the
+    # battery (91 problems): it is settled only when the first NLP's answer is not the best
+    defer_rest = problem.curvature_bounded and base is not None
+    if not projectable and not defer_rest:
         add_baseline("baseline from rest", rest_angles)
     if problem.curvature_bounded:
         # shapes inside the curvature bounds with their own closed-form k0: the clipped
@@ -451,6 +456,10 @@ def solve_bounded(problem, start, tic):
     #    solver gave a verified answer better than the candidates it started among
     best = col.best()
     solved = best is not None and "nlp" in best.source
+    if defer_rest and not solved:
+        add_baseline("baseline from rest", rest_angles)
+        best = col.best()
+        solved = best is not None and "nlp" in best.source
     if problem.stability != "any" and not solved:
         seed = best if best is not None else first
         s_start = dict(start) if seed is None else {
