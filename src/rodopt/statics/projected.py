@@ -319,9 +319,10 @@ def _primal_active_set(H, g, lo, hi, d, free, max_iter):
     iterate ``d`` whose entries off ``free`` are on a bound: the minimiser on the
     current face, or the step to the first bound it crosses (which joins the
     face); at a face's minimiser the held entry whose multiplier has the wrong sign
-    most is released. The model decreases at every step, so no face repeats: it
-    ends, where primal-dual active sets can cycle (indefinite or far from an
-    M-matrix). Returns ``(d, settled)``."""
+    most is released. The model decreases at every step that moves, so no face
+    repeats: it ends (zero-length steps at degenerate vertices aside, which
+    ``max_iter`` bounds), where primal-dual active sets can cycle (indefinite or
+    far from an M-matrix). Returns ``(d, settled)``."""
     at_hi = ~free & (d >= hi)
     at_lo = ~free & ~at_hi & (d <= lo)
     d = np.where(at_hi, hi, np.where(at_lo, lo, np.clip(d, lo, hi)))
