@@ -63,7 +63,7 @@ def arc_distance(q, start, theta, phi, length, end=None, cos_sin=None):
     theta, phi, length : ndarray, shape (...)
         Start angle, turning (|phi| < 2 pi) and length (> 0) of each arc.
     end : ndarray, shape (..., 2), optional
-        The arcs' end points, when known (else computed from the moments).
+        The arcs' end points, when known (else computed by :func:`arc_points`).
     cos_sin : (ndarray, ndarray), optional
         ``cos(theta), sin(theta)``, when known.
 
@@ -76,13 +76,8 @@ def arc_distance(q, start, theta, phi, length, end=None, cos_sin=None):
     c, s = (np.cos(theta), np.sin(theta)) if cos_sin is None else cos_sin
     if end is None:
         end = arc_points(start, theta, phi, length, np.ones_like(phi / length))
-    return _arc_distance(q[..., 0], q[..., 1], start[..., 0], start[..., 1], c, s, phi, length,
-                         end[..., 0], end[..., 1])
-
-
-def _arc_distance(qx, qy, ax, ay, c, s, phi, length, ex, ey):
-    """:func:`arc_distance` on coordinate arrays (broadcast), with the footpoint fraction ``u``."""
-    dx, dy = qx - ax, qy - ay
+    qx, qy, ex, ey = q[..., 0], q[..., 1], end[..., 0], end[..., 1]
+    dx, dy = qx - start[..., 0], qy - start[..., 1]
     x = c * dx + s * dy
     y = c * dy - s * dx
     k = phi / length

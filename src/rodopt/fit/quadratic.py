@@ -9,7 +9,7 @@ solve their normal equations by :func:`weighted_quadratic`.
 
 import numpy as np
 
-__all__ = ["interp", "local_quadratic", "weighted_quadratic"]
+__all__ = ["interp", "tricube", "local_quadratic", "weighted_quadratic"]
 
 
 def interp(points, s_vertices, s):
@@ -19,6 +19,13 @@ def interp(points, s_vertices, s):
     t = (s - s_vertices[i]) / (s_vertices[i + 1] - s_vertices[i])
     x, y, j = points[:, 0], points[:, 1], i + 1       # one coordinate at a time: 1-D gathers
     return np.stack((x[i] * (1.0 - t) + x[j] * t, y[i] * (1.0 - t) + y[j] * t), axis=-1)
+
+
+def tricube(u):
+    """``(1 - u^3)^3`` for ``0 <= u <= 1``, 0 beyond (``u >= 0``)."""
+    r = np.minimum(u, 1.0)
+    r = 1.0 - r * r * r
+    return r * r * r
 
 
 def local_quadratic(points, s_vertices, s, lo, hi, window, samples):
@@ -42,9 +49,7 @@ def local_quadratic(points, s_vertices, s, lo, hi, window, samples):
     x = interp(points, s_vertices, t)
     scale = np.maximum(np.maximum(s - lo, hi - s), 1e-300)
     tau = (t - s[:, None]) / scale[:, None]
-    r = np.minimum(np.abs(t - s[:, None]) / window, 1.0)
-    r = 1.0 - r * r * r
-    weight = r * r * r + 1e-3
+    weight = tricube(np.abs(t - s[:, None]) / window) + 1e-3
     # fit relative to a point of each window: the ridge of weighted_quadratic then
     # biases nothing at the scale of the coordinates (translation invariance)
     ref = x[:, samples // 2, :]

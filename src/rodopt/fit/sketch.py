@@ -29,7 +29,7 @@ import numpy as np
 
 from .. import _validate as V
 from ..errors import InputError
-from .quadratic import interp, local_quadratic, weighted_quadratic
+from .quadratic import interp, local_quadratic, tricube, weighted_quadratic
 
 __all__ = [
     "decimate",
@@ -487,9 +487,7 @@ class Sketch:
         radius = np.maximum(w, np.where(np.isfinite(fifth), fifth, dist.min(axis=1)))
         radius = np.where(np.isfinite(radius), radius, w)
         tau = t / radius[:, None]
-        r = np.minimum(np.abs(tau) / 1.5, 1.0)
-        r = 1.0 - r * r * r
-        weight = np.where(valid, r * r * r, 0.0)
+        weight = np.where(valid, tricube(np.abs(tau) / 1.5), 0.0)
         ref = self.points[np.clip(centre, 0, m - 1)]  # relative fit, as in local_quadratic
         value, slope = weighted_quadratic(weight, tau, self.points[idx, 0] - ref[:, 0:1],
                                            self.points[idx, 1] - ref[:, 1:2])

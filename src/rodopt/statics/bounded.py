@@ -206,22 +206,20 @@ def reachable_curvatures(lengths, rest, EI, q):
 def check_reachable(problem):
     """InfeasibleError when a curvature bound excludes every equilibrium on some arc.
 
-    A certificate (:func:`reachable_curvatures`), not a search: arcs whose
-    curvature bounds miss the curvatures an equilibrium can have there, by more
-    than ``1e-6`` of the numbers compared (a margin far above rounding and the
-    verification's tolerances: only clear infeasibility is refused unsolved).
+    A certificate (:func:`reachable_curvatures`), not a search: arcs where the
+    interval of curvatures an equilibrium can have misses the curvature bounds by
+    more than the allowance of :func:`_excess_by_entry` at ``1e-6`` (of
+    ``max(1/L, |bound|)``: far above rounding and the verification's tolerances, so
+    only clear infeasibility is refused unsolved).
     """
     if not problem.curvature_bounded:
         return
     lengths = problem.spline.lengths
     lo, hi = reachable_curvatures(lengths, problem.rest, problem.material.EI, problem.q)
     klo, khi = problem.curvature
-    with np.errstate(invalid="ignore"):
-        size = np.nanmax(np.abs(np.where(np.isfinite(np.c_[lo, hi, klo, khi]),
-                                         np.c_[lo, hi, klo, khi], np.nan)), axis=1,
-                         initial=1.0 / problem.spline.length)
-        slack = 1e-6 * size
-        bad = np.flatnonzero((klo > hi + slack) | (khi < lo - slack))
+    L, inf = problem.spline.length, np.full(lengths.size, np.inf)
+    bad = np.flatnonzero((_excess_by_entry(hi, (klo, inf), 1e-6, L) > 0)
+                         | (_excess_by_entry(lo, (-inf, khi), 1e-6, L) > 0))
     if not bad.size:
         return
     shown = ", ".join(f"arc {j} needs k in [{klo[j]:.6g}, {khi[j]:.6g}] but its equilibria "

@@ -289,14 +289,11 @@ def _given(problem):
     """The closed form when it meets every requirement, else the NLP to solve."""
     spline, material, meth = problem.spline, problem.material, problem.method
     rest, curv = problem.rest, problem.curvature
-    if problem.stability == "none":
+    # bounded: the report only when the closed form meets the bounds (else it is no answer
+    # whatever its stability); method="closed-form" names every violation in its error
+    later = problem.bounded and meth != Method.CLOSED_FORM.value
+    if problem.stability == "none" or later:
         k0, report = equilibrium_rest_curvatures(spline, material.EI, material.q), None
-    elif problem.bounded and meth != Method.CLOSED_FORM.value:
-        # bounded: the report only when the closed form meets the bounds (else it is no
-        # answer whatever its stability, and the eigenvalue is not needed)
-        k0 = equilibrium_rest_curvatures(spline, material.EI, material.q)
-        inside = violation(k0, *rest) <= 0 and violation(spline.curvatures, *curv) <= 0
-        report = stability_report(spline, material) if inside else None
     else:
         # k0 and the stability report from one evaluation of the moments
         k0, report = closed_form_with_stability(spline, material)
@@ -305,6 +302,8 @@ def _given(problem):
         violations.append("the closed-form rest curvatures violate rest_curvature_bounds")
     if violation(spline.curvatures, *curv) > 0:
         violations.append("the sketch's curvatures violate curvature_bounds")
+    if later and problem.stability != "none" and not violations:
+        report = stability_report(spline, material)
     if report is None:
         pass                         # (no stability test asked, or bounds already missed)
     elif problem.stability == "check" and problem.bounded and not report.stable:

@@ -51,10 +51,7 @@ def objective_angles(data, angles, order=2, moments=None):
     l, L = data.lengths, data.length
     n = l.size
     chord, d_u, d_v, d_uu, d_uv, d_vv = _chord_parts(l, angles, moments)
-    target = (data.target[1:, 0] - data.target[0, 0]) + 1j * (data.target[1:, 1] - data.target[0, 1])
-    r = (np.cumsum(chord) - target) / L
-    h = 0.5 * (l + np.append(l[1:], 0.0)) / L
-    dt = angles[1:] - data.target_angles[1:]
+    r, h, dt = _node_residuals(data, angles, chord)
     wt = data.tangent_weight
     value = float(np.sum(r.real**2 + r.imag**2) + wt * np.sum((h * dt) ** 2))
     if order == 0:
@@ -90,16 +87,21 @@ def objective_angles(data, angles, order=2, moments=None):
     return value, grad, hess
 
 
-def _position_and_tangent_sums(data, angles):
-    """``sum |r_i|^2`` and ``sum (h_i dtheta_i)^2`` of ``J`` (one evaluation of the chords)."""
+def _node_residuals(data, angles, chord):
+    """Node residuals of ``J`` from the arcs' chords (complex, shape (N,)): the positions
+    ``r_i`` relative to the clamp (in L), the node weights ``h_i`` and the angle errors."""
     l, L = data.lengths, data.length
-    (p0, q0), = rotated_moments(angles[:-1], np.diff(angles), 0)
-    target = data.target[1:] - data.target[0]
-    rx = (np.cumsum(l * q0) - target[:, 0]) / L
-    ry = (np.cumsum(l * p0) - target[:, 1]) / L
+    target = (data.target[1:, 0] - data.target[0, 0]) + 1j * (data.target[1:, 1] - data.target[0, 1])
+    r = (np.cumsum(chord) - target) / L
     h = 0.5 * (l + np.append(l[1:], 0.0)) / L
-    dt = angles[1:] - data.target_angles[1:]
-    return float(np.sum(rx * rx + ry * ry)), float(np.sum((h * dt) ** 2))
+    return r, h, angles[1:] - data.target_angles[1:]
+
+
+def _position_and_tangent_sums(data, angles):
+    """``sum |r_i|^2`` and ``sum (h_i dtheta_i)^2`` of ``J`` (the chords alone: no derivatives)."""
+    (p0, q0), = rotated_moments(angles[:-1], np.diff(angles), 0)
+    r, h, dt = _node_residuals(data, angles, data.lengths * (q0 + 1j * p0))
+    return float(np.sum(r.real**2 + r.imag**2)), float(np.sum((h * dt) ** 2))
 
 
 def _smoothness(data, rest_curvatures):

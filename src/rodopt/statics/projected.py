@@ -368,10 +368,7 @@ def _gradient_projection_qp(H, g, lo, hi, d, max_iter=50):
     always lowers the model, then Newton on the entries off their bounds with a
     projected search; monotone, stops when the projected gradient vanishes
     (``1e-10`` of ``|g|``)."""
-    def model(x):
-        return float(g @ x + 0.5 * x @ (H @ x))
-
-    value = model(d)
+    value = _model(H, g, d)
     if value > 0.0:
         d, value = np.zeros_like(g), 0.0
     tol = 1e-10 * float(np.max(np.abs(g), initial=0.0))
@@ -383,7 +380,7 @@ def _gradient_projection_qp(H, g, lo, hi, d, max_iter=50):
         t = float(grad @ grad) / curv if curv > 0 else 1.0
         for _ in range(60):
             trial = np.clip(d - t * grad, lo, hi)
-            t_value = model(trial)
+            t_value = _model(H, g, trial)
             if t_value <= value + 1e-4 * float(grad @ (trial - d)):
                 break
             t *= 0.5
@@ -398,7 +395,7 @@ def _gradient_projection_qp(H, g, lo, hi, d, max_iter=50):
             while alpha > 1e-12:
                 trial = d.copy()
                 trial[free] = np.clip(d[free] + alpha * step, lo[free], hi[free])
-                t_value = model(trial)
+                t_value = _model(H, g, trial)
                 if t_value <= value:
                     d, value = trial, t_value
                     break
