@@ -46,6 +46,7 @@ __all__ = [
     "gradient_angles",
     "hessian_angles",
     "terms_angles",
+    "gradient_and_gravity_hessian",
     "hessian_derivative_angles",
     "elastic_stiffness",
     "gravity_hessian_angles",
@@ -137,7 +138,7 @@ def _column(x):
 # ---------------------------------------------------------------------------
 # node-angle coordinates
 
-def potential_angles(lengths, angles, rest_curvatures, EI, q):
+def potential_angles(lengths, angles, rest_curvatures, EI, q, moments=None):
     """E_p from node angles.
 
     Parameters
@@ -148,6 +149,8 @@ def potential_angles(lengths, angles, rest_curvatures, EI, q):
     rest_curvatures : shape (N,)
     EI, q : float or symbol
         Bending stiffness and weight per unit length.
+    moments : list, optional
+        ``rotated_moments`` of the arcs (any order >= 1), when the caller has them.
 
     Returns
     -------
@@ -155,7 +158,7 @@ def potential_angles(lengths, angles, rest_curvatures, EI, q):
     """
     u, v = angles[:-1], angles[1:]
     phi = v - u
-    t = segment_gravity(u, phi, lengths, lever_arms(lengths), order=0)
+    t = segment_gravity(u, phi, lengths, lever_arms(lengths), order=0, moments=moments)
     return _sum(_arc_energies(t, phi, lengths, rest_curvatures, EI, q))
 
 
@@ -201,6 +204,24 @@ def terms_angles(lengths, angles, rest_curvatures, EI, q, moments=None):
     energy = float(_sum(_arc_energies(t, phi, lengths, rest_curvatures, EI, q)))
     diag, off = _hessian_of(t, lengths, EI, q)
     return energy, _gradient_of(t, phi, lengths, rest_curvatures, EI, q), diag, off
+
+
+def gradient_and_gravity_hessian(lengths, angles, rest_curvatures, EI, q):
+    """The node-angle gradient of ``E_p`` (as :func:`gradient_angles`) and the gravity part
+    of its Hessian (as :func:`rodopt.statics.stability.gravity_stiffness`), from one
+    evaluation of the moments (numpy only): what verifying a candidate answer needs.
+
+    Returns
+    -------
+    grad : ndarray, shape (N,)
+    g_diag : ndarray, shape (N,)
+    g_off : ndarray, shape (N-1,)
+    """
+    u, v = angles[:-1], angles[1:]
+    phi = v - u
+    t = segment_gravity(u, phi, lengths, lever_arms(lengths), order=2)
+    g_diag, g_off = gravity_hessian_angles(t, q)
+    return _gradient_of(t, phi, lengths, rest_curvatures, EI, q), g_diag, g_off
 
 
 def _arc_energies(t, phi, lengths, rest_curvatures, EI, q):

@@ -50,16 +50,16 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..energy import equilibrium_rest_curvatures
+from ..energy import equilibrium_rest_curvatures, gradient_and_gravity_hessian
 from ..errors import InfeasibleError, SolverError
 from ..geometry import ArcSpline, node_angles
 from .formulations.base import Flags, Method
-from .forward import RESIDUAL_TOL, newton_statics, residual_ratio
+from .forward import RESIDUAL_TOL, moment_scales, newton_statics
 from .objective import objective_and_score
 from .problem import violation
 from .projected import MAX_N as PROJECTED_MAX_N
 from .projected import solve_projected
-from .stability import stability_report
+from .stability import report as stability_report_of
 
 __all__ = ["Candidate", "solve_bounded", "verify", "snap", "settle", "equilibrium_start",
            "clipped_angles", "auto_max_iter", "reachable_curvatures", "check_reachable"]
@@ -249,10 +249,14 @@ def verify(problem, equilibrium, k0, material):
     over = _excess(equilibrium.curvatures, curv, CURVATURE_RTOL, L)
     if over > 0:
         return False, f"curvatures leave curvature_bounds by {over:.3g} 1/m", None
-    ratio = residual_ratio(equilibrium.lengths, equilibrium.angles(), k0, material.EI, material.q)
+    # the residual and the stability report from one evaluation of the arcs' moments
+    lengths, angles, EI, q = equilibrium.lengths, equilibrium.angles(), material.EI, material.q
+    grad, g_diag, g_off = gradient_and_gravity_hessian(lengths, angles, k0, EI, q)
+    ratio = float(np.max(np.abs(np.cumsum(grad[::-1])[::-1])
+                         / moment_scales(lengths, angles, k0, EI, q)))
     if not ratio <= RESIDUAL_TOL:
         return False, f"moment residual {ratio:.3g} of its scale > {RESIDUAL_TOL:g}", None
-    report = stability_report(equilibrium, material)
+    report = stability_report_of(lengths, g_diag, g_off, EI, q)
     if problem.stability == "any":
         return True, "", report
     if not report.stable:
@@ -527,12 +531,13 @@ def _hanging(problem):
 
 def _distinct(verified):
     """Verified candidates with different shapes, best objective first."""
-    out = []
+    out, kept = [], []
     for c in sorted(verified, key=lambda c: c.score):
-        L = c.equilibrium.length
-        if all(np.max(np.abs(c.equilibrium.nodes() - o.equilibrium.nodes())) > DISTINCT_RTOL * L
-               for o in out):
+        nodes = c.equilibrium.nodes()
+        tol = DISTINCT_RTOL * c.equilibrium.length
+        if all(np.max(np.abs(nodes - other)) > tol for other in kept):
             out.append(c)
+            kept.append(nodes)
     return out
 
 

@@ -36,6 +36,7 @@ from ..tridiagonal import ldl_factor, ldl_solve, negative_direction
 from ..errors import InputError, SolverError
 from ..geometry import ArcSpline, node_angles
 from ..material import check_material
+from ..moments import rotated_moments
 
 __all__ = ["forward_statics", "ForwardResult", "newton_statics", "moment_residual", "moment_scale",
            "moment_scales", "moments", "residual_ratio",
@@ -129,16 +130,28 @@ def newton_statics(lengths, rest_curvatures, EI, q, angles, *, tol=1e-12, max_it
     info = {"iterations": 0, "shifts": 0, "curvature_steps": 0, "saddle_escapes": 0,
             "floor": False}
 
+    # the arcs' moments of the last point whose energy was evaluated: an accepted trial's
+    # Newton step reuses them (one moment evaluation per point instead of two)
+    last = {"theta": None, "moments": None}
+
     def energy(th):
-        return float(potential_angles(lengths, th, k0, EI, q))
+        m = rotated_moments(th[:-1], np.diff(th), 3)
+        last["theta"], last["moments"] = th, m
+        return float(potential_angles(lengths, th, k0, EI, q, moments=m))
+
+    def terms(th):
+        m = last["moments"] if last["theta"] is th else None
+        return terms_angles(lengths, th, k0, EI, q, moments=m)
 
     def allowance(e):
         return 64.0 * np.finfo(float).eps * (abs(e) + sigma * (1.0 + np.abs(theta).max()))
 
     e_cur = energy(theta)
     tau = 0.0
+    ahead = None          # (theta, terms) of a full step taken in the quadratic regime
     for it in range(max_iter):
-        _, grad, diag, off = terms_angles(lengths, theta, k0, EI, q)
+        _, grad, diag, off = ahead[1] if ahead is not None and ahead[0] is theta else terms(theta)
+        ahead = None
         moments = np.abs(np.cumsum(grad[::-1])[::-1])
         res = float(np.max(moments))
         ratio = float(np.max(moments / moment_scales(lengths, theta, k0, EI, q)))
@@ -159,8 +172,10 @@ def newton_statics(lengths, rest_curvatures, EI, q, angles, *, tol=1e-12, max_it
                 # below its own rounding, so the residual decides (full Newton step)
                 trial = theta.copy()
                 trial[1:] += step
-                if residual_ratio(lengths, trial, k0, EI, q) < ratio:
-                    theta, e_cur = trial, energy(trial)
+                at_trial = terms_angles(lengths, trial, k0, EI, q)
+                t_moments = np.abs(np.cumsum(at_trial[1][::-1])[::-1])
+                if float(np.max(t_moments / moment_scales(lengths, trial, k0, EI, q))) < ratio:
+                    theta, e_cur, ahead = trial, at_trial[0], (trial, at_trial)
                     continue
                 if ratio <= RESIDUAL_TOL:
                     info["floor"] = True

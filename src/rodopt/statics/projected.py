@@ -76,6 +76,12 @@ SETTLE_FLOOR = 1e-9
 HALVINGS = 12
 #: Iterations of forward statics' globalised Newton for a trial the fast settle misses.
 FALLBACK_ITERATIONS = 20
+#: Primal-dual active-set iterations on Newton's model itself before :func:`box_qp`
+#: turns to the convexified model. On the battery's rest-bounded problems up to N = 100
+#: (3,328 calls on indefinite models) the sets settled with a positive-definite free
+#: block in 398 calls, 370 of them within 10 iterations; 423 ran to the 40-iteration
+#: limit without settling (O(N^3) each: 2.7 ms at N = 100).
+RAW_QP_ITERATIONS = 15
 
 
 @dataclass(frozen=True)
@@ -253,7 +259,7 @@ def box_qp(H, g, lo, hi, *, max_iter=40):
     # Newton's model itself first: when the active sets settle with a positive-definite
     # free block, that is a local minimiser of the model and the outer iteration keeps
     # its quadratic convergence (an indefinite H often curves only along held entries)
-    d, free, converged = _active_sets(H, g, lo, hi, max_iter)
+    d, free, converged = _active_sets(H, g, lo, hi, min(max_iter, RAW_QP_ITERATIONS))
     if converged:
         try:
             np.linalg.cholesky(H[np.ix_(free, free)])

@@ -38,7 +38,7 @@ from ..material import check_material
 from ..tridiagonal import ldl_pivots
 from .eigen import smallest_eigenvalue
 
-__all__ = ["StabilityReport", "stability_report", "critical_stiffness", "gravity_stiffness",
+__all__ = ["StabilityReport", "stability_report", "report", "critical_stiffness", "gravity_stiffness",
            "closed_form_with_stability"]
 
 
@@ -146,6 +146,8 @@ def _out_of_range(lengths, EI, q):
 
 
 def report(lengths, g_diag, g_off, EI, q):
+    """Stability report from the gravity Hessian ``(g_diag, g_off)`` in node angles,
+    shapes (N,) and (N-1,) (:func:`gravity_stiffness`), for validated inputs."""
     k_diag, k_off = elastic_stiffness(lengths)
     with np.errstate(over="ignore", invalid="ignore"):
         diag, off = EI * k_diag + g_diag, EI * k_off + g_off
