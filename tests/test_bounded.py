@@ -83,19 +83,26 @@ def test_alternatives_are_distinct_verified_and_best_first(wave):
 
 
 def test_a_stalled_solve_that_verifies_is_an_answer():
-    """The wave of the issue: IPOPT stops with Search_Direction_Becomes_Too_Small at N = 500;
-    its last iterate verifies, so it is the answer, and the status says how it ended."""
+    """The wave of the issue at N = 500, IPOPT stopped after 8 iterations (it needs 26):
+    its last iterate verifies, so it is the answer, and the status says how it ended;
+    ``nlp-angles`` by name raises instead."""
     n = 500
     lengths = np.full(n, 1.0 / n)
     s = np.cumsum(lengths) - 0.5 * lengths
     sketch = rodopt.ArcSpline(lengths, 2.5 * np.sin(5 * s) + 0.3, theta0=-0.3)
     mat = rodopt.Material(EI=1.5076, rhoS=1.0, g=9.81)
     bounds = (-2.5822, 2.5822)
-    res = rodopt.inverse_statics(sketch, mat, rest_curvature_bounds=bounds)
+    stopped = rodopt.SolverOptions(ipopt={"max_iter": 8})
+    res = rodopt.inverse_statics(sketch, mat, rest_curvature_bounds=bounds, options=stopped)
     assert_verified(res, sketch, mat, bounds)
     assert res.stats["answer_source"] in ("nlp", "settled nlp")
+    assert res.stats["status"] == "Maximum_Iterations_Exceeded"
+    full = rodopt.inverse_statics(sketch, mat, rest_curvature_bounds=bounds)
+    assert_verified(full, sketch, mat, bounds)
+    assert full.stats["objective"] <= res.stats["objective"]
     with pytest.raises(rodopt.SolverError, match="did not converge"):
-        rodopt.inverse_statics(sketch, mat, rest_curvature_bounds=bounds, method="nlp-angles")
+        rodopt.inverse_statics(sketch, mat, rest_curvature_bounds=bounds, method="nlp-angles",
+                               options=stopped)
 
 
 def test_answers_do_not_depend_on_earlier_solves(wave):

@@ -17,7 +17,7 @@ __all__ = ["objective_angles", "objective", "objective_and_score"]
 def _chord_parts(lengths, angles, moments=None):
     """Chords and their first and second partials in the end angles (complex)."""
     m = rotated_moments(angles[:-1], np.diff(angles), 2) if moments is None else moments
-    c = [q + 1j * p for p, q in m]           # e^{i theta} C_n
+    c = [q + 1j * p for p, q in m[:3]]       # e^{i theta} C_n
     l = lengths
     chord = l * c[0]
     d_u = 1j * l * (c[0] - c[1])
@@ -90,11 +90,8 @@ def objective_angles(data, angles, order=2, moments=None):
 def _node_residuals(data, angles, chord):
     """Node residuals of ``J`` from the arcs' chords (complex, shape (N,)): the positions
     ``r_i`` relative to the clamp (in L), the node weights ``h_i`` and the angle errors."""
-    l, L = data.lengths, data.length
-    target = (data.target[1:, 0] - data.target[0, 0]) + 1j * (data.target[1:, 1] - data.target[0, 1])
-    r = (np.cumsum(chord) - target) / L
-    h = 0.5 * (l + np.append(l[1:], 0.0)) / L
-    return r, h, angles[1:] - data.target_angles[1:]
+    r = (np.cumsum(chord) - data.relative_target) / data.length
+    return r, data.node_weights, angles[1:] - data.target_angles[1:]
 
 
 def _position_and_tangent_sums(data, angles):

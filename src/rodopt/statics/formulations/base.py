@@ -58,6 +58,7 @@ bounds through ``lbx/ubx/lbg/ubg``.
 """
 
 import enum
+import functools
 import time
 from dataclasses import dataclass
 
@@ -217,9 +218,26 @@ class ProblemData:
     margin: float = 0.0
     shape_tolerance: float = 0.0
 
-    @property
+    @functools.cached_property
     def length(self):
+        """Total length ``L`` (computed once: the objective needs it at every evaluation)."""
         return float(self.lengths.sum())
+
+    @functools.cached_property
+    def relative_target(self):
+        """Sketch nodes 1..N relative to the clamp as complex numbers, shape (N,)."""
+        t = self.target
+        out = (t[1:, 0] - t[0, 0]) + 1j * (t[1:, 1] - t[0, 1])
+        out.flags.writeable = False
+        return out
+
+    @functools.cached_property
+    def node_weights(self):
+        """``h_i / L``: half the lengths of the arcs on either side of node i, shape (N,)."""
+        l = self.lengths
+        out = 0.5 * (l + np.append(l[1:], 0.0)) / self.length
+        out.flags.writeable = False
+        return out
 
     @property
     def sigma(self):
