@@ -177,8 +177,9 @@ def test_converges_to_the_nlp_optimum(index):
 
 def test_optimum_on_the_stability_limit():
     """A soft curl (EI = 7.2e-3 q L^3, per-arc bounds): the best shape is on the stability
-    limit; the iterates approach the fold, stop there, and auto continues with the
-    stability-constrained NLP from that answer, ending at least as close to the sketch."""
+    limit; the iterates approach the fold, stop there, and auto continues with the NLP
+    from the baseline and the stability-constrained NLP from the best candidate, ending
+    at least as close to the sketch."""
     p, problem = battery_problem(98)
     k0, theta = start_of(problem)
     res = projected.solve_projected(problem, k0, theta)
@@ -190,14 +191,14 @@ def test_optimum_on_the_stability_limit():
     assert res.objective < objective(data, theta, k0)
     auto = rodopt.inverse_statics(p.spline, p.material, **p.kwargs)
     assert "projected: stability limit" in auto.stats["strategy"]
-    assert "nlp-stable" in auto.stats["strategy"] and "nlp:" not in auto.stats["strategy"]
+    assert "nlp:" in auto.stats["strategy"] and "nlp-stable" in auto.stats["strategy"]
     assert auto.stats["shape_rms"] <= battery_run.shape_rms(p, eq) * (1 + 1e-12)
 
 
 def test_auto_answers_with_projected_and_is_deterministic():
     p36, _ = battery_problem(36)
     first = rodopt.inverse_statics(p36.spline, p36.material, **p36.kwargs)
-    assert first.stats["answer_source"] == "projected"
+    assert first.stats["answer_source"] in ("projected", "polished")
     assert first.stats["method"] == "projected"
     for other in (3, 98, 2):
         q, _ = battery_problem(other)
@@ -214,8 +215,39 @@ def test_enforced_margin_is_met_by_the_projected_answer():
         p, _ = battery_problem(index)
         assert p.kwargs["stability"] == "enforce"
         res = rodopt.inverse_statics(p.spline, p.material, **p.kwargs)
-        assert res.stats["answer_source"] == "projected"
+        assert res.stats["answer_source"] in ("projected", "polished")
         verdict = battery_run.check_answer(p, res.equilibrium, res.rest_curvatures)
         assert verdict.ok, verdict.reason
         margin = p.kwargs["stability_margin"]
         assert res.critical_stiffness * (1 + margin) <= p.material.EI * (1 + 1e-9)
+
+
+def test_the_polish_minimises_the_ranking_score():
+    """The optimum at the NLPs' node-angle weight 1 trades node distance for angle error;
+    ``auto`` continues projected Newton from it at weight 1e-3 (the polish): the answer is
+    3 times closer to the sketch than the weight-1 optimum, and it is a local minimum of
+    the polish objective: no small admissible change of k0 (each settled by forward
+    statics from the answer) lowers it."""
+    p, problem_one = battery_problem(244)     # hanging rod, per-arc rest bounds, N = 11
+    res = rodopt.inverse_statics(p.spline, p.material, **p.kwargs)
+    assert res.stats["answer_source"] == "polished"
+    assert res.stats["polished"] and res.stats["polish_iterations"] >= 1
+    weight_one = projected.solve_projected(problem_one, *start_of(problem_one))
+    assert weight_one.converged
+    assert (np.sqrt(np.mean(np.sum((ArcSpline.from_angles(p.spline.lengths, weight_one.angles,
+                                                          p.spline.origin).nodes()
+                                     - p.spline.nodes()) ** 2, axis=1)))
+            > 3.0 * res.stats["shape_rms"])
+    problem = make_problem(p.spline, p.material, tangent_weight=1e-3, **{
+        k: v for k, v in p.kwargs.items() if k != "stability"})
+    data = problem.data(p.material.EI)
+    lo, hi = problem.rest
+    k0, angles = res.rest_curvatures, res.equilibrium.angles()
+    value = objective(data, angles, k0)
+    rng = np.random.default_rng(5)
+    step = 1e-5 * np.max(np.abs(k0))
+    for _ in range(20):
+        trial = np.clip(k0 + step * rng.normal(size=k0.size), lo, hi)
+        settled = rodopt.forward_statics(p.spline.lengths, trial, p.material, p.spline.theta0,
+                                         p.spline.origin, initial=res.equilibrium)
+        assert objective(data, settled.angles(), trial) >= value * (1 - 1e-10)

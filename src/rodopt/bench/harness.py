@@ -426,13 +426,18 @@ def _targets(results):
             continue
         if "auto" in a30:    # the default on its own, whether or not it is the fastest
             auto = a30["auto"]
+            # (auto polishes its answer on the ranking score, node distances without the
+            # node-angle term: J may be above the NLPs' optimum while the score is below)
             out[f"bounded_N30_default_vs_{name}"] = {
                 "target_speedup": 10.0, "time_s": auto["time_s"],
                 "error_objective": auto["error_objective"], "error_bounds": auto["error_bounds"],
+                "error_score": auto["error_score"],
                 "scipy_time_s": ref["time_s"], "scipy_error_objective": ref["error_objective"],
+                "scipy_error_score": ref["error_score"],
                 "speedup": ref["time_s"] / auto["time_s"],
                 "objective_equal_or_better":
-                    bool(auto["error_objective"] <= ref["error_objective"] + 1e-12)}
+                    bool(auto["error_objective"] <= ref["error_objective"] + 1e-12),
+                "score_equal_or_better": bool(auto["error_score"] <= ref["error_score"] + 1e-12)}
         # equal objective: within 1e-12 relative (the scale of a 5e-15 bound violation)
         fair = [r for r in ours if r["error_objective"] <= ref["error_objective"] + 1e-12]
         chosen = min(fair or ours, key=lambda r: r["time_s"])

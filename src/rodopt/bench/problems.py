@@ -21,7 +21,7 @@ from ..statics.formulations import IPOPT_DEFAULTS, AngleNLP, CurvatureNLP, Flags
 from ..moments import rotated_moments
 from ..options import SolverOptions
 from ..errors import SolverError
-from ..statics.objective import objective_angles
+from ..statics.objective import objective, objective_angles
 from ..energy import elastic_stiffness
 from ..statics.stability import gravity_stiffness
 from .reference import bisection_min_eigenvalue as min_generalized_eigenvalue
@@ -158,7 +158,7 @@ class Bounded:
     """
 
     name = "bounded"
-    errors = ("error_objective", "error_bounds", "error_equilibrium")
+    errors = ("error_objective", "error_score", "error_bounds", "error_equilibrium")
     methods = ("auto", "nlp-reduced", "nlp-angles", "nlp-angles-tight", "nlp-curvature", "scipy",
                "scipy-trust-constr")
 
@@ -207,12 +207,15 @@ class Bounded:
         return row
 
     def finish(self, rows, reference=None):
-        """``error_objective = (f - f_best) / f_best`` per N, f_best over all rows and ``reference``."""
-        best = dict(reference or {})
+        """``error_objective = (f - f_best) / f_best`` per N, f_best over all rows and
+        ``reference``; ``error_score`` likewise for the ranking score over all rows."""
+        best, best_score = dict(reference or {}), {}
         for row in rows:
             best[row["N"]] = min(best.get(row["N"], np.inf), row["objective"])
+            best_score[row["N"]] = min(best_score.get(row["N"], np.inf), row["score"])
         for row in rows:
             row["error_objective"] = (row.pop("objective") - best[row["N"]]) / best[row["N"]]
+            row["error_score"] = (row.pop("score") - best_score[row["N"]]) / best_score[row["N"]]
         return rows
 
 
@@ -225,13 +228,14 @@ def _problem_data(spline, lo, hi):
 
 
 def bounded_errors(spline, equilibrium, k0, nlp_residual, lo, hi):
-    """Objective ``J`` of the equilibrium, bound violation of ``k0`` (x L), residual / (q L^2)."""
+    """Objective ``J`` of the equilibrium, its ranking score (``J`` without the node-angle
+    term: what ``auto`` minimises last), bound violation of ``k0`` (x L), residual / (q L^2)."""
     data = _problem_data(spline, lo, hi)
     f = objective_angles(data, equilibrium.angles(), order=0)
     L = spline.length
     viol = float(max(0.0, np.max(lo - k0), np.max(k0 - hi))) * L
-    return {"objective": f, "error_bounds": viol,
-            "error_equilibrium": nlp_residual / (MAT.q * L**2)}
+    return {"objective": f, "score": objective(data, equilibrium.angles(), k0, tangent=False),
+            "error_bounds": viol, "error_equilibrium": nlp_residual / (MAT.q * L**2)}
 
 
 def tight_reference(n):

@@ -15,10 +15,9 @@ passes the project's own verification:
    projected Newton on ``k0`` along stable equilibria from the baseline settled
    from the sketch (:mod:`rodopt.statics.projected`), every iterate an admissible
    stable equilibrium. Converged inside the stability limit and verified, it is
-   the answer and no NLP runs (nor the baseline from the rest shape); else the
-   baseline from the rest shape follows, and projected Newton again from it when
-   it is the better start. Stopped at the stability limit, only step 5 runs,
-   from it;
+   the answer (step 6 polishes it) and no NLP runs (nor the baseline from the rest
+   shape); else the baseline from the rest shape follows, and projected Newton
+   again from it when it is the better start;
 3. **nlp**: ``nlp-angles`` from the baseline settled from the sketch (exactly
    the start of ``method="nlp-angles"``), stability constrained when asked
    (``stability="enforce"``), at most :func:`auto_max_iter` iterations; its last
@@ -31,7 +30,11 @@ passes the project's own verification:
 5. **nlp-stable**: when no NLP answer is the best verified candidate (its
    optimum was unstable, it stalled, a baseline is closer, or the projected
    iterates stopped at the stability limit), ``nlp-angles`` again with the
-   stability constraint, from the best verified candidate.
+   stability constraint, from the best verified candidate;
+6. **polished** (as step 2): the best candidate polished by projected Newton on the
+   ranking score itself, the node-angle term at :data:`PROJECTED_TANGENT_WEIGHT`
+   (the NLPs' weight ``w_t`` trades node distance for angle error: on the battery
+   this moved 172 of 500 answers > 0.1 % closer to the sketch and none farther).
 
 Verification (:func:`verify`) is independent of the solvers: rest curvatures
 inside their bounds, equilibrium curvatures inside theirs, every arc's moment
@@ -81,6 +84,16 @@ def projected_max_iter(n):
     return int(min(40, max(15, 1500 // max(n, 1))))
 
 
+#: Weight of the node-angle term in the polish (at most the caller's ``tangent_weight``):
+#: it minimises the ranking score itself, with just enough of the term to hold the mode
+#: node positions cannot see. With the NLPs' weight 1 the answers trade node distance
+#: for angle error: on the battery's 250 rest-bounded problems up to N = 100, projected
+#: Newton at 1e-3 from the answer at weight 1 moved 110 of them > 1 % closer to the
+#: sketch (4 farther), the rest curvatures' total variation unchanged in the median
+#: (1e-2: 104 closer, 12 farther; 1e-4: 113 and 2). Projected Newton at that weight
+#: from the baseline instead (no weight-1 run first) lost the global pull of the angle
+#: term: one problem ended 3.3 times farther.
+PROJECTED_TANGENT_WEIGHT = 1e-3
 #: Relative allowance on bounds for rounding (of ``max(1/L, |bound|)``).
 BOUND_RTOL = 1e-12
 #: Relative allowance on curvature bounds (the curvatures are differences of node
@@ -424,24 +437,25 @@ def solve_bounded(problem, start, tic):
     # 2. projected Newton on k0 along stable equilibria (rest bounds only), from the best
     #    baseline: every iterate an admissible stable equilibrium. Converged (a KKT point
     #    of the box problem, inside the stability limit) and verified, it is the answer
-    #    (the fast path); stopped at the stability limit, the stability-constrained NLP
-    #    continues from it along that limit
-    at_limit = False
+    #    (the fast path); else the NLPs follow (stopped at the stability limit, it is
+    #    one of the starts of the stability-constrained NLP)
+    limit = None          # projected Newton's last iterate at the stability limit
     if projectable:
         seed = col.best()
-        status, cand = _projected(problem, col, seed, log)
+        status, cand = _projected(problem, col, seed, log, polish=True)
         if status == "converged" and cand.verified:
             return _answer(problem, col, log, dict(cand.stats), tic)
         # not the answer: the baseline from the rest shape too, and projected Newton
         # again from it when it is the better start
         other = add_baseline("baseline from rest", rest_angles)
         if other is not None and other.verified and (seed is None or other.score < seed.score):
-            again = _projected(problem, col, other, log)
+            again = _projected(problem, col, other, log, polish=True)
             if again[1] is not None:       # (else the first run's status stands)
                 status, cand = again
             if status == "converged" and cand.verified:
                 return _answer(problem, col, log, dict(cand.stats), tic)
-        at_limit = cand is not None and cand.verified and status == "stability limit"
+        if status == "stability limit" and cand is not None and cand.verified:
+            limit = cand
     # 3. the NLP from the baseline settled from the sketch (nearest the sketch: the start
     #    that needs the fewest iterations), else from the best candidate so far
     enforce = problem.stability == "enforce"
@@ -450,20 +464,23 @@ def solve_bounded(problem, start, tic):
     first = next((c for c in col.items if c.source == "baseline"), col.best())
     if first is not None:
         start = dict(start, angles=first.angles, rest_curvatures=first.rest_curvatures)
-    nlp_stats = {}
-    if not at_limit:
-        cand, nlp_stats, why = _run_nlp(problem, flags, start, col, "nlp")
-        log.append(f"nlp: {'verified' if cand is not None and cand.verified else why}")
+    # (also when projected Newton stopped at the stability limit: from the baseline the NLP
+    # found a closer answer than nlp-stable from that limit on 9 of the battery's 23
+    # problems where another formulation beat auto; nlp-stable from the limit then runs
+    # too: it was the closer one on 9 others)
+    cand, nlp_stats, why = _run_nlp(problem, flags, start, col, "nlp")
+    log.append(f"nlp: {'verified' if cand is not None and cand.verified else why}")
     # 4. a second NLP, stability constrained, from the best verified candidate, when no
-    #    solver gave a verified answer better than the candidates it started among
+    #    solver gave a verified answer better than the candidates it started among; from
+    #    projected Newton's stop at the stability limit, when there was one
     best = col.best()
     solved = best is not None and "nlp" in best.source
     if defer_rest and not solved:
         add_baseline("baseline from rest", rest_angles)
         best = col.best()
         solved = best is not None and "nlp" in best.source
-    if problem.stability != "any" and not solved:
-        seed = best if best is not None else first
+    if problem.stability != "any" and (not solved or limit is not None):
+        seed = limit if limit is not None else best if best is not None else first
         s_start = dict(start) if seed is None else {
             "angles": seed.angles, "rest_curvatures": seed.rest_curvatures, "EI": EI}
         cand2, stats2, why2 = _run_nlp(problem, Flags(stability=True,
@@ -472,21 +489,45 @@ def solve_bounded(problem, start, tic):
         log.append(f"nlp-stable: {'verified' if cand2 is not None and cand2.verified else why2}")
         if cand2 is not None and cand2.verified:
             nlp_stats = stats2
+    if projectable:
+        nlp_stats = _polish(problem, col, log, nlp_stats)
     return _answer(problem, col, log, nlp_stats, tic)
 
 
-def _projected(problem, col, seed, log):
-    """Projected Newton from the candidate ``seed``, its answer added to ``col``:
-    ``(status, candidate)``, ``(None, None)`` without a seed or a stable start."""
+def _polish(problem, col, log, stats):
+    """The best candidate so far polished by projected Newton on the ranking score
+    (node-angle weight :data:`PROJECTED_TANGENT_WEIGHT`); ``stats`` of the solve that
+    produced the answer, with ``polished_from`` when the polish is the answer."""
+    best = col.best()
+    if best is None or best.source == "polished":
+        return stats
+    _, cand = _projected(problem, col, best, log, source="polished",
+                         weight=min(problem.tangent_weight, PROJECTED_TANGENT_WEIGHT))
+    if cand is not None and col.best() is cand:
+        return dict(cand.stats, polished_from=best.source)
+    return stats
+
+
+def _projected(problem, col, seed, log, source="projected", weight=None, polish=False):
+    """Projected Newton from the candidate ``seed`` (node-angle weight ``weight``, default
+    the problem's; with ``polish``, continued by the polish once converged: the candidate
+    is then ``"polished"``), its answer added to ``col``: ``(status, candidate)``,
+    ``(None, None)`` without a seed or a stable start."""
     if seed is None:
         return None, None
+    if weight is not None:
+        problem = dataclasses.replace(problem, tangent_weight=weight)
     res = solve_projected(problem, seed.rest_curvatures, seed.angles,
-                          max_iter=projected_max_iter(problem.n))
+                          max_iter=projected_max_iter(problem.n),
+                          polish_weight=(min(problem.tangent_weight, PROJECTED_TANGENT_WEIGHT)
+                                         if polish else None))
     if res is None:
         return None, None
-    cand = col.add("projected", res.angles, res.rest_curvatures,
+    if res.stats["polished"]:
+        source = "polished"
+    cand = col.add(source, res.angles, res.rest_curvatures,
                    dict(res.stats, solver="projected-newton", build_time=0.0))
-    log.append(f"projected: {res.stats['status']}, "
+    log.append(f"{source}: {res.stats['status']}, "
                f"{'verified' if cand.verified else cand.reason}")
     return res.stats["status"], cand
 
@@ -504,7 +545,7 @@ def _answer(problem, col, log, solver_stats, tic):
     alternatives = _distinct([c for c in col.items if c.verified])
     stats = dict(solver_stats)
     stats.update(best.stats)      # the statistics of the solve that produced the answer
-    method = ("projected" if best.source == "projected" else
+    method = ("projected" if best.source in ("projected", "polished") else
               Method.NLP_ANGLES.value if "nlp" in best.source else "baseline")
     stats.update(method=method, answer_source=best.source, candidates=len(col.items),
                  verified_candidates=sum(c.verified for c in col.items),

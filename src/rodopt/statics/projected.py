@@ -36,6 +36,7 @@ iteration O(N^3) (dense ``Z``): meant for N up to
 :data:`MAX_N`.
 """
 
+import dataclasses
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -57,6 +58,9 @@ __all__ = ["ProjectedResult", "solve_projected", "MAX_N"]
 MAX_N = 100
 #: Converged when the predicted decrease of a full step is below this fraction of F.
 DECREASE_RTOL = 1e-12
+#: With a polish to follow (``polish_weight``), the first stage hands over below this:
+#: its last digits are the polish's work anyway.
+SWITCH_RTOL = 1e-6
 #: Converged at the stability limit when the full step leaves the stable branch and
 #: its predicted decrease is below this fraction of F (what the answer gives away).
 LIMIT_RTOL = 1e-6
@@ -104,7 +108,8 @@ class ProjectedResult:
         ``decrease`` (last predicted decrease, relative to F), ``active`` (held
         bounds), ``status``: ``"converged"``, ``"stability limit"`` (the iterates
         stopped next to a fold: the longer trials left the stable branch),
-        ``"stalled"`` or ``"max_iter"``.
+        ``"stalled"`` or ``"max_iter"``; with a polish (``polish_weight``) that ran,
+        ``polished`` (True), ``polish_status`` and ``polish_iterations``.
     """
 
     angles: np.ndarray
@@ -119,6 +124,7 @@ class _Point:
 
     def __init__(self, ctx, theta, k0, diag, off, moments):
         self.theta, self.k0 = theta, k0
+        self.settled = (diag, off, moments)     # (to rebuild it for another objective)
         n = k0.size
         hess = to_dense(diag, off)
         idx = np.arange(n - 1)
@@ -140,6 +146,7 @@ class _Point:
 
 class _Context:
     def __init__(self, problem):
+        self.problem = problem
         self.data = problem.data(problem.material.EI)
         self.lengths = problem.spline.lengths
         self.EI, self.q = problem.material.EI, problem.q
@@ -409,7 +416,7 @@ def _gradient_projection_qp(H, g, lo, hi, d, max_iter=50):
     return d
 
 
-def solve_projected(problem, rest_curvatures, angles, *, max_iter=60):
+def solve_projected(problem, rest_curvatures, angles, *, max_iter=60, polish_weight=None):
     """Minimise ``F`` over the rest-curvature box from a stable equilibrium.
 
     Each iteration solves the box QP of Newton's model (:func:`box_qp`; the
@@ -428,6 +435,12 @@ def solve_projected(problem, rest_curvatures, angles, *, max_iter=60):
         A stable equilibrium of ``rest_curvatures`` (or a start near one).
     max_iter : int
         Newton iterations at most (each with up to :data:`HALVINGS` trial points).
+    polish_weight : float, optional
+        When the iteration has (nearly: predicted decrease below :data:`SWITCH_RTOL`)
+        converged, go on with the node-angle weight ``w_t`` of ``F`` replaced by this,
+        from the same point (a continuation: the objective at ``w_t`` pulls the shape
+        towards the sketch's angles, the polish then minimises node distances). The
+        status is then the first stage's; ``stats["polish_status"]`` the polish's.
 
     Returns
     -------
@@ -435,6 +448,9 @@ def solve_projected(problem, rest_curvatures, angles, *, max_iter=60):
         None when no stable equilibrium is found at the start.
     """
     ctx = _Context(problem)
+    polish = None if polish_weight is None else dataclasses.replace(
+        ctx.data, tangent_weight=float(polish_weight))
+    first_stage = None
     lo, hi = ctx.lo, ctx.hi
     k0 = np.clip(np.asarray(rest_curvatures, dtype=float), lo, hi)
     cur = ctx.point(k0, angles)
@@ -446,6 +462,12 @@ def solve_projected(problem, rest_curvatures, angles, *, max_iter=60):
         x, g = cur.k0, cur.grad
         d, model, _ = box_qp(cur.hess, g, lo - x, hi - x)
         decrease = -model / max(cur.value, 1e-300)
+        if polish is not None and not decrease > SWITCH_RTOL:
+            first_stage = {"status": "converged", "iterations": it, "decrease": decrease}
+            ctx.data, polish = polish, None
+            cur = _Point(ctx, cur.theta, cur.k0, *cur.settled)
+            cap, fenced = STEP_CAP, 0
+            continue
         if not decrease > DECREASE_RTOL:
             # the QP's answer against the projected-gradient (Cauchy) decrease, so that a
             # box QP that failed is not taken for a KKT point
@@ -496,6 +518,13 @@ def solve_projected(problem, rest_curvatures, angles, *, max_iter=60):
             break
     stats = {"iterations": it, "settle_iterations": ctx.settle_iterations,
              "decrease": decrease, "active": int(np.sum((cur.k0 <= lo) | (cur.k0 >= hi))),
-             "status": status}
+             "status": status, "polished": first_stage is not None}
+    if first_stage is not None:
+        # the continuation's status is the first stage's (it converged); the polish only
+        # ever lowered its own objective from there
+        stats.update(status="converged", polish_status=status,
+                     polish_iterations=it - first_stage["iterations"],
+                     decrease=first_stage["decrease"], polish_decrease=decrease)
+        converged = True
     return ProjectedResult(angles=cur.theta, rest_curvatures=cur.k0, objective=cur.value,
                            converged=converged, stats=stats)
