@@ -224,14 +224,13 @@ def test_enforced_margin_is_met_by_the_projected_answer():
 
 def test_the_polish_minimises_the_ranking_score():
     """The optimum at the NLPs' node-angle weight 1 trades node distance for angle error;
-    ``auto`` continues projected Newton from it at weight 1e-3 (the polish): the answer is
-    3 times closer to the sketch than the weight-1 optimum, and it is a local minimum of
-    the polish objective: no small admissible change of k0 (each settled by forward
-    statics from the answer) lowers it."""
+    ``auto`` polishes by projected Newton at weight 1e-3 (continued from that optimum, and
+    from the baseline, which is closer here): the answer is 3 times closer to the sketch
+    than the weight-1 optimum, and it is a local minimum of the polish objective: no small
+    admissible change of k0 (each settled by forward statics from the answer) lowers it."""
     p, problem_one = battery_problem(244)     # hanging rod, per-arc rest bounds, N = 11
     res = rodopt.inverse_statics(p.spline, p.material, **p.kwargs)
     assert res.stats["answer_source"] == "polished"
-    assert res.stats["polished"] and res.stats["polish_iterations"] >= 1
     weight_one = projected.solve_projected(problem_one, *start_of(problem_one))
     assert weight_one.converged
     assert (np.sqrt(np.mean(np.sum((ArcSpline.from_angles(p.spline.lengths, weight_one.angles,

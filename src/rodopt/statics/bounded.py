@@ -94,6 +94,13 @@ def projected_max_iter(n):
 #: from the baseline instead (no weight-1 run first) lost the global pull of the angle
 #: term: one problem ended 3.3 times farther.
 PROJECTED_TANGENT_WEIGHT = 1e-3
+#: Below this ``EI / (q L^3)`` the baseline from the rest shape is settled even when
+#: projected Newton from the sketch's baseline converged: a soft rod has several stable
+#: equilibria, and the one its rest shape falls into can be closer to the sketch. On the
+#: battery that start gave the answer (or beat a converged projected one) only at
+#: ``EI / (q L^3) <= 3.6e-4`` (24 problems; at 1.4e-5 it was 37 % closer than the
+#: converged answer from the sketch's baseline).
+SOFT_STIFFNESS = 1e-2
 #: Relative allowance on bounds for rounding (of ``max(1/L, |bound|)``).
 BOUND_RTOL = 1e-12
 #: Relative allowance on curvature bounds (the curvatures are differences of node
@@ -443,17 +450,27 @@ def solve_bounded(problem, start, tic):
     if projectable:
         seed = col.best()
         status, cand = _projected(problem, col, seed, log, polish=True)
-        if status == "converged" and cand.verified:
-            return _answer(problem, col, log, dict(cand.stats), tic)
-        # not the answer: the baseline from the rest shape too, and projected Newton
-        # again from it when it is the better start
-        other = add_baseline("baseline from rest", rest_angles)
-        if other is not None and other.verified and (seed is None or other.score < seed.score):
-            again = _projected(problem, col, other, log, polish=True)
-            if again[1] is not None:       # (else the first run's status stands)
-                status, cand = again
-            if status == "converged" and cand.verified:
-                return _answer(problem, col, log, dict(cand.stats), tic)
+        runs = [(seed, status, cand)]
+        soft = EI < SOFT_STIFFNESS * q * problem.spline.length ** 3
+        if soft or not (status == "converged" and cand.verified):
+            # not the answer, or a soft rod: the baseline from the rest shape too, and
+            # projected Newton again from it when it is the better start
+            other = add_baseline("baseline from rest", rest_angles)
+            if (other is not None and other.verified
+                    and (seed is None or other.score < seed.score)):
+                again = _projected(problem, col, other, log, polish=True)
+                if again[1] is not None:       # (else the first run's status stands)
+                    status, cand = again
+                    runs.append((other, status, cand))
+        done = [(s, c) for s, st, c in runs if st == "converged" and c.verified]
+        if done:
+            stats = dict(done[-1][1].stats)
+            if any(c is not col.best() or s.score < c.stats["first_stage_score"]
+                   for s, c in done):
+                # a baseline is closer than the optimum at w_t (the angle term pulled it
+                # away) or than its polish: polish the closest candidate too
+                stats = _polish(problem, col, log, stats, skip_polished=False)
+            return _answer(problem, col, log, stats, tic)
         if status == "stability limit" and cand is not None and cand.verified:
             limit = cand
     # 3. the NLP from the baseline settled from the sketch (nearest the sketch: the start
@@ -480,7 +497,7 @@ def solve_bounded(problem, start, tic):
         best = col.best()
         solved = best is not None and "nlp" in best.source
     if problem.stability != "any" and (not solved or limit is not None):
-        seed = limit if limit is not None else best if best is not None else first
+        seed = best if not solved and best is not None else limit if solved else first
         s_start = dict(start) if seed is None else {
             "angles": seed.angles, "rest_curvatures": seed.rest_curvatures, "EI": EI}
         cand2, stats2, why2 = _run_nlp(problem, Flags(stability=True,
@@ -490,21 +507,27 @@ def solve_bounded(problem, start, tic):
         if cand2 is not None and cand2.verified:
             nlp_stats = stats2
     if projectable:
-        nlp_stats = _polish(problem, col, log, nlp_stats)
+        # (from the four best: the closest candidate is not always the one whose polish is)
+        nlp_stats = _polish(problem, col, log, nlp_stats, count=4)
     return _answer(problem, col, log, nlp_stats, tic)
 
 
-def _polish(problem, col, log, stats):
-    """The best candidate so far polished by projected Newton on the ranking score
-    (node-angle weight :data:`PROJECTED_TANGENT_WEIGHT`); ``stats`` of the solve that
-    produced the answer, with ``polished_from`` when the polish is the answer."""
+def _polish(problem, col, log, stats, count=1, skip_polished=True):
+    """The ``count`` best distinct verified candidates so far that are no polish
+    themselves, each polished by projected Newton on the ranking score (node-angle
+    weight :data:`PROJECTED_TANGENT_WEIGHT`; none when the best candidate is a polish
+    already and ``skip_polished``); ``stats`` of the solve that produced the answer,
+    with ``polished_from`` when a polish is the answer."""
     best = col.best()
-    if best is None or best.source == "polished":
+    if best is None or (skip_polished and best.source == "polished"):
         return stats
-    _, cand = _projected(problem, col, best, log, source="polished",
-                         weight=min(problem.tangent_weight, PROJECTED_TANGENT_WEIGHT))
-    if cand is not None and col.best() is cand:
-        return dict(cand.stats, polished_from=best.source)
+    starts = [c for c in _distinct([c for c in col.items if c.verified])
+              if c.source != "polished"][:count]
+    weight = min(problem.tangent_weight, PROJECTED_TANGENT_WEIGHT)
+    for start in starts:
+        _, cand = _projected(problem, col, start, log, source="polished", weight=weight)
+        if cand is not None and col.best() is cand:
+            stats = dict(cand.stats, polished_from=start.source)
     return stats
 
 

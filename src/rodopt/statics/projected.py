@@ -46,7 +46,7 @@ from ..errors import SolverError
 from ..moments import rotated_moments
 from ..tridiagonal import ldl_factor, ldl_solve, to_dense
 from .forward import moment_scales, newton_statics
-from .objective import objective_angles
+from .objective import objective_and_score, objective_angles
 from .problem import MARGIN_FLOOR
 
 __all__ = ["ProjectedResult", "solve_projected", "MAX_N"]
@@ -109,7 +109,8 @@ class ProjectedResult:
         bounds), ``status``: ``"converged"``, ``"stability limit"`` (the iterates
         stopped next to a fold: the longer trials left the stable branch),
         ``"stalled"`` or ``"max_iter"``; with a polish (``polish_weight``) that ran,
-        ``polished`` (True), ``polish_status`` and ``polish_iterations``.
+        ``polished`` (True), ``polish_status``, ``polish_iterations`` and
+        ``first_stage_score`` (the ranking score where the first stage handed over).
     """
 
     angles: np.ndarray
@@ -463,7 +464,8 @@ def solve_projected(problem, rest_curvatures, angles, *, max_iter=60, polish_wei
         d, model, _ = box_qp(cur.hess, g, lo - x, hi - x)
         decrease = -model / max(cur.value, 1e-300)
         if polish is not None and not decrease > SWITCH_RTOL:
-            first_stage = {"status": "converged", "iterations": it, "decrease": decrease}
+            first_stage = {"status": "converged", "iterations": it, "decrease": decrease,
+                           "score": objective_and_score(ctx.data, cur.theta, cur.k0)[1]}
             ctx.data, polish = polish, None
             cur = _Point(ctx, cur.theta, cur.k0, *cur.settled)
             cap, fenced = STEP_CAP, 0
@@ -524,7 +526,8 @@ def solve_projected(problem, rest_curvatures, angles, *, max_iter=60, polish_wei
         # ever lowered its own objective from there
         stats.update(status="converged", polish_status=status,
                      polish_iterations=it - first_stage["iterations"],
-                     decrease=first_stage["decrease"], polish_decrease=decrease)
+                     decrease=first_stage["decrease"], polish_decrease=decrease,
+                     first_stage_score=first_stage["score"])
         converged = True
     return ProjectedResult(angles=cur.theta, rest_curvatures=cur.k0, objective=cur.value,
                            converged=converged, stats=stats)
