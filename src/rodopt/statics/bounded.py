@@ -14,10 +14,12 @@ passes the project's own verification:
 2. **projected** (rest bounds only, N <= :data:`rodopt.statics.projected.MAX_N`):
    projected Newton on ``k0`` along stable equilibria from the baseline settled
    from the sketch (:mod:`rodopt.statics.projected`), every iterate an admissible
-   stable equilibrium. Converged inside the stability limit and verified, it is
-   the answer (step 6 polishes it) and no NLP runs (nor the baseline from the rest
-   shape); else the baseline from the rest shape follows, and projected Newton
-   again from it when it is the better start;
+   stable equilibrium, continued by the polish of step 6 once converged. Converged
+   and verified, it is the answer and no NLP runs (nor, unless the rod is soft,
+   ``EI < SOFT_STIFFNESS q L^3``, the baseline from the rest shape; when a baseline
+   is closer than the optimum before the polish, the closest is polished too); else
+   the baseline from the rest shape follows, and projected Newton again from it when
+   it is the better start;
 3. **nlp**: ``nlp-angles`` from the baseline settled from the sketch (exactly
    the start of ``method="nlp-angles"``), stability constrained when asked
    (``stability="enforce"``), at most :func:`auto_max_iter` iterations; its last
@@ -28,13 +30,15 @@ passes the project's own verification:
    polish), its rest curvatures clipped to the bounds and settled from its shape:
    an exact, stable equilibrium near it;
 5. **nlp-stable**: when no NLP answer is the best verified candidate (its
-   optimum was unstable, it stalled, a baseline is closer, or the projected
-   iterates stopped at the stability limit), ``nlp-angles`` again with the
-   stability constraint, from the best verified candidate;
-6. **polished** (as step 2): the best candidate polished by projected Newton on the
-   ranking score itself, the node-angle term at :data:`PROJECTED_TANGENT_WEIGHT`
-   (the NLPs' weight ``w_t`` trades node distance for angle error: on the battery
-   this moved 172 of 500 answers > 0.1 % closer to the sketch and none farther).
+   optimum was unstable, it stalled, a baseline is closer), ``nlp-angles`` again
+   with the stability constraint, from the best verified candidate; and when the
+   projected iterates stopped at the stability limit and the NLP's answer is the
+   best, from that limit;
+6. **polished** (as step 2): the best four distinct candidates, each polished by
+   projected Newton on the ranking score itself, the node-angle term at
+   :data:`PROJECTED_TANGENT_WEIGHT` (the NLPs' weight ``w_t`` trades node distance
+   for angle error; on the battery the polish moved 172 of 500 answers > 0.1 %
+   closer to the sketch and none farther).
 
 Verification (:func:`verify`) is independent of the solvers: rest curvatures
 inside their bounds, equilibrium curvatures inside theirs, every arc's moment
@@ -61,7 +65,7 @@ from .forward import RESIDUAL_TOL, moment_scales, newton_statics
 from .objective import objective_and_score
 from .problem import violation
 from .projected import MAX_N as PROJECTED_MAX_N
-from .projected import solve_projected
+from .projected import DECREASE_RTOL, POLISH_RTOL, solve_projected
 from .stability import report as stability_report_of
 
 __all__ = ["Candidate", "solve_bounded", "verify", "snap", "settle", "equilibrium_start",
@@ -543,7 +547,8 @@ def _projected(problem, col, seed, log, source="projected", weight=None, polish=
     res = solve_projected(problem, seed.rest_curvatures, seed.angles,
                           max_iter=projected_max_iter(problem.n),
                           polish_weight=(min(problem.tangent_weight, PROJECTED_TANGENT_WEIGHT)
-                                         if polish else None))
+                                         if polish else None),
+                          rtol=POLISH_RTOL if weight is not None else DECREASE_RTOL)
     if res is None:
         return None, None
     if res.stats["polished"]:

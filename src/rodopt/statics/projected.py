@@ -61,6 +61,10 @@ DECREASE_RTOL = 1e-12
 #: With a polish to follow (``polish_weight``), the first stage hands over below this:
 #: its last digits are the polish's work anyway.
 SWITCH_RTOL = 1e-6
+#: The polish (or any run at the polish weight) converges below this: ``F`` is then
+#: within about 1e-9 of its local minimum (node distances to 5e-10 relative), and
+#: Newton's last iteration to 1e-12 (one of five, typically) buys nothing visible.
+POLISH_RTOL = 1e-9
 #: Converged at the stability limit when the full step leaves the stable branch and
 #: its predicted decrease is below this fraction of F (what the answer gives away).
 LIMIT_RTOL = 1e-6
@@ -101,7 +105,7 @@ class ProjectedResult:
     objective : float
         ``F`` there.
     converged : bool
-        The predicted decrease fell below :data:`DECREASE_RTOL` of ``F`` (a KKT
+        The predicted decrease fell below ``rtol`` of ``F`` (a KKT
         point of the box problem to that accuracy, inside the stability limit).
     stats : dict
         ``iterations``, ``settle_iterations`` (Newton steps of the trial points),
@@ -417,7 +421,8 @@ def _gradient_projection_qp(H, g, lo, hi, d, max_iter=50):
     return d
 
 
-def solve_projected(problem, rest_curvatures, angles, *, max_iter=60, polish_weight=None):
+def solve_projected(problem, rest_curvatures, angles, *, max_iter=60, polish_weight=None,
+                    rtol=DECREASE_RTOL):
     """Minimise ``F`` over the rest-curvature box from a stable equilibrium.
 
     Each iteration solves the box QP of Newton's model (:func:`box_qp`; the
@@ -441,7 +446,10 @@ def solve_projected(problem, rest_curvatures, angles, *, max_iter=60, polish_wei
         converged, go on with the node-angle weight ``w_t`` of ``F`` replaced by this,
         from the same point (a continuation: the objective at ``w_t`` pulls the shape
         towards the sketch's angles, the polish then minimises node distances). The
-        status is then the first stage's; ``stats["polish_status"]`` the polish's.
+        status is then the first stage's; ``stats["polish_status"]`` the polish's
+        (converged at :data:`POLISH_RTOL`).
+    rtol : float
+        Converged when the predicted decrease is below this fraction of ``F``.
 
     Returns
     -------
@@ -466,18 +474,18 @@ def solve_projected(problem, rest_curvatures, angles, *, max_iter=60, polish_wei
         if polish is not None and not decrease > SWITCH_RTOL:
             first_stage = {"status": "converged", "iterations": it, "decrease": decrease,
                            "score": objective_and_score(ctx.data, cur.theta, cur.k0)[1]}
-            ctx.data, polish = polish, None
+            ctx.data, polish, rtol = polish, None, max(rtol, POLISH_RTOL)
             cur = _Point(ctx, cur.theta, cur.k0, *cur.settled)
             cap, fenced = STEP_CAP, 0
             continue
-        if not decrease > DECREASE_RTOL:
+        if not decrease > rtol:
             # the QP's answer against the projected-gradient (Cauchy) decrease, so that a
             # box QP that failed is not taken for a KKT point
             pg = x - np.clip(x - g, lo, hi)
             ref = float(np.max(np.abs(np.diag(cur.hess)), initial=0.0))
             curv = max(float(pg @ cur.hess @ pg), 1e-8 * ref * float(pg @ pg), 1e-300)
             cauchy = float(pg @ pg) ** 2 / (2.0 * curv) / max(cur.value, 1e-300)
-            status = "converged" if not cauchy > 1e3 * DECREASE_RTOL else "stalled"
+            status = "converged" if not cauchy > 1e3 * rtol else "stalled"
             converged = status == "converged"
             break
         slope = float(g @ d)
