@@ -6,7 +6,7 @@ import pytest
 
 import rodopt
 from rodopt.energy import equilibrium_rest_curvatures
-from rodopt.statics import bounded
+from rodopt.statics import acceptance
 
 
 def settled_baseline(sketch, mat, bounds):
@@ -143,7 +143,7 @@ def test_reachable_curvatures_contain_every_equilibrium():
                                   rng.uniform(-7, 7))
         mat = rodopt.Material(EI=10 ** rng.uniform(-3, 1), rhoS=1.0)
         k0 = equilibrium_rest_curvatures(sketch, mat.EI, mat.q)
-        lo, hi = bounded.reachable_curvatures(lengths, (k0, k0), mat.EI, mat.q)
+        lo, hi = acceptance.reachable_curvatures(lengths, (k0, k0), mat.EI, mat.q)
         spread = 0.5 * (hi - lo)
         worst = max(worst, float(np.max(np.abs(sketch.curvatures - k0) / spread)))
     assert 0.99 < worst <= 1.0 + 1e-9
@@ -182,10 +182,10 @@ def test_verify_rejects_what_is_not_an_answer(wave, material, clipped_bounds):
         stiffness_bounds=None, smoothness=0.0, tangent_weight=1.0, stability_margin=0.01,
         shape_tolerance=0.0, options=None)
     k0 = equilibrium_rest_curvatures(sketch, material.EI, material.q)
-    ok, reason, _ = bounded.verify(problem, sketch, k0, material)
+    ok, reason, _ = acceptance.verify(problem, sketch, k0, material)
     assert not ok and "rest curvatures leave their bounds" in reason
     clipped = np.clip(k0, *problem.rest)
-    ok, reason, _ = bounded.verify(problem, sketch, clipped, material)
+    ok, reason, _ = acceptance.verify(problem, sketch, clipped, material)
     assert not ok and "moment residual" in reason
 
 

@@ -246,7 +246,7 @@ def test_reduced_objective_matches_scipy_at_its_best(wave, material, clipped_bou
 def test_explicit_reduced_reports_infeasibility_as_a_solver_failure(material):
     spline = rodopt.ArcSpline(np.full(12, 1 / 12), np.ones(12), theta0=0.3)
     # a straight rod at 0.3 rad with a straight rest shape is no equilibrium, though within
-    # the certificate's reach (bounded.reachable_curvatures): the solvers find it out
+    # the certificate's reach (acceptance.reachable_curvatures): the solvers find it out
     kw = dict(rest_curvature_bounds=(0, 0), curvature_bounds=(-1e-3, 1e-3))
     with pytest.raises(InfeasibleError, match="nlp-angles: ipopt reports Infeasible_Problem_Detected"):
         rodopt.inverse_statics(spline, material.with_EI(50.0), method="nlp-angles", **kw)

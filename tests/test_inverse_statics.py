@@ -127,7 +127,7 @@ def test_clear_solver_caches_forces_a_rebuild(wave, material, clipped_bounds):
 
 
 def test_snap_uses_each_bounds_own_allowance():
-    from rodopt.statics.bounded import snap as _snap
+    from rodopt.statics.acceptance import snap as _snap
 
     n, L = 3, 1.0
     lo, hi = np.full(n, -1e9), np.full(n, 1.0)

@@ -40,9 +40,9 @@ passes the project's own verification:
    for angle error; on the battery the polish moved 172 of 500 answers > 0.1 %
    closer to the sketch and none farther).
 
-Verification (:func:`verify`) is independent of the solvers: rest curvatures
-inside their bounds, equilibrium curvatures inside theirs, every arc's moment
-imbalance at most ``RESIDUAL_TOL`` times its moment scale
+Verification (:func:`rodopt.statics.acceptance.verify`) is independent of the
+solvers: rest curvatures inside their bounds, equilibrium curvatures inside theirs,
+every arc's moment imbalance at most ``RESIDUAL_TOL`` times its moment scale
 (:func:`rodopt.statics.forward.moment_scales`), Hessian positive definite (and the
 margin with ``stability="enforce"``). Candidates are ranked by their squared
 node distances to the sketch plus the smoothness term
@@ -57,19 +57,19 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..energy import equilibrium_rest_curvatures, gradient_and_gravity_hessian
+from ..energy import equilibrium_rest_curvatures
 from ..errors import InfeasibleError, SolverError
 from ..geometry import ArcSpline, node_angles
+from .acceptance import CURVATURE_RTOL, excess_by_entry, snap, verify
 from .formulations.base import Flags, Method
-from .forward import RESIDUAL_TOL, moment_scales, newton_statics
+from .forward import newton_statics
 from .objective import objective_and_score
 from .problem import violation
 from .projected import MAX_N as PROJECTED_MAX_N
 from .projected import DECREASE_RTOL, POLISH_RTOL, solve_projected
-from .stability import report as stability_report_of
 
-__all__ = ["Candidate", "solve_bounded", "verify", "snap", "settle", "equilibrium_start",
-           "clipped_angles", "auto_max_iter", "reachable_curvatures", "check_reachable"]
+__all__ = ["Candidate", "solve_bounded", "settle", "equilibrium_start", "clipped_angles",
+           "auto_max_iter", "projected_max_iter", "polish"]
 
 #: IPOPT iterations of each NLP candidate unless the caller's options say otherwise:
 #: ``clip(60000 / N, 150, 500)``, so that a stalled solve costs about the same at any
@@ -105,11 +105,6 @@ PROJECTED_TANGENT_WEIGHT = 1e-3
 #: ``EI / (q L^3) <= 3.6e-4`` (24 problems; at 1.4e-5 it was 37 % closer than the
 #: converged answer from the sketch's baseline).
 SOFT_STIFFNESS = 1e-2
-#: Relative allowance on bounds for rounding (of ``max(1/L, |bound|)``).
-BOUND_RTOL = 1e-12
-#: Relative allowance on curvature bounds (the curvatures are differences of node
-#: angles over lengths, rounded far above the rest curvatures' 1e-12).
-CURVATURE_RTOL = 1e-9
 #: Two verified candidates are the same answer when their nodes agree to this (in L).
 DISTINCT_RTOL = 1e-6
 
@@ -162,22 +157,6 @@ class Candidate:
                 self.report.critical_stiffness}
 
 
-def snap(k0, rest, length):
-    """``k0`` with entries outside a bound by at most ``1e-12 max(1/L, |bound|)`` put on it.
-
-    The polished ``k0`` is evaluated in floating point and the formulations meet
-    their rows to a tolerance: both leave violations at rounding level. Each
-    side has its own allowance (an infinite side none). Moving ``k0`` by that
-    much changes the equilibrium residual by ``EI l 1e-12 max(1/L, |bound|)``.
-    """
-    lo, hi = rest[0], rest[1]
-    with np.errstate(invalid="ignore"):
-        slack_lo = BOUND_RTOL * np.maximum(1.0 / length, np.abs(lo))
-        slack_hi = BOUND_RTOL * np.maximum(1.0 / length, np.abs(hi))
-        out = np.where(np.isfinite(lo) & (k0 < lo) & (k0 >= lo - slack_lo), lo, k0)
-        return np.where(np.isfinite(hi) & (out > hi) & (out <= hi + slack_hi), hi, out)
-
-
 def clipped_angles(spline, curvature):
     """Node angles of the sketch with its curvatures clipped to ``curvature`` bounds."""
     k = np.clip(spline.curvatures, curvature[0], curvature[1])
@@ -204,110 +183,6 @@ def equilibrium_start(spline, start, q):
     """
     angles = settle(spline.lengths, start["rest_curvatures"], start["EI"], q, start["angles"])
     return start if angles is None else dict(start, angles=angles)
-
-
-def reachable_curvatures(lengths, rest, EI, q):
-    """Bounds on the curvature of every equilibrium with rest curvatures in ``rest``.
-
-    At equilibrium ``EI (k_i - k0_i)`` is minus the gravity moment averaged over arc
-    ``i`` (the closed form, :func:`rodopt.energy.equilibrium_rest_curvatures`), and
-    the moment at arc length ``s`` of the rod beyond it is at most ``q (L - s)^2 / 2``
-    (no point is farther than its arc length away), whatever the shape. So
-    ``|k_i - k0_i| <= (q / EI) ((L - s_i)^3 - (L - s_{i+1})^3) / (6 l_i)``.
-
-    Returns
-    -------
-    lo, hi : ndarray, shape (N,)
-        ``rest[0] - spread`` and ``rest[1] + spread`` (infinite where the rest bound is).
-    """
-    a = np.cumsum(lengths[::-1])[::-1]
-    b = a - lengths
-    # (a^3 - b^3) / (6 l) without the cancellation of short arcs far from the end
-    spread = (q / EI) * (a * a + a * b + b * b) / 6.0
-    return rest[0] - spread, rest[1] + spread
-
-
-def check_reachable(problem):
-    """InfeasibleError when a curvature bound excludes every equilibrium on some arc.
-
-    A certificate (:func:`reachable_curvatures`), not a search: arcs where the
-    interval of curvatures an equilibrium can have misses the curvature bounds by
-    more than the allowance of :func:`_excess_by_entry` at ``1e-6`` (of
-    ``max(1/L, |bound|)``: far above rounding and the verification's tolerances, so
-    only clear infeasibility is refused unsolved).
-    """
-    if not problem.curvature_bounded:
-        return
-    lengths = problem.spline.lengths
-    lo, hi = reachable_curvatures(lengths, problem.rest, problem.material.EI, problem.q)
-    klo, khi = problem.curvature
-    L, inf = problem.spline.length, np.full(lengths.size, np.inf)
-    bad = np.flatnonzero((_excess_by_entry(hi, (klo, inf), 1e-6, L) > 0)
-                         | (_excess_by_entry(lo, (-inf, khi), 1e-6, L) > 0))
-    if not bad.size:
-        return
-    shown = ", ".join(f"arc {j} needs k in [{klo[j]:.6g}, {khi[j]:.6g}] but its equilibria "
-                      f"have k in [{lo[j]:.6g}, {hi[j]:.6g}]" for j in bad[:4])
-    more = f" and {bad.size - 4} more arcs" if bad.size > 4 else ""
-    raise InfeasibleError(
-        f"curvature_bounds: no equilibrium exists with rest curvatures in "
-        f"rest_curvature_bounds ({shown}{more}: a rest curvature bound plus the largest "
-        f"gravity moment of the rod beyond, q (L - s)^2 / 2 over EI, cannot reach the "
-        f"curvature bound); widen one of the two bounds, or lower EI (a softer rod bends "
-        f"farther from its rest shape)")
-
-
-def verify(problem, equilibrium, k0, material):
-    """Check a candidate on the project's own terms.
-
-    Returns
-    -------
-    (bool, str, StabilityReport or None)
-        Verified, the reason if not, and the stability report.
-    """
-    L = equilibrium.length
-    rest, curv = problem.rest, problem.curvature
-    over = _excess(k0, rest, BOUND_RTOL, L)
-    if over > 0:
-        return False, f"rest curvatures leave their bounds by {over:.3g} 1/m", None
-    over = _excess(equilibrium.curvatures, curv, CURVATURE_RTOL, L)
-    if over > 0:
-        return False, f"curvatures leave curvature_bounds by {over:.3g} 1/m", None
-    # the residual and the stability report from one evaluation of the arcs' moments
-    lengths, angles, EI, q = equilibrium.lengths, equilibrium.angles(), material.EI, material.q
-    grad, g_diag, g_off = gradient_and_gravity_hessian(lengths, angles, k0, EI, q)
-    ratio = float(np.max(np.abs(np.cumsum(grad[::-1])[::-1])
-                         / moment_scales(lengths, angles, k0, EI, q)))
-    if not ratio <= RESIDUAL_TOL:
-        return False, f"moment residual {ratio:.3g} of its scale > {RESIDUAL_TOL:g}", None
-    report = stability_report_of(lengths, g_diag, g_off, EI, q)
-    if problem.stability == "any":
-        return True, "", report
-    if not report.stable:
-        return False, (f"unstable (min eigenvalue {report.min_eigenvalue:.3g} N m^2)"), report
-    if problem.stability == "enforce":
-        need = problem.margin / (1.0 + problem.margin) * material.EI
-        if not report.min_eigenvalue >= need * (1.0 - 1e-9):
-            return False, (f"stable but below the margin (min eigenvalue "
-                           f"{report.min_eigenvalue:.3g} < {need:.3g} N m^2)"), report
-    return True, "", report
-
-
-def _excess_by_entry(values, bounds, rtol, length):
-    """Each entry's violation of ``bounds`` beyond its own allowance
-    ``rtol max(1/L, |lo_j|, |hi_j|)`` (finite sides; as :func:`snap`); <= 0 within."""
-    lo, hi = bounds
-    with np.errstate(invalid="ignore"):
-        size = np.maximum(np.where(np.isfinite(lo), np.abs(lo), 0.0),
-                          np.where(np.isfinite(hi), np.abs(hi), 0.0))
-        allow = rtol * np.maximum(1.0 / length, size)
-        excess = np.maximum(lo - values, values - hi) - allow
-    return np.where(np.isnan(excess), -np.inf, excess)
-
-
-def _excess(values, bounds, rtol, length):
-    """The largest of :func:`_excess_by_entry`, 0 when every entry is within."""
-    return float(np.max(_excess_by_entry(values, bounds, rtol, length), initial=0.0))
 
 
 class _Collector:
@@ -615,7 +490,7 @@ def _conflict(problem, candidates, reasons):
     lo, hi = problem.curvature
     arcs = set()
     for c in candidates:
-        arcs.update(np.flatnonzero(_excess_by_entry(c.equilibrium.curvatures, problem.curvature,
+        arcs.update(np.flatnonzero(excess_by_entry(c.equilibrium.curvatures, problem.curvature,
                                                     CURVATURE_RTOL, c.equilibrium.length) > 0)
                     .tolist())
     shown = sorted(arcs)[:8]

@@ -24,7 +24,8 @@ from ..energy import equilibrium_rest_curvatures
 from ..errors import InfeasibleError, InputError
 from ..geometry import ArcSpline
 from ..material import Material
-from .bounded import check_reachable, clipped_angles, equilibrium_start, polish, solve_bounded
+from .acceptance import check_reachable
+from .bounded import clipped_angles, equilibrium_start, polish, solve_bounded
 from .forward import moment_scales, moments
 from .formulations.base import Flags, Method
 from .problem import InverseProblem, violation
