@@ -250,3 +250,42 @@ def test_the_polish_minimises_the_ranking_score():
         settled = rodopt.forward_statics(p.spline.lengths, trial, p.material, p.spline.theta0,
                                          p.spline.origin, initial=res.equilibrium)
         assert objective(data, settled.angles(), trial) >= value * (1 - 1e-10)
+
+
+def test_the_polish_continues_a_converged_run_and_only_then():
+    """``polish_weight``: the run at w_t = 1 hands over once nearly converged, the polish
+    converges at its own weight from there, closer to the sketch in node distance; a box QP
+    that fails (a zero step where the projected gradient is not zero) is no KKT point to
+    polish from: the run reports it stalled, not converged."""
+    p, problem = battery_problem(36)
+    k0, theta = start_of(problem)
+    plain = projected.solve_projected(problem, k0, theta)
+    polished = projected.solve_projected(problem, k0, theta, polish_weight=1e-3)
+    assert plain.converged and polished.converged and polished.stats["polished"]
+    assert polished.stats["polish_status"] == "converged"
+    data = problem.data(problem.material.EI)
+    score = [objective(data, r.angles, r.rest_curvatures, tangent=False) for r in (plain, polished)]
+    assert score[1] < score[0]
+    assert polished.stats["first_stage_score"] >= score[1]
+    real = projected.box_qp
+    try:
+        projected.box_qp = lambda H, g, lo, hi, **kw: (np.zeros_like(g), 0.0, False)
+        failed = projected.solve_projected(problem, k0, theta, polish_weight=1e-3)
+    finally:
+        projected.box_qp = real
+    assert not failed.converged and failed.stats["status"] == "stalled"
+    assert not failed.stats["polished"]
+
+
+@pytest.mark.parametrize("n", [1, 6, 40])
+def test_gradient_and_gravity_hessian_are_the_separate_functions(n):
+    """What verification evaluates once equals the gradient and gravity Hessian of their own
+    (the gradient to rounding: its moments come from a series of one more order)."""
+    rng = np.random.default_rng(10 + n)
+    lengths, angles, k0 = random_rod(rng, n)
+    grad, g_diag, g_off = energy.gradient_and_gravity_hessian(lengths, angles, k0, 0.7, 9.81)
+    alone = energy.gradient_angles(lengths, angles, k0, 0.7, 9.81)
+    np.testing.assert_allclose(grad, alone, rtol=1e-14, atol=1e-14 * np.max(np.abs(alone)))
+    diag, off = energy.hessian_angles(lengths, angles, 0.0, 9.81)
+    np.testing.assert_array_equal(g_diag, diag)
+    np.testing.assert_array_equal(g_off, off)

@@ -18,7 +18,7 @@ import numpy as np
 
 from ..energy import gradient_and_gravity_hessian
 from ..errors import InfeasibleError
-from .forward import RESIDUAL_TOL, moment_scales
+from .forward import RESIDUAL_TOL, ratio_of_gradient
 from .stability import report as stability_report_of
 
 __all__ = ["BOUND_RTOL", "CURVATURE_RTOL", "snap", "verify", "reachable_curvatures",
@@ -117,8 +117,7 @@ def verify(problem, equilibrium, k0, material):
     # the residual and the stability report from one evaluation of the arcs' moments
     lengths, angles, EI, q = equilibrium.lengths, equilibrium.angles(), material.EI, material.q
     grad, g_diag, g_off = gradient_and_gravity_hessian(lengths, angles, k0, EI, q)
-    ratio = float(np.max(np.abs(np.cumsum(grad[::-1])[::-1])
-                         / moment_scales(lengths, angles, k0, EI, q)))
+    ratio = ratio_of_gradient(grad, lengths, angles, k0, EI, q)
     if not ratio <= RESIDUAL_TOL:
         return False, f"moment residual {ratio:.3g} of its scale > {RESIDUAL_TOL:g}", None
     report = stability_report_of(lengths, g_diag, g_off, EI, q)

@@ -16,8 +16,9 @@ passes the project's own verification:
    from the sketch (:mod:`rodopt.statics.projected`), every iterate an admissible
    stable equilibrium, continued by the polish of step 6 once converged. Converged
    and verified, it is the answer and no NLP runs (nor, unless the rod is soft,
-   ``EI < SOFT_STIFFNESS q L^3``, the baseline from the rest shape; when a baseline
-   is closer than the optimum before the polish, the closest is polished too); else
+   ``EI < SOFT_STIFFNESS q L^3``, the baseline from the rest shape; when another
+   candidate is closer than the polished answer, or its start than the optimum before
+   the polish, the closest unpolished candidate is polished too); else
    the baseline from the rest shape follows, and projected Newton again from it when
    it is the better start;
 3. **nlp**: ``nlp-angles`` from the baseline settled from the sketch (exactly
@@ -291,9 +292,10 @@ def solve_bounded(problem, start, tic):
     lengths = problem.spline.lengths
     log = []
     # 1. the baseline: the clipped closed form, settled from the sketch and from its
-    #    own rest shape (the latter reaches soft rods whose rest turning is huge; it is
-    #    settled only when the projected candidate from the former is not the answer:
-    #    on the battery the answer was then the same on all 150 problems where it was)
+    #    own rest shape (the latter reaches soft rods whose rest turning is huge; with rest
+    #    bounds only it is settled only for soft rods or when the projected candidate from
+    #    the former is not the answer: on the battery the answer was then the same on all
+    #    150 problems where it was, the soft ones aside)
     kc = start["rest_curvatures"]
     rest_angles = node_angles(lengths, kc, problem.spline.theta0)
 
@@ -343,12 +345,14 @@ def solve_bounded(problem, start, tic):
                     runs.append((other, status, cand))
         done = [(s, c) for s, st, c in runs if st == "converged" and c.verified]
         if done:
-            stats = dict(done[-1][1].stats)
-            if any(c is not col.best() or s.score < c.stats["first_stage_score"]
+            if any(c is not col.best() or s.score < c.stats.get("first_stage_score", c.score)
                    for s, c in done):
                 # a baseline is closer than the optimum at w_t (the angle term pulled it
                 # away) or than its polish: polish the closest candidate too
-                stats = _polish(problem, col, log, stats, skip_polished=False)
+                _polish(problem, col, log, {}, skip_polished=False)
+            # (the statistics of the run that produced the answer; none for a baseline)
+            best = col.best()
+            stats = dict(best.stats) if best.source in ("projected", "polished") else {}
             return _answer(problem, col, log, stats, tic)
         if status == "stability limit" and cand is not None and cand.verified:
             limit = cand
@@ -402,12 +406,17 @@ def _polish(problem, col, log, stats, count=1, skip_polished=True):
         return stats
     starts = [c for c in _distinct([c for c in col.items if c.verified])
               if c.source != "polished"][:count]
-    weight = min(problem.tangent_weight, PROJECTED_TANGENT_WEIGHT)
+    weight = _polish_weight(problem)
     for start in starts:
         _, cand = _projected(problem, col, start, log, source="polished", weight=weight)
         if cand is not None and col.best() is cand:
             stats = dict(cand.stats, polished_from=start.source)
     return stats
+
+
+def _polish_weight(problem):
+    """The polish's node-angle weight: :data:`PROJECTED_TANGENT_WEIGHT`, at most the caller's."""
+    return min(problem.tangent_weight, PROJECTED_TANGENT_WEIGHT)
 
 
 def _projected(problem, col, seed, log, source="projected", weight=None, polish=False):
@@ -421,8 +430,7 @@ def _projected(problem, col, seed, log, source="projected", weight=None, polish=
         problem = dataclasses.replace(problem, tangent_weight=weight)
     res = solve_projected(problem, seed.rest_curvatures, seed.angles,
                           max_iter=projected_max_iter(problem.n),
-                          polish_weight=(min(problem.tangent_weight, PROJECTED_TANGENT_WEIGHT)
-                                         if polish else None),
+                          polish_weight=_polish_weight(problem) if polish else None,
                           rtol=POLISH_RTOL if weight is not None else DECREASE_RTOL)
     if res is None:
         return None, None
@@ -456,7 +464,9 @@ def _answer(problem, col, log, solver_stats, tic):
                  bound_violation=max(violation(best.rest_curvatures, *problem.rest),
                                      violation(best.equilibrium.curvatures, *problem.curvature)),
                  strategy_time=time.perf_counter() - tic)
-    stats.setdefault("solver", "ipopt")
+    # (a baseline answered without any solve when the statistics of none are given)
+    stats.setdefault("solver", "ipopt" if "nlp" in best.source or solver_stats else
+                     "newton-tridiagonal")
     stats.setdefault("status", "verified")
     stats["success"] = True
     return best, alternatives, stats

@@ -39,7 +39,7 @@ from ..material import check_material
 from ..moments import rotated_moments
 
 __all__ = ["forward_statics", "ForwardResult", "newton_statics", "moment_residual", "moment_scale",
-           "moment_scales", "moments", "residual_ratio",
+           "moment_scales", "moments", "residual_ratio", "ratio_of_gradient",
            "check_equilibrium", "RESIDUAL_TOL"]
 
 
@@ -65,6 +65,12 @@ def residual_ratio(lengths, angles, rest_curvatures, EI, q):
     """``max_j |dE_p/dk_j / l_j| / scale_j``: the scale-aware equilibrium residual."""
     m = moments(lengths, angles, rest_curvatures, EI, q)
     return float(np.max(np.abs(m) / moment_scales(lengths, angles, rest_curvatures, EI, q)))
+
+
+def ratio_of_gradient(grad, lengths, angles, rest_curvatures, EI, q):
+    """:func:`residual_ratio` from the node-angle gradient ``grad`` (N,) at hand."""
+    m = np.abs(np.cumsum(grad[::-1])[::-1])
+    return float(np.max(m / moment_scales(lengths, angles, rest_curvatures, EI, q)))
 
 
 def moment_residual(lengths, angles, rest_curvatures, EI, q):
@@ -173,8 +179,7 @@ def newton_statics(lengths, rest_curvatures, EI, q, angles, *, tol=1e-12, max_it
                 trial = theta.copy()
                 trial[1:] += step
                 at_trial = terms_angles(lengths, trial, k0, EI, q)
-                t_moments = np.abs(np.cumsum(at_trial[1][::-1])[::-1])
-                if float(np.max(t_moments / moment_scales(lengths, trial, k0, EI, q))) < ratio:
+                if ratio_of_gradient(at_trial[1], lengths, trial, k0, EI, q) < ratio:
                     theta, e_cur, ahead = trial, at_trial[0], (trial, at_trial)
                     continue
                 if ratio <= RESIDUAL_TOL:

@@ -45,7 +45,7 @@ from ..energy import elastic_stiffness, hessian_derivative_angles, terms_angles
 from ..errors import SolverError
 from ..moments import rotated_moments
 from ..tridiagonal import ldl_factor, ldl_solve, to_dense
-from .forward import moment_scales, newton_statics
+from .forward import newton_statics, ratio_of_gradient
 from .objective import objective_and_score, objective_angles
 from .problem import MARGIN_FLOOR
 
@@ -103,17 +103,19 @@ class ProjectedResult:
     rest_curvatures : ndarray, shape (N,)
         Its rest curvatures, inside the bounds.
     objective : float
-        ``F`` there.
+        ``F`` there (at the polish weight when the polish ran).
     converged : bool
-        The predicted decrease fell below ``rtol`` of ``F`` (a KKT
-        point of the box problem to that accuracy, inside the stability limit).
+        The predicted decrease fell below ``rtol`` of ``F`` (a KKT point of the box
+        problem to that accuracy, inside the stability limit); with a polish, the first
+        stage reached one to :data:`SWITCH_RTOL` and the polish converged or stopped at
+        the stability limit.
     stats : dict
         ``iterations``, ``settle_iterations`` (Newton steps of the trial points),
         ``decrease`` (last predicted decrease, relative to F), ``active`` (held
         bounds), ``status``: ``"converged"``, ``"stability limit"`` (the iterates
         stopped next to a fold: the longer trials left the stable branch),
-        ``"stalled"`` or ``"max_iter"``; with a polish (``polish_weight``) that ran,
-        ``polished`` (True), ``polish_status``, ``polish_iterations`` and
+        ``"stalled"`` or ``"max_iter"``; ``polished`` (whether a polish ran), and when
+        it did ``polish_status``, ``polish_iterations``, ``polish_decrease`` and
         ``first_stage_score`` (the ranking score where the first stage handed over).
     """
 
@@ -178,8 +180,7 @@ class _Context:
         for _ in range(8):
             m = rotated_moments(theta[:-1], np.diff(theta), 4)
             _, grad, diag, off = terms_angles(lengths, theta, k0, EI, q, moments=m)
-            ratio = float(np.max(np.abs(np.cumsum(grad[::-1])[::-1])
-                                 / moment_scales(lengths, theta, k0, EI, q)))
+            ratio = ratio_of_gradient(grad, lengths, theta, k0, EI, q)
             self.settle_iterations += 1
             if ratio <= SETTLE_TOL:
                 return theta, diag, off, m
@@ -253,7 +254,8 @@ def box_qp(H, g, lo, hi, *, max_iter=40):
     2002): from the multiplier estimate ``nu = -(H d + g)`` the entries with
     ``d + nu / h_ii`` beyond a bound are fixed on it, the others solve the
     reduced system; stops when the sets repeat. First on ``H`` itself (accepted
-    when the free block is positive definite); else on the positive-definite
+    when the free block is positive definite; at most :data:`RAW_QP_ITERATIONS`
+    iterations whatever ``max_iter``); else on the positive-definite
     :func:`_convexified` ``H``, and when the sets do not settle within
     ``max_iter`` (they can cycle), a primal active-set method finishes
     (:func:`_primal_active_set`, which cannot cycle), from the last face or the
@@ -421,6 +423,17 @@ def _gradient_projection_qp(H, g, lo, hi, d, max_iter=50):
     return d
 
 
+def _cauchy_agrees(cur, lo, hi, rtol):
+    """Whether the projected-gradient (Cauchy) decrease at ``cur`` is below ``1e3 rtol`` of
+    ``F`` too: a box QP that failed (zero step) is not taken for a KKT point."""
+    x, g = cur.k0, cur.grad
+    pg = x - np.clip(x - g, lo, hi)
+    ref = float(np.max(np.abs(np.diag(cur.hess)), initial=0.0))
+    curv = max(float(pg @ cur.hess @ pg), 1e-8 * ref * float(pg @ pg), 1e-300)
+    cauchy = float(pg @ pg) ** 2 / (2.0 * curv) / max(cur.value, 1e-300)
+    return not cauchy > 1e3 * rtol
+
+
 def solve_projected(problem, rest_curvatures, angles, *, max_iter=60, polish_weight=None,
                     rtol=DECREASE_RTOL):
     """Minimise ``F`` over the rest-curvature box from a stable equilibrium.
@@ -442,12 +455,14 @@ def solve_projected(problem, rest_curvatures, angles, *, max_iter=60, polish_wei
     max_iter : int
         Newton iterations at most (each with up to :data:`HALVINGS` trial points).
     polish_weight : float, optional
-        When the iteration has (nearly: predicted decrease below :data:`SWITCH_RTOL`)
-        converged, go on with the node-angle weight ``w_t`` of ``F`` replaced by this,
-        from the same point (a continuation: the objective at ``w_t`` pulls the shape
-        towards the sketch's angles, the polish then minimises node distances). The
-        status is then the first stage's; ``stats["polish_status"]`` the polish's
-        (converged at :data:`POLISH_RTOL`).
+        When the iteration has nearly converged (predicted decrease below
+        :data:`SWITCH_RTOL` of ``F``, the projected gradient agreeing), go on with the
+        node-angle weight ``w_t`` of ``F`` replaced by this, from the same point, with
+        ``max_iter`` more iterations (a continuation: the objective at ``w_t`` pulls the
+        shape towards the sketch's angles, the polish then minimises node distances,
+        converging at :data:`POLISH_RTOL`). ``stats["polish_status"]`` is the polish's
+        ending; the run counts as converged when it converged or stopped at the
+        stability limit.
     rtol : float
         Converged when the predicted decrease is below this fraction of ``F``.
 
@@ -465,27 +480,26 @@ def solve_projected(problem, rest_curvatures, angles, *, max_iter=60, polish_wei
     cur = ctx.point(k0, angles)
     if cur is None:
         return None
-    status, decrease, converged, it = "max_iter", np.inf, False, 0
+    status, decrease, converged, it, limit = "max_iter", np.inf, False, 0, max_iter
     cap, fenced = STEP_CAP, 0
-    for it in range(1, max_iter + 1):
+    while it < limit:
+        it += 1
         x, g = cur.k0, cur.grad
         d, model, _ = box_qp(cur.hess, g, lo - x, hi - x)
         decrease = -model / max(cur.value, 1e-300)
         if polish is not None and not decrease > SWITCH_RTOL:
-            first_stage = {"status": "converged", "iterations": it, "decrease": decrease,
+            if not _cauchy_agrees(cur, lo, hi, SWITCH_RTOL):
+                status = "stalled"          # the box QP failed: no KKT point to polish
+                break
+            # the polish: the same point, the objective at the polish weight, a fresh budget
+            first_stage = {"iterations": it, "decrease": decrease,
                            "score": objective_and_score(ctx.data, cur.theta, cur.k0)[1]}
             ctx.data, polish, rtol = polish, None, max(rtol, POLISH_RTOL)
             cur = _Point(ctx, cur.theta, cur.k0, *cur.settled)
-            cap, fenced = STEP_CAP, 0
+            cap, fenced, limit = STEP_CAP, 0, it + max_iter
             continue
         if not decrease > rtol:
-            # the QP's answer against the projected-gradient (Cauchy) decrease, so that a
-            # box QP that failed is not taken for a KKT point
-            pg = x - np.clip(x - g, lo, hi)
-            ref = float(np.max(np.abs(np.diag(cur.hess)), initial=0.0))
-            curv = max(float(pg @ cur.hess @ pg), 1e-8 * ref * float(pg @ pg), 1e-300)
-            cauchy = float(pg @ pg) ** 2 / (2.0 * curv) / max(cur.value, 1e-300)
-            status = "converged" if not cauchy > 1e3 * rtol else "stalled"
+            status = "converged" if _cauchy_agrees(cur, lo, hi, rtol) else "stalled"
             converged = status == "converged"
             break
         slope = float(g @ d)
@@ -530,12 +544,13 @@ def solve_projected(problem, rest_curvatures, angles, *, max_iter=60, polish_wei
              "decrease": decrease, "active": int(np.sum((cur.k0 <= lo) | (cur.k0 >= hi))),
              "status": status, "polished": first_stage is not None}
     if first_stage is not None:
-        # the continuation's status is the first stage's (it converged); the polish only
-        # ever lowered its own objective from there
-        stats.update(status="converged", polish_status=status,
+        # converged: the first stage reached a KKT point (to SWITCH_RTOL) and the polish,
+        # which only lowered its own objective from there, converged too or stopped at the
+        # stability limit; a polish that stalled or ran out of iterations is not
+        converged = status in ("converged", "stability limit")
+        stats.update(status="converged" if converged else status, polish_status=status,
                      polish_iterations=it - first_stage["iterations"],
                      decrease=first_stage["decrease"], polish_decrease=decrease,
                      first_stage_score=first_stage["score"])
-        converged = True
     return ProjectedResult(angles=cur.theta, rest_curvatures=cur.k0, objective=cur.value,
                            converged=converged, stats=stats)
