@@ -255,14 +255,14 @@ def test_the_polish_minimises_the_ranking_score():
 def test_the_polish_continues_a_converged_run_and_only_then():
     """``polish_weight``: the run at w_t = 1 hands over once nearly converged, the polish
     converges at its own weight from there, closer to the sketch in node distance; a box QP
-    that fails (a zero step where the projected gradient is not zero) is no KKT point to
-    polish from: the run reports it stalled, not converged."""
+    that fails (a zero step where the projected gradient is not zero) is no KKT point: the
+    run reports the polish stalled and the run not converged."""
     p, problem = battery_problem(36)
     k0, theta = start_of(problem)
     plain = projected.solve_projected(problem, k0, theta)
     polished = projected.solve_projected(problem, k0, theta, polish_weight=1e-3)
     assert plain.converged and polished.converged and polished.stats["polished"]
-    assert polished.stats["polish_status"] == "converged"
+    assert polished.stats["polish_status"] == "converged" and polished.stats["first_stage_kkt"]
     data = problem.data(problem.material.EI)
     score = [objective(data, r.angles, r.rest_curvatures, tangent=False) for r in (plain, polished)]
     assert score[1] < score[0]
@@ -274,7 +274,7 @@ def test_the_polish_continues_a_converged_run_and_only_then():
     finally:
         projected.box_qp = real
     assert not failed.converged and failed.stats["status"] == "stalled"
-    assert not failed.stats["polished"]
+    assert failed.stats["polish_status"] == "stalled" and not failed.stats["first_stage_kkt"]
 
 
 @pytest.mark.parametrize("n", [1, 6, 40])

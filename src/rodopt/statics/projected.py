@@ -106,17 +106,17 @@ class ProjectedResult:
         ``F`` there (at the polish weight when the polish ran).
     converged : bool
         The predicted decrease fell below ``rtol`` of ``F`` (a KKT point of the box
-        problem to that accuracy, inside the stability limit); with a polish, the first
-        stage reached one to :data:`SWITCH_RTOL` and the polish converged or stopped at
-        the stability limit.
+        problem to that accuracy, inside the stability limit); with a polish, the polish
+        did so (or stopped at the stability limit).
     stats : dict
         ``iterations``, ``settle_iterations`` (Newton steps of the trial points),
         ``decrease`` (last predicted decrease, relative to F), ``active`` (held
         bounds), ``status``: ``"converged"``, ``"stability limit"`` (the iterates
         stopped next to a fold: the longer trials left the stable branch),
         ``"stalled"`` or ``"max_iter"``; ``polished`` (whether a polish ran), and when
-        it did ``polish_status``, ``polish_iterations``, ``polish_decrease`` and
-        ``first_stage_score`` (the ranking score where the first stage handed over).
+        it did ``polish_status``, ``polish_iterations``, ``polish_decrease``,
+        ``first_stage_kkt`` (whether the projected gradient agreed at the hand-over) and
+        ``first_stage_score`` (the ranking score there).
     """
 
     angles: np.ndarray
@@ -456,7 +456,7 @@ def solve_projected(problem, rest_curvatures, angles, *, max_iter=60, polish_wei
         Newton iterations at most (each with up to :data:`HALVINGS` trial points).
     polish_weight : float, optional
         When the iteration has nearly converged (predicted decrease below
-        :data:`SWITCH_RTOL` of ``F``, the projected gradient agreeing), go on with the
+        :data:`SWITCH_RTOL` of ``F``), go on with the
         node-angle weight ``w_t`` of ``F`` replaced by this, from the same point, with
         ``max_iter`` more iterations (a continuation: the objective at ``w_t`` pulls the
         shape towards the sketch's angles, the polish then minimises node distances,
@@ -488,11 +488,11 @@ def solve_projected(problem, rest_curvatures, angles, *, max_iter=60, polish_wei
         d, model, _ = box_qp(cur.hess, g, lo - x, hi - x)
         decrease = -model / max(cur.value, 1e-300)
         if polish is not None and not decrease > SWITCH_RTOL:
-            if not _cauchy_agrees(cur, lo, hi, SWITCH_RTOL):
-                status = "stalled"          # the box QP failed: no KKT point to polish
-                break
             # the polish: the same point, the objective at the polish weight, a fresh budget
+            # (also where the projected gradient disagrees with the QP: the polish's own
+            # convergence test, which includes that check, decides what the run reached)
             first_stage = {"iterations": it, "decrease": decrease,
+                           "kkt": _cauchy_agrees(cur, lo, hi, SWITCH_RTOL),
                            "score": objective_and_score(ctx.data, cur.theta, cur.k0)[1]}
             ctx.data, polish, rtol = polish, None, max(rtol, POLISH_RTOL)
             cur = _Point(ctx, cur.theta, cur.k0, *cur.settled)
@@ -544,13 +544,12 @@ def solve_projected(problem, rest_curvatures, angles, *, max_iter=60, polish_wei
              "decrease": decrease, "active": int(np.sum((cur.k0 <= lo) | (cur.k0 >= hi))),
              "status": status, "polished": first_stage is not None}
     if first_stage is not None:
-        # converged: the first stage reached a KKT point (to SWITCH_RTOL) and the polish,
-        # which only lowered its own objective from there, converged too or stopped at the
-        # stability limit; a polish that stalled or ran out of iterations is not
+        # converged: the polish converged (its projected gradient agreeing) or stopped at
+        # the stability limit; one that stalled or ran out of iterations is not
         converged = status in ("converged", "stability limit")
         stats.update(status="converged" if converged else status, polish_status=status,
                      polish_iterations=it - first_stage["iterations"],
                      decrease=first_stage["decrease"], polish_decrease=decrease,
-                     first_stage_score=first_stage["score"])
+                     first_stage_kkt=first_stage["kkt"], first_stage_score=first_stage["score"])
     return ProjectedResult(angles=cur.theta, rest_curvatures=cur.k0, objective=cur.value,
                            converged=converged, stats=stats)
