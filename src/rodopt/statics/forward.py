@@ -63,8 +63,8 @@ def moment_scales(lengths, angles, rest_curvatures, EI, q):
 
 def residual_ratio(lengths, angles, rest_curvatures, EI, q):
     """``max_j |dE_p/dk_j / l_j| / scale_j``: the scale-aware equilibrium residual."""
-    m = moments(lengths, angles, rest_curvatures, EI, q)
-    return float(np.max(np.abs(m) / moment_scales(lengths, angles, rest_curvatures, EI, q)))
+    grad = gradient_angles(lengths, angles, rest_curvatures, EI, q)
+    return ratio_of_gradient(grad, lengths, angles, rest_curvatures, EI, q)
 
 
 def ratio_of_gradient(grad, lengths, angles, rest_curvatures, EI, q):

@@ -153,7 +153,6 @@ class _Point:
 
 class _Context:
     def __init__(self, problem):
-        self.problem = problem
         self.data = problem.data(problem.material.EI)
         self.lengths = problem.spline.lengths
         self.EI, self.q = problem.material.EI, problem.q
