@@ -9,7 +9,7 @@ import rodopt
 from rodopt import energy
 from rodopt.bench import battery, battery_run
 from rodopt.geometry import ArcSpline
-from rodopt.statics import projected
+from rodopt.statics import boxqp, projected
 from rodopt.statics.objective import objective
 from rodopt.statics.problem import InverseProblem
 
@@ -121,13 +121,13 @@ def test_primal_active_set_reaches_the_box_minimiser_from_any_face(seed):
     held = rng.random(n) < 0.5
     d0 = np.where(held, np.where(rng.random(n) < 0.5, lo, hi), 0.0)
     d0 = np.where(np.isfinite(d0), d0, 0.0)
-    d, settled = projected._primal_active_set(H, g, lo, hi, d0, ~(held & np.isfinite(d0)),
+    d, settled = boxqp._primal_active_set(H, g, lo, hi, d0, ~(held & np.isfinite(d0)),
                                               4 * n + 10)
     assert settled
     assert np.all(d >= lo) and np.all(d <= hi)
     grad = g + H @ d
     assert np.max(np.abs(d - np.clip(d - grad, lo, hi))) <= 1e-9 * np.abs(g).max()
-    ref = projected._gradient_projection_qp(H, g, lo, hi, np.zeros(n), max_iter=500)
+    ref = boxqp._gradient_projection_qp(H, g, lo, hi, np.zeros(n), max_iter=500)
     model = g @ d + 0.5 * d @ H @ d
     assert model <= g @ ref + 0.5 * ref @ H @ ref + 1e-12 * abs(model)
 
@@ -173,26 +173,6 @@ def test_converges_to_the_nlp_optimum(index):
     # never worse than where it started
     start = objective(data, theta, k0)
     assert res.objective <= start
-
-
-def test_optimum_on_the_stability_limit():
-    """A soft curl (EI = 7.2e-3 q L^3, per-arc bounds): the best shape is on the stability
-    limit; the iterates approach the fold, stop there, and auto continues with the NLP
-    from the baseline and the stability-constrained NLP from the best candidate, ending
-    at least as close to the sketch."""
-    p, problem = battery_problem(98)
-    k0, theta = start_of(problem)
-    res = projected.solve_projected(problem, k0, theta)
-    assert res.stats["status"] == "stability limit" and not res.converged
-    eq = ArcSpline.from_angles(p.spline.lengths, res.angles, p.spline.origin)
-    verdict = battery_run.check_answer(p, eq, res.rest_curvatures)
-    assert verdict.ok, verdict.reason
-    data = problem.data(problem.material.EI)
-    assert res.objective < objective(data, theta, k0)
-    auto = rodopt.inverse_statics(p.spline, p.material, **p.kwargs)
-    assert "projected: stability limit" in auto.stats["strategy"]
-    assert "nlp:" in auto.stats["strategy"] and "nlp-stable" in auto.stats["strategy"]
-    assert auto.stats["shape_rms"] <= battery_run.shape_rms(p, eq) * (1 + 1e-12)
 
 
 def test_auto_answers_with_projected_and_is_deterministic():

@@ -106,6 +106,13 @@ PROJECTED_TANGENT_WEIGHT = 1e-3
 #: ``EI / (q L^3) <= 3.6e-4`` (24 problems; at 1.4e-5 it was 37 % closer than the
 #: converged answer from the sketch's baseline).
 SOFT_STIFFNESS = 1e-2
+#: Largest N at which ``nlp-curvature`` runs as a further start when projected Newton
+#: stopped on the stability limit. On the battery it cut the problems more than 1 %
+#: farther from the sketch than the best of the three NLP formulations by name from 17 to
+#: 12 of 450 (with the limit as a constraint of projected Newton), for 3.6 % more battery
+#: time; at the limit it costs 0.29 s (median) at N <= 30, but 1.7 s at 31 to 60 and 4 s
+#: at 61 to 100.
+CURVATURE_START_MAX_N = 30
 #: Two verified candidates are the same answer when their nodes agree to this (in L).
 DISTINCT_RTOL = 1e-6
 
@@ -237,15 +244,16 @@ def polish(problem, sol, build_time):
     return eq, k0, stats
 
 
-def _run_nlp(problem, flags, start, collector, source):
-    """One ``nlp-angles`` solve from ``start``; its polished answer, or its settled one."""
+def _run_nlp(problem, flags, start, collector, source, method=Method.NLP_ANGLES.value):
+    """One NLP solve (``method``, by default ``nlp-angles``) from ``start``; its polished
+    answer, or its settled one."""
     from .formulations import get_formulation
 
     options = problem.options
     if "max_iter" not in options.ipopt:
         options = dataclasses.replace(options, ipopt={**options.ipopt,
                                                       "max_iter": auto_max_iter(problem.n)})
-    form, built = get_formulation(Method.NLP_ANGLES.value, problem.n, flags, options)
+    form, built = get_formulation(method, problem.n, flags, options)
     data = problem.data(problem.material.EI)
     try:
         sol = form.solve(data, start, strict=False)
@@ -343,7 +351,10 @@ def solve_bounded(problem, start, tic):
                 if again[1] is not None:       # (else the first run's status stands)
                     status, cand = again
                     runs.append((other, status, cand))
-        done = [(s, c) for s, st, c in runs if st == "converged" and c.verified]
+        # (a run that converged on the stability limit, its cut active, is no fast path:
+        # from there the NLPs found closer answers on the battery)
+        done = [(s, c) for s, st, c in runs if st == "converged" and c.verified
+                and not c.stats.get("limit_multiplier")]
         if done:
             if any(c is not col.best() or s.score < c.stats.get("first_stage_score", c.score)
                    for s, c in done):
@@ -354,7 +365,8 @@ def solve_bounded(problem, start, tic):
             best = col.best()
             stats = dict(best.stats) if best.source in ("projected", "polished") else {}
             return _answer(problem, col, log, stats, tic)
-        if status == "stability limit" and cand is not None and cand.verified:
+        if (cand is not None and cand.verified
+                and (status == "stability limit" or cand.stats.get("limit_multiplier"))):
             limit = cand
     # 3. the NLP from the baseline settled from the sketch (nearest the sketch: the start
     #    that needs the fewest iterations), else from the best candidate so far
@@ -370,6 +382,13 @@ def solve_bounded(problem, start, tic):
     # too: it was the closer one on 9 others)
     cand, nlp_stats, why = _run_nlp(problem, flags, start, col, "nlp")
     log.append(f"nlp: {'verified' if cand is not None and cand.verified else why}")
+    if limit is not None and problem.n <= CURVATURE_START_MAX_N:
+        # at the stability limit the optima are many: nlp-curvature from the same start
+        # takes another path (in curvature coordinates) and often ends in another one
+        other, _, why_c = _run_nlp(problem, flags, start, col, "nlp-curvature",
+                                   method=Method.NLP_CURVATURE.value)
+        log.append("nlp-curvature: "
+                   f"{'verified' if other is not None and other.verified else why_c}")
     # 4. a second NLP, stability constrained, from the best verified candidate, when no
     #    solver gave a verified answer better than the candidates it started among; from
     #    projected Newton's stop at the stability limit, when there was one
@@ -438,7 +457,8 @@ def _projected(problem, col, seed, log, source="projected", weight=None, polish=
         source = "polished"
     cand = col.add(source, res.angles, res.rest_curvatures,
                    dict(res.stats, solver="projected-newton", build_time=0.0))
-    log.append(f"{source}: {res.stats['status']}, "
+    where = " on the stability limit" if res.stats["limit_multiplier"] else ""
+    log.append(f"{source}: {res.stats['status']}{where}, "
                f"{'verified' if cand.verified else cand.reason}")
     return res.stats["status"], cand
 
@@ -457,6 +477,7 @@ def _answer(problem, col, log, solver_stats, tic):
     stats = dict(solver_stats)
     stats.update(best.stats)      # the statistics of the solve that produced the answer
     method = ("projected" if best.source in ("projected", "polished") else
+              Method.NLP_CURVATURE.value if "nlp-curvature" in best.source else
               Method.NLP_ANGLES.value if "nlp" in best.source else "baseline")
     stats.update(method=method, answer_source=best.source, candidates=len(col.items),
                  verified_candidates=sum(c.verified for c in col.items),

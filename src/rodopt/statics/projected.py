@@ -12,9 +12,21 @@ inside the bounds, stable with the NLPs' least margin (``H - f EI K`` positive
 definite, ``f = m / (1 + m)``, ``m = MARGIN_FLOOR`` or with ``stability="enforce"``
 the margin asked for, ``K`` the elastic stiffness):
 the method answers from its first iterate on and only improves it, with no
-solver state carried across calls. When the best shape lies on the stability
-limit the iterates approach it and stop (status ``"stability limit"``): moving
-along that limit is the stability-constrained NLP's work.
+solver state carried across calls.
+
+When the best shape lies on the stability limit (a fold of the branch
+``theta(k0)``: ``H`` turns singular, ``Z`` below grows like ``1/nu``), the longer
+trials find no stable equilibrium. From the first iteration where they leave the
+branch, the limit is a constraint of the model (the cut of
+:mod:`rodopt.statics.limit`, ``nu^2 >= nu_t^2`` linearised), and trial points are
+taken along the angles, ``theta + Z dk0`` with their own closed-form ``k0``
+(:meth:`_Context.point_along`), which exist up to the fold where settling ``k0``
+from a prediction does not. The iterates then reach the limit (``nu`` within
+:data:`rodopt.statics.limit.LIMIT_SLACK` of the least margin; before the cut they
+stopped up to 1e5 times above it) and stop there (status ``"stability limit"``,
+``stats["limit_multiplier"] > 0``): near the fold the model in ``k0`` is
+ill-conditioned, so a small predicted decrease there is no proof of a minimum, and
+moving along the limit is left to the stability-constrained NLP.
 
 Derivatives (node angles ``theta_1..theta_N``, ``H`` the tridiagonal Hessian of
 ``E_p``). The gradient of ``E_p`` is linear in ``k0`` with the constant
@@ -31,7 +43,8 @@ Iteration: Newton's step is the minimiser of the quadratic model over the box
 (primal-dual active sets, :func:`box_qp`; absolute eigenvalues where the model is
 not convex), then Armijo backtracking on ``F`` along it. A trial point is
 settled by Newton from the first-order prediction ``theta + Z dk0`` (a few O(N)
-steps; forward statics' globalised Newton when they do not contract). Cost per
+steps; forward statics' globalised Newton when they do not contract; along the
+angles at the limit, above). Cost per
 iteration O(N^3) (dense ``Z``): meant for N up to
 :data:`MAX_N`.
 """
@@ -41,11 +54,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..energy import elastic_stiffness, hessian_derivative_angles, terms_angles
+from ..energy import (elastic_stiffness, hessian_derivative_angles, rest_curvatures_of_angles,
+                      terms_angles)
 from ..errors import SolverError
 from ..moments import rotated_moments
 from ..tridiagonal import ldl_factor, ldl_solve, to_dense
 from .forward import newton_statics, ratio_of_gradient
+from .boxqp import box_qp, box_qp_cut
+from .limit import LimitMetric, stability_cut
 from .objective import objective_and_score, objective_angles
 from .problem import MARGIN_FLOOR
 
@@ -65,13 +81,8 @@ SWITCH_RTOL = 1e-6
 #: within about 1e-9 of its local minimum (node distances to 5e-10 relative), and
 #: Newton's last iteration to 1e-12 (one of five, typically) buys nothing visible.
 POLISH_RTOL = 1e-9
-#: Converged at the stability limit when the full step leaves the stable branch and
-#: its predicted decrease is below this fraction of F (what the answer gives away).
-LIMIT_RTOL = 1e-6
-#: Least eigenvalue of the Newton model, relative to the largest.
-EIG_FLOOR = 1e-8
-#: Iterations in a row whose longer trials left the stable branch before the
-#: iteration stops at the stability limit.
+#: Iterations in a row whose longer trials left the stable branch, the stability limit
+#: a constraint of the model already, before the iteration stops at the limit.
 LEFT_PATIENCE = 3
 #: Largest change of a node angle (rad) the first trial of a line search predicts.
 STEP_CAP = 0.5
@@ -84,12 +95,6 @@ SETTLE_FLOOR = 1e-9
 HALVINGS = 12
 #: Iterations of forward statics' globalised Newton for a trial the fast settle misses.
 FALLBACK_ITERATIONS = 20
-#: Primal-dual active-set iterations on Newton's model itself before :func:`box_qp`
-#: turns to the convexified model. On the battery's rest-bounded problems up to N = 100
-#: (3,328 calls on indefinite models) the sets settled with a positive-definite free
-#: block in 398 calls, 370 of them within 10 iterations; 423 ran to the 40-iteration
-#: limit without settling (O(N^3) each: 2.7 ms at N = 100).
-RAW_QP_ITERATIONS = 15
 
 
 @dataclass(frozen=True)
@@ -116,7 +121,9 @@ class ProjectedResult:
         ``"stalled"`` or ``"max_iter"``; ``polished`` (whether a polish ran), and when
         it did ``polish_status``, ``polish_iterations``, ``polish_decrease``,
         ``first_stage_kkt`` (whether the projected gradient agreed at the hand-over) and
-        ``first_stage_score`` (the ranking score there).
+        ``first_stage_score`` (the ranking score there); ``limit_iterations`` (those with
+        the stability limit a constraint of the model) and ``limit_multiplier`` (its
+        multiplier at the last one: > 0 when the last iterate is on the limit).
     """
 
     angles: np.ndarray
@@ -133,7 +140,8 @@ class _Point:
         self.theta, self.k0 = theta, k0
         self.settled = (diag, off, moments)     # (to rebuild it for another objective)
         n = k0.size
-        hess = to_dense(diag, off)
+        self.H = hess = to_dense(diag, off)
+        self._cut = None
         idx = np.arange(n - 1)
         J, g_theta, J_tt = objective_angles(ctx.data, theta, order=2, moments=moments)
         # Z = EI H^{-1} (I - U) and the adjoint lambda = H^{-1} grad_theta J, one solve
@@ -149,6 +157,16 @@ class _Point:
         self.value = J + 0.5 * float(k0 @ smooth @ k0)
         self.grad = self.Z.T @ g_theta + smooth @ k0
         self.hess = self.Z.T @ J_tt @ self.Z + smooth
+
+    def cut(self, ctx):
+        """The linearised stability limit here, ``(nu, c, grad c)``
+        (:func:`rodopt.statics.limit.stability_cut`)."""
+        if self._cut is None:
+            if ctx.metric is None:
+                ctx.metric = LimitMetric(ctx.k_diag, ctx.k_off)
+            self._cut = stability_cut(ctx.metric, self.H, self.Z, ctx.lengths, self.theta,
+                                      ctx.q, self.settled[2], ctx.floor)
+        return self._cut
 
 
 class _Context:
@@ -168,6 +186,7 @@ class _Context:
         f = max(MARGIN_FLOOR, problem.margin) if problem.stability == "enforce" else MARGIN_FLOOR
         self.floor = f / (1.0 + f) * self.EI
         self.fell_back = False       # the last point needed forward statics' Newton
+        self.metric = None           # the pencil's metric, once the limit is a constraint
 
     def settle(self, k0, theta):
         """Stable equilibrium of ``k0`` from ``theta``: ``(theta, diag, off, moments)``
@@ -206,6 +225,35 @@ class _Context:
         _, _, diag, off = terms_angles(lengths, theta, k0, EI, q, moments=m)
         return theta, diag, off, m
 
+    def point_along(self, theta, k0):
+        """The trial point of the node angles ``theta`` (``theta + Z dk0``, near a fold where
+        settling ``k0`` from there fails): its own rest curvatures by the closed form, those
+        that ``k0`` holds on a bound, or that leave the box, brought onto it by Gauss-Newton
+        on the angles (``dk0/dtheta = T H / EI``, ``T`` the upper triangle of ones); then
+        settled and checked as :meth:`point`. None when that fails."""
+        lengths, EI, q, lo, hi = self.lengths, self.EI, self.q, self.lo, self.hi
+        theta = np.array(theta, dtype=float)
+        held = (k0 <= lo) | (k0 >= hi)
+        scale = 1.0 / float(np.sum(lengths))
+        for _ in range(8):
+            k = rest_curvatures_of_angles(lengths, theta, EI, q)
+            out = held | (k < lo) | (k > hi)
+            target = np.clip(np.where(held, k0, k), lo, hi)
+            r = (target - k)[out]
+            if not np.any(np.abs(r) > 1e-13 * np.maximum(np.abs(target[out]), scale)):
+                break
+            m = rotated_moments(theta[:-1], np.diff(theta), 3)
+            _, _, diag, off = terms_angles(lengths, theta, k, EI, q, moments=m)
+            jac = np.cumsum(to_dense(diag, off)[::-1], axis=0)[::-1] / EI
+            rows = jac[out]
+            try:
+                theta[1:] += rows.T @ np.linalg.solve(rows @ rows.T, r)
+            except np.linalg.LinAlgError:
+                return None
+        else:
+            return None
+        return self.point(np.where(out, target, k), theta)
+
     def point(self, k0, theta):
         self.fell_back = False
         out = self.settle(k0, theta)
@@ -228,204 +276,12 @@ def _solve_tridiagonal(diag, off, rhs):
     return np.linalg.solve(to_dense(diag, off), rhs)
 
 
-def _convexified(H):
-    """``H`` itself when its eigenvalues are at least :data:`EIG_FLOOR` of the
-    largest, else ``V max(|Lambda|, floor) V^T``: a positive-definite model that
-    keeps the scale of every direction (steps along weakly curved ones are not
-    shrunk as by a uniform shift), its condition number at most ``1/EIG_FLOOR``
-    (the rest-curvature modes the shape hardly sees stay put)."""
-    top = float(np.max(np.abs(np.diag(H)), initial=0.0)) or 1.0
-    try:
-        np.linalg.cholesky(H - EIG_FLOOR * top * np.eye(H.shape[0]))
-        return H
-    except np.linalg.LinAlgError:
-        pass
-    lam, V = np.linalg.eigh(0.5 * (H + H.T))
-    top = float(np.max(np.abs(lam), initial=0.0)) or 1.0
-    lam = np.maximum(np.abs(lam), EIG_FLOOR * top)
-    return (V * lam) @ V.T
-
-
-def box_qp(H, g, lo, hi, *, max_iter=40):
-    """Minimiser of ``g.d + d.H.d/2`` over ``lo <= d <= hi`` (``lo <= 0 <= hi``).
-
-    Primal-dual active sets (Hintermueller, Ito and Kunisch, *SIAM J. Optim.* 13,
-    2002): from the multiplier estimate ``nu = -(H d + g)`` the entries with
-    ``d + nu / h_ii`` beyond a bound are fixed on it, the others solve the
-    reduced system; stops when the sets repeat. First on ``H`` itself (accepted
-    when the free block is positive definite; at most :data:`RAW_QP_ITERATIONS`
-    iterations whatever ``max_iter``); else on the positive-definite
-    :func:`_convexified` ``H``, and when the sets do not settle within
-    ``max_iter`` (they can cycle), a primal active-set method finishes
-    (:func:`_primal_active_set`, which cannot cycle), from the last face or the
-    vertex the gradient points to, whichever is lower, and should it not end,
-    gradient projection with subspace Newton steps (:func:`_gradient_projection_qp`).
-
-    Returns
-    -------
-    d : ndarray
-    model : float
-        ``g.d + d.H.d/2`` (<= 0).
-    converged : bool
-        Whether the active sets settled (else the fallback's answer).
-    """
-    # Newton's model itself first: when the active sets settle with a positive-definite
-    # free block, that is a local minimiser of the model and the outer iteration keeps
-    # its quadratic convergence (an indefinite H often curves only along held entries)
-    d, free, converged = _active_sets(H, g, lo, hi, min(max_iter, RAW_QP_ITERATIONS))
-    if converged:
-        try:
-            np.linalg.cholesky(H[np.ix_(free, free)])
-        except np.linalg.LinAlgError:
-            converged = False
-    if not converged:
-        H = _convexified(H)
-        d, free, converged = _active_sets(H, g, lo, hi, max_iter)
-        if not converged:
-            # from the better of the last face and the vertex the gradient points to
-            # (optima with most entries held are reached from there in a few releases)
-            vertex = np.where(g > 0, lo, hi)
-            held = np.isfinite(vertex)
-            vertex = np.where(held, vertex, 0.0)
-            if _model(H, g, vertex) < _model(H, g, d):
-                d, free = vertex, ~held
-            d, converged = _primal_active_set(H, g, lo, hi, d, free, 4 * g.size + 10)
-        if not converged:
-            d = _gradient_projection_qp(H, g, lo, hi, d)
-    model = float(g @ d + 0.5 * d @ H @ d)
-    if not model < 0.0:
-        d, model = np.zeros_like(g), 0.0
-    return d, model, converged
-
-
-def _model(H, g, d):
-    return float(g @ d + 0.5 * d @ (H @ d))
-
-
-def _active_sets(H, g, lo, hi, max_iter):
-    """Primal-dual active-set iterations: ``(d, free, settled)``."""
-    scale = np.maximum(np.abs(np.diag(H)), 1e-300)
-    d = np.clip(-g / scale, lo, hi)
-    up = lw = None
-    free = np.ones(g.size, dtype=bool)
-    seen = set()
-    for _ in range(max_iter):
-        nu = -(H @ d + g)
-        trial = d + nu / scale
-        new_up, new_lw = trial > hi, trial < lo
-        if up is not None and np.array_equal(new_up, up) and np.array_equal(new_lw, lw):
-            return d, free, True
-        # the next sets depend on these alone: sets seen before (not the last) are a cycle
-        key = new_up.tobytes() + new_lw.tobytes()
-        if key in seen:
-            return np.clip(d, lo, hi), free, False
-        seen.add(key)
-        up, lw = new_up, new_lw
-        free = ~(up | lw)
-        d = np.where(up, hi, np.where(lw, lo, 0.0))
-        if free.any():
-            rhs = -g[free] - H[np.ix_(free, ~free)] @ d[~free]
-            try:
-                d[free] = np.linalg.solve(H[np.ix_(free, free)], rhs)
-            except np.linalg.LinAlgError:
-                return np.clip(d, lo, hi), free, False
-    return np.clip(d, lo, hi), free, False
-
-
-def _primal_active_set(H, g, lo, hi, d, free, max_iter):
-    """Primal active-set method for ``H`` positive definite (Nocedal and Wright,
-    *Numerical Optimization*, algorithm 16.3, on bounds), from the primal-dual
-    iterate ``d`` whose entries off ``free`` are on a bound: the minimiser on the
-    current face, or the step to the first bound it crosses (which joins the
-    face); at a face's minimiser the held entry whose multiplier has the wrong sign
-    most is released. The model decreases at every step that moves, so no face
-    repeats: it ends (zero-length steps at degenerate vertices aside, which
-    ``max_iter`` bounds), where primal-dual active sets can cycle (indefinite or
-    far from an M-matrix). Returns ``(d, settled)``."""
-    at_hi = ~free & (d >= hi)
-    at_lo = ~free & ~at_hi & (d <= lo)
-    d = np.where(at_hi, hi, np.where(at_lo, lo, np.clip(d, lo, hi)))
-    scale = float(np.max(np.abs(g), initial=0.0)) + float(np.max(np.abs(np.diag(H)), initial=0.0))
-    at_minimum = False
-    for _ in range(max_iter):
-        grad = g + H @ d
-        if at_minimum:
-            # at a lower bound the minimum needs grad >= 0, at an upper one grad <= 0
-            wrong = np.where(at_lo, -grad, np.where(at_hi, grad, 0.0))
-            j = int(np.argmax(wrong))
-            if not wrong[j] > 1e-13 * scale * (1.0 + float(np.max(np.abs(d), initial=0.0))):
-                return d, True
-            at_lo[j] = at_hi[j] = False
-            at_minimum = False
-            continue
-        free = ~(at_hi | at_lo)
-        step = np.zeros_like(g)
-        if free.any():
-            try:
-                step[free] = np.linalg.solve(H[np.ix_(free, free)], -grad[free])
-            except np.linalg.LinAlgError:
-                return d, False
-        with np.errstate(divide="ignore", invalid="ignore"):
-            room = np.where(step > 0, (hi - d) / step, np.where(step < 0, (lo - d) / step, np.inf))
-        room = np.where(free, np.maximum(room, 0.0), np.inf)
-        j = int(np.argmin(room))
-        if room[j] >= 1.0:
-            d = d + step
-            at_minimum = True
-            continue
-        d = d + room[j] * step
-        if step[j] > 0:
-            at_hi[j], d[j] = True, hi[j]
-        else:
-            at_lo[j], d[j] = True, lo[j]
-    return d, False
-
-
-def _gradient_projection_qp(H, g, lo, hi, d, max_iter=50):
-    """The fallback of :func:`box_qp` (``H`` positive definite), after More and
-    Toraldo (*SIAM J. Optim.* 1, 1991): a projected-gradient (Cauchy) step that
-    always lowers the model, then Newton on the entries off their bounds with a
-    projected search; monotone, stops when the projected gradient vanishes
-    (``1e-10`` of ``|g|``)."""
-    value = _model(H, g, d)
-    if value > 0.0:
-        d, value = np.zeros_like(g), 0.0
-    tol = 1e-10 * float(np.max(np.abs(g), initial=0.0))
-    for _ in range(max_iter):
-        grad = g + H @ d
-        if not float(np.max(np.abs(d - np.clip(d - grad, lo, hi)), initial=0.0)) > tol:
-            break
-        curv = float(grad @ (H @ grad))
-        t = float(grad @ grad) / curv if curv > 0 else 1.0
-        for _ in range(60):
-            trial = np.clip(d - t * grad, lo, hi)
-            t_value = _model(H, g, trial)
-            if t_value <= value + 1e-4 * float(grad @ (trial - d)):
-                break
-            t *= 0.5
-        else:
-            break
-        d, value = trial, t_value
-        free = (d > lo) & (d < hi)
-        if free.any():
-            grad = g + H @ d
-            step = np.linalg.solve(H[np.ix_(free, free)], -grad[free])
-            alpha = 1.0
-            while alpha > 1e-12:
-                trial = d.copy()
-                trial[free] = np.clip(d[free] + alpha * step, lo[free], hi[free])
-                t_value = _model(H, g, trial)
-                if t_value <= value:
-                    d, value = trial, t_value
-                    break
-                alpha *= 0.5
-    return d
-
-
-def _cauchy_agrees(cur, lo, hi, rtol):
+def _cauchy_agrees(cur, lo, hi, rtol, shift=0.0):
     """Whether the projected-gradient (Cauchy) decrease at ``cur`` is below ``1e3 rtol`` of
-    ``F`` too: a box QP that failed (zero step) is not taken for a KKT point."""
-    x, g = cur.k0, cur.grad
+    ``F`` too: a box QP that failed (zero step) is not taken for a KKT point. At the
+    stability limit ``shift`` is the cut's term ``eta grad c`` (the gradient of the
+    Lagrangian is projected)."""
+    x, g = cur.k0, cur.grad - shift
     pg = x - np.clip(x - g, lo, hi)
     ref = float(np.max(np.abs(np.diag(cur.hess)), initial=0.0))
     curv = max(float(pg @ cur.hess @ pg), 1e-8 * ref * float(pg @ pg), 1e-300)
@@ -481,24 +337,34 @@ def solve_projected(problem, rest_curvatures, angles, *, max_iter=60, polish_wei
         return None
     status, decrease, converged, it, limit = "max_iter", np.inf, False, 0, max_iter
     cap, fenced = STEP_CAP, 0
+    # at_limit: the stability limit is a constraint of the model (once trials left the
+    # stable branch; :mod:`rodopt.statics.limit`), eta its multiplier
+    at_limit, eta, shift, limit_iterations = False, 0.0, 0.0, 0
     while it < limit:
         it += 1
         x, g = cur.k0, cur.grad
-        d, model, _ = box_qp(cur.hess, g, lo - x, hi - x)
+        if at_limit:
+            _, c, a = cur.cut(ctx)
+            d, model, eta, _ = box_qp_cut(cur.hess, g, lo - x, hi - x, a, -c)
+            shift = eta * a
+            limit_iterations += 1
+        else:
+            d, model, _ = box_qp(cur.hess, g, lo - x, hi - x)
         decrease = -model / max(cur.value, 1e-300)
         if polish is not None and not decrease > SWITCH_RTOL:
             # the polish: the same point, the objective at the polish weight, a fresh budget
             # (also where the projected gradient disagrees with the QP: the polish's own
             # convergence test, which includes that check, decides what the run reached)
             first_stage = {"iterations": it, "decrease": decrease,
-                           "kkt": _cauchy_agrees(cur, lo, hi, SWITCH_RTOL),
+                           "kkt": _cauchy_agrees(cur, lo, hi, SWITCH_RTOL, shift),
                            "score": objective_and_score(ctx.data, cur.theta, cur.k0)[1]}
             ctx.data, polish, rtol = polish, None, max(rtol, POLISH_RTOL)
             cur = _Point(ctx, cur.theta, cur.k0, *cur.settled)
             cap, fenced, limit = STEP_CAP, 0, it + max_iter
             continue
         if not decrease > rtol:
-            status = "converged" if _cauchy_agrees(cur, lo, hi, rtol) else "stalled"
+            status = ("converged" if _cauchy_agrees(cur, lo, hi, rtol, shift) else
+                      "stability limit" if at_limit else "stalled")
             converged = status == "converged"
             break
         slope = float(g @ d)
@@ -514,7 +380,7 @@ def solve_projected(problem, rest_curvatures, angles, *, max_iter=60, polish_wei
             xt = np.clip(x + alpha * d, lo, hi)
             pred = cur.theta.copy()
             pred[1:] += alpha * dtheta
-            trial = ctx.point(xt, pred)
+            trial = ctx.point_along(pred, xt) if at_limit else ctx.point(xt, pred)
             if trial is not None and trial.value <= cur.value + 1e-4 * alpha * slope + allowance:
                 nxt = trial
                 break
@@ -522,26 +388,37 @@ def solve_projected(problem, rest_curvatures, angles, *, max_iter=60, polish_wei
             left = left or trial is None or ctx.fell_back
             alpha *= 0.5
         if nxt is None:
+            if left and not at_limit:
+                # the trials left the stable branch: this iteration again, the stability
+                # limit a constraint of the model from now on
+                at_limit, it = True, it - 1
+                continue
             # no descent within HALVINGS: the objective's rounding floor, the stability
             # limit (the trials left the stable branch), or stalled
             status = ("converged" if decrease < 1e-8 else
-                      "stability limit" if left else "stalled")
+                      "stability limit" if left or at_limit else "stalled")
             converged = status == "converged"
             break
-        gained = (cur.value - nxt.value) / max(cur.value, 1e-300)
         cur = nxt
         cap = 4.0 * cap if alpha == first else max(alpha * reach, STEP_CAP / 8.0)
         fenced = fenced + 1 if left else 0
-        if left and (decrease <= LIMIT_RTOL or gained <= LIMIT_RTOL or fenced >= LEFT_PATIENCE):
-            # the longer trials left the stable branch (a fold: the optimum sits on the
-            # stability limit, approached by halving steps, each gaining about what
-            # remains); what remains is below LIMIT_RTOL of F, or LEFT_PATIENCE iterations
-            # in a row were fenced by it (the crawl along the fold is the NLP's work)
+        if left and not at_limit:
+            # the longer trials left the stable branch (a fold: the optimum may sit on the
+            # stability limit): from now on the limit is a constraint of the model
+            at_limit, fenced = True, 0
+        elif left and fenced >= LEFT_PATIENCE:
+            # LEFT_PATIENCE iterations in a row fenced by the limit despite the cut (its
+            # linearisation fails: the crawl along the fold is the NLP's work)
             status = "stability limit"
             break
+    if status == "converged" and at_limit and eta > 0.0:
+        # on the limit, its cut holding: near the fold the model in k0 is ill-conditioned
+        # (Z grows like 1/nu), so a small predicted decrease is no proof of a minimum there
+        status, converged = "stability limit", False
     stats = {"iterations": it, "settle_iterations": ctx.settle_iterations,
              "decrease": decrease, "active": int(np.sum((cur.k0 <= lo) | (cur.k0 >= hi))),
-             "status": status, "polished": first_stage is not None}
+             "status": status, "polished": first_stage is not None,
+             "limit_iterations": limit_iterations, "limit_multiplier": float(eta)}
     if first_stage is not None:
         # converged: the polish converged (its projected gradient agreeing) or stopped at
         # the stability limit; one that stalled or ran out of iterations is not
