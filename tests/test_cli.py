@@ -10,32 +10,12 @@ from pathlib import Path
 import pytest
 
 from rodopt.cli import main
-
-
-SCENE = """
-name = "{name}"
-description = "a small test rod"
-[sketch]
-points = [[0, 0], [0.1, 0.02], [0.2, 0.03], [0.3, 0.02], [0.4, -0.01]]
-[fit]
-segments = 4
-[material]
-EI = 0.5
-rhoS = 0.2
-{extra}
-"""
+from scene_files import run, scene_text, write_scene
 
 
 def scene(tmp_path, name="rod", extra="", text=None, file=None):
-    path = tmp_path / (file or f"{name}.toml")
-    path.write_text(text if text is not None else SCENE.format(name=name, extra=extra))
-    return path
-
-
-def run(argv, capsys):
-    code = main([str(a) for a in argv])
-    out, err = capsys.readouterr()
-    return code, out, err
+    return write_scene(tmp_path, file=file or f"{name}.toml", text=text, name=name, extra=extra,
+                       description="a small test rod")
 
 
 def run_subprocess(*args, cwd=None):
@@ -284,7 +264,7 @@ def test_unbounded_scene_builds_no_nlp(tmp_path, capsys):
 
 
 def test_given_tangents_are_used(tmp_path, capsys):
-    text = SCENE.format(name="tan", extra="").replace(
+    text = scene_text(name="tan", description="a small test rod").replace(
         "[fit]", "tangents = [[1, 0.3], [1, 0.15], [1, 0], [1, -0.2], [1, -0.4]]\n[fit]")
     out = tmp_path / "out"
     assert run(["solve", scene(tmp_path, text=text, file="tan.toml"), "--out", out,

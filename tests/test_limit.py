@@ -120,7 +120,8 @@ def test_iterates_reach_the_stability_limit():
     a constraint and the iterates reach it: the answer's least pencil eigenvalue is the
     target ``nu_f (1 + LIMIT_SLACK)`` (numpy's eigenvalues; before the cut and the trials
     along the angles the iterates stopped at 1.1e5 nu_f, the objective 14 % higher), it is
-    verified independently and lower in the objective than the start. auto continues from there with the NLPs and ends at least as close."""
+    verified independently and lower in the objective than the start. auto continues from
+    there with the NLPs and ends at least as close."""
     p, problem = battery_problem(98)
     k0, theta = start_of(problem)
     res = projected.solve_projected(problem, k0, theta)

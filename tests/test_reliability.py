@@ -13,34 +13,7 @@ import pytest
 
 import rodopt
 from rodopt.cli import main
-
-SCENE = """
-{name_line}
-[sketch]
-{sketch}
-[fit]
-segments = 4
-[material]
-EI = 0.5
-rhoS = 0.2
-{extra}
-"""
-POINTS = "points = [[0, 0], [0.1, 0.02], [0.2, 0.03], [0.3, 0.02], [0.4, -0.01]]"
-
-
-def write_scene(folder, file="rod.toml", name="rod", sketch=POINTS, extra=""):
-    path = Path(folder) / file
-    name_line = f'name = "{name}"' if name else ""
-    path.write_text(SCENE.format(name_line=name_line, sketch=sketch, extra=extra),
-                    encoding="utf-8")
-    return path
-
-
-def run(argv, capsys):
-    code = main([str(a) for a in argv])
-    out, err = capsys.readouterr()
-    return code, out, err
-
+from scene_files import run, write_scene
 
 def temporary_folders(folder):
     return [p.name for p in Path(folder).iterdir() if p.suffix in (".tmp", ".old")]

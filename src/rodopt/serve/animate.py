@@ -25,7 +25,7 @@ from ..dynamics.simulate import default_step
 from .solve import SOURCE, RequestError, TooLarge, check_body, solve_run
 
 __all__ = ["MAX_DURATION", "MAX_FPS", "MAX_ANIMATE_ARCS", "MAX_STEPS", "PULL", "KEYS",
-           "AnimateSpec", "parse_animate", "check_simulate_body", "simulate_body"]
+           "AnimateRequest", "parse_animate", "check_simulate_body", "simulate_body"]
 
 #: Longest simulated time per request (s).
 MAX_DURATION = 10.0
@@ -42,8 +42,10 @@ KEYS = ("duration", "fps", "pull", "until", "damping")
 
 
 @dataclasses.dataclass(frozen=True)
-class AnimateSpec:
-    """The ``animate`` table of a request; ``pull`` None is the default pull."""
+class AnimateRequest:
+    """The ``animate`` table of a ``/api/simulate`` request; ``pull`` None is the default
+    pull. (A scene file's ``[animate]`` table, which films any perturbation, is
+    :class:`rodopt.io.scene.AnimateSpec`.)"""
 
     duration: float = 3.0
     fps: int = 30
@@ -64,7 +66,7 @@ def _over(table, key, limit, unit):
 
 
 def parse_animate(data):
-    """The :class:`AnimateSpec` of a request body's ``animate`` table.
+    """The :class:`AnimateRequest` of a request body's ``animate`` table.
 
     Raises
     ------
@@ -84,7 +86,7 @@ def parse_animate(data):
                                f"(expected one of {', '.join(KEYS)})")
     _over(raw, "duration", MAX_DURATION, " s")
     _over(raw, "fps", MAX_FPS, "")
-    spec = AnimateSpec()
+    spec = AnimateRequest()
     values = {}
     for key, check in (("duration", {"positive": True}), ("until", {"nonnegative": True}),
                        ("damping", {"nonnegative": True})):

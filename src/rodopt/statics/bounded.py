@@ -18,14 +18,17 @@ passes the project's own verification:
    and verified, it is the answer and no NLP runs (nor, unless the rod is soft,
    ``EI < SOFT_STIFFNESS q L^3``, the baseline from the rest shape; when another
    candidate is closer than the polished answer, or its start than the optimum before
-   the polish, the closest unpolished candidate is polished too); else
-   the baseline from the rest shape follows, and projected Newton again from it when
-   it is the better start;
+   the polish, the closest unpolished candidate is polished too); else (also when
+   the iterates stopped on the stability limit, which is then a constraint of their
+   model: :mod:`rodopt.statics.limit`) the baseline from the rest shape follows, and
+   projected Newton again from it when it is the better start;
 3. **nlp**: ``nlp-angles`` from the baseline settled from the sketch (exactly
    the start of ``method="nlp-angles"``), stability constrained when asked
    (``stability="enforce"``), at most :func:`auto_max_iter` iterations; its last
    iterate is kept even when IPOPT stops without converging (``strict=False``):
-   a stalled solve that verifies is an answer;
+   a stalled solve that verifies is an answer; when projected Newton stopped on the
+   stability limit and N <= :data:`CURVATURE_START_MAX_N`, ``nlp-curvature`` from the
+   same start too (another path, often another of the many optima there);
 4. **settled nlp**: when the NLP's answer is not itself verified (a stalled
    iterate, an unstable equilibrium, rest curvatures off the bounds after the
    polish), its rest curvatures clipped to the bounds and settled from its shape:
