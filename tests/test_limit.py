@@ -86,24 +86,44 @@ def brute_force_qp(H, g, lo, hi, a, b):
     return best, best_d
 
 
-@pytest.mark.parametrize("seed", range(6))
-def test_box_qp_with_a_cut_is_the_enumerated_minimum(seed):
+@pytest.mark.parametrize("kind", ["positive", "zero", "negative", "indefinite"])
+@pytest.mark.parametrize("seed", range(5))
+def test_box_qp_with_a_cut_is_the_enumerated_minimum(seed, kind, monkeypatch):
+    """Random QPs (n = 5) whose box step violates the cut ``a.d >= b``: ``b > 0``; ``b = 0``
+    and ``b < 0`` (the cuts projected Newton makes, ``d = 0`` feasible); an indefinite
+    ``H`` (the cut is then solved on the convexified model, the reference too). The
+    answer is the enumerated minimum, found in a bounded number of box QPs."""
     rng = np.random.default_rng(seed)
     n = 5
     R = rng.normal(size=(n, n))
     H = R @ R.T + 0.1 * np.eye(n)
+    if kind == "indefinite":
+        H -= 1.5 * np.eye(n) * np.linalg.eigvalsh(H)[1]
     g = rng.normal(size=n) * 3
     lo, hi = -rng.uniform(0.2, 1.0, n), rng.uniform(0.2, 1.0, n)
-    a = rng.normal(size=n)
     d_box, _, _ = boxqp.box_qp(H, g, lo, hi)
-    top = float(np.sum(np.where(a > 0, a * hi, a * lo)))       # max of a.d over the box
-    b = 0.5 * (a @ d_box + top)                                # the cut is active
+    if kind == "positive":
+        a = rng.normal(size=n)
+        top = float(np.sum(np.where(a > 0, a * hi, a * lo)))    # max of a.d over the box
+        b = 0.5 * (a @ d_box + top)
+    else:
+        a = -(d_box + 0.1 * rng.normal(size=n))                  # a.d_box < 0
+        b = 0.0 if kind == "zero" else 0.5 * float(a @ d_box)
+    assert a @ d_box < b
+    calls = []
+    real = boxqp.box_qp
+    monkeypatch.setattr(boxqp, "box_qp", lambda *args, **kw: calls.append(1) or real(*args, **kw))
     d, model, eta, met = boxqp.box_qp_cut(H, g, lo, hi, a, b)
-    ref, d_ref = brute_force_qp(H, g, lo, hi, a, b)
-    assert met and eta > 0
-    assert np.all(d >= lo) and np.all(d <= hi) and a @ d >= b - 1e-6 * abs(b)
-    assert model == pytest.approx(ref, rel=1e-5, abs=1e-9)
+    monkeypatch.undo()
+    M = boxqp._convexified(H)
+    ref, d_ref = brute_force_qp(M, g, lo, hi, a, b)
+    assert met and eta > 0 and len(calls) <= 20
+    assert np.all(d >= lo) and np.all(d <= hi)
+    assert a @ d >= b - 1e-6 * (abs(b) + np.abs(a) @ np.abs(d))
+    value = g @ d + 0.5 * d @ M @ d
+    assert value == pytest.approx(ref, rel=1e-5, abs=1e-9)
     np.testing.assert_allclose(d, d_ref, atol=1e-4)
+    assert model == pytest.approx(g @ d + 0.5 * d @ H @ d, rel=1e-12, abs=1e-15)
 
 
 def test_box_qp_cut_inactive_returns_the_box_step():
@@ -137,6 +157,6 @@ def test_iterates_reach_the_stability_limit():
     data = problem.data(EI)
     assert res.objective < objective(data, theta, k0)
     auto = rodopt.inverse_statics(p.spline, p.material, **p.kwargs)
-    assert "on the stability limit" in auto.stats["strategy"]
+    assert "(stability cut, nu = 1.01 nu_f)" in auto.stats["strategy"]
     assert "nlp:" in auto.stats["strategy"] and "nlp-stable" in auto.stats["strategy"]
     assert auto.stats["shape_rms"] <= battery_run.shape_rms(p, eq) * (1 + 1e-12)

@@ -26,9 +26,10 @@ passes the project's own verification:
    the start of ``method="nlp-angles"``), stability constrained when asked
    (``stability="enforce"``), at most :func:`auto_max_iter` iterations; its last
    iterate is kept even when IPOPT stops without converging (``strict=False``):
-   a stalled solve that verifies is an answer; when projected Newton stopped on the
-   stability limit and N <= :data:`CURVATURE_START_MAX_N`, ``nlp-curvature`` from the
-   same start too (another path, often another of the many optima there);
+   a stalled solve that verifies is an answer; with rest bounds only and N <=
+   :data:`CURVATURE_START_MAX_N`, ``nlp-curvature`` from the same start too (another
+   path, often to another optimum: where projected Newton did not end the solve, most
+   stopped on the stability limit, whose optima are many);
 4. **settled nlp**: when the NLP's answer is not itself verified (a stalled
    iterate, an unstable equilibrium, rest curvatures off the bounds after the
    polish), its rest curvatures clipped to the bounds and settled from its shape:
@@ -109,12 +110,13 @@ PROJECTED_TANGENT_WEIGHT = 1e-3
 #: ``EI / (q L^3) <= 3.6e-4`` (24 problems; at 1.4e-5 it was 37 % closer than the
 #: converged answer from the sketch's baseline).
 SOFT_STIFFNESS = 1e-2
-#: Largest N at which ``nlp-curvature`` runs as a further start when projected Newton
-#: stopped on the stability limit. On the battery it cut the problems more than 1 %
-#: farther from the sketch than the best of the three NLP formulations by name from 17 to
-#: 12 of 450 (with the limit as a constraint of projected Newton), for 3.6 % more battery
-#: time; at the limit it costs 0.29 s (median) at N <= 30, but 1.7 s at 31 to 60 and 4 s
-#: at 61 to 100.
+#: Largest N at which ``nlp-curvature`` runs as a further NLP start (rest bounds only:
+#: the problems projected Newton did not answer). On the battery, with the limit a
+#: constraint of projected Newton, the problems more than 1 % farther from the sketch than
+#: the best of the three NLP formulations by name went from 18 to 12 of 450, for 3.6 % more
+#: battery time (only at the stability limit: 13; alone, without the cut, 12 for 2.9 %);
+#: on the battery's limit problems it costs 0.29 s (median) at N <= 30, but 1.7 s at 31 to
+#: 60 and 4 s at 61 to 100.
 CURVATURE_START_MAX_N = 30
 #: Two verified candidates are the same answer when their nodes agree to this (in L).
 DISTINCT_RTOL = 1e-6
@@ -385,9 +387,10 @@ def solve_bounded(problem, start, tic):
     # too: it was the closer one on 9 others)
     cand, nlp_stats, why = _run_nlp(problem, flags, start, col, "nlp")
     log.append(f"nlp: {'verified' if cand is not None and cand.verified else why}")
-    if limit is not None and problem.n <= CURVATURE_START_MAX_N:
-        # at the stability limit the optima are many: nlp-curvature from the same start
-        # takes another path (in curvature coordinates) and often ends in another one
+    if projectable and problem.n <= CURVATURE_START_MAX_N:
+        # (most of these stopped on the stability limit, whose optima are many:
+        # nlp-curvature from the same start takes another path, in curvature coordinates,
+        # and often ends in another one)
         other, _, why_c = _run_nlp(problem, flags, start, col, "nlp-curvature",
                                    method=Method.NLP_CURVATURE.value)
         log.append("nlp-curvature: "
@@ -460,7 +463,8 @@ def _projected(problem, col, seed, log, source="projected", weight=None, polish=
         source = "polished"
     cand = col.add(source, res.angles, res.rest_curvatures,
                    dict(res.stats, solver="projected-newton", build_time=0.0))
-    where = " on the stability limit" if res.stats["limit_multiplier"] else ""
+    ratio = res.stats["limit_ratio"]      # (least pencil eigenvalue / least margin)
+    where = "" if ratio is None else f" (stability cut, nu = {ratio:.3g} nu_f)"
     log.append(f"{source}: {res.stats['status']}{where}, "
                f"{'verified' if cand.verified else cand.reason}")
     return res.stats["status"], cand

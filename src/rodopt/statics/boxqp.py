@@ -239,21 +239,39 @@ def box_qp_cut(H, g, lo, hi, a, b):
     eta : float
         The cut's multiplier (0 when the box QP's step meets it).
     met : bool
-        Whether ``a.d >= b - CUT_RTOL |b|`` (False when the box does not allow it).
+        Whether ``a.d >= b`` to ``CUT_RTOL`` of the terms' scale (False, and ``d = 0``,
+        when no point of the box meets the cut).
     """
     d, model, _ = box_qp(H, g, lo, hi)
-    if a @ d >= b:
+
+    def tolerance(step):
+        # rounding of a.d at this step's scale: |f| below it counts as on the cut
+        return CUT_RTOL * (abs(b) + float(np.abs(a) @ np.abs(step)))
+
+    if a @ d >= b - tolerance(d):
         return d, model, 0.0, True
+    # the most a.d can be over the box (O(N)): a cut beyond it cannot be met
+    with np.errstate(invalid="ignore"):
+        reach = np.where(a > 0, a * hi, np.where(a < 0, a * lo, 0.0))
+    top = float(np.sum(reach))
+    if not top >= b - CUT_RTOL * (abs(b) + float(np.sum(np.abs(reach)))):
+        return np.zeros_like(g), 0.0, 0.0, False
     M = _convexified(H)
 
     def at(eta):
         step = box_qp(M, g - eta * a, lo, hi)[0]
         return float(a @ step) - b, step
 
-    f0, d0 = at(0.0)
-    if f0 >= 0.0:
-        return d0, _model(H, g, d0), 0.0, True
-    tol = CUT_RTOL * max(abs(b), float(np.abs(a) @ np.abs(d0)))
+    def answer(step, eta):
+        model = _model(H, g, step)
+        if not model < 0.0 and b <= 0.0:
+            return np.zeros_like(g), 0.0, eta, True     # (d = 0 is feasible and no worse)
+        return step, model, eta, True
+
+    # (the first QP again only when the model had to be convexified)
+    f0, d0 = (float(a @ d) - b, d) if M is H else at(0.0)
+    if f0 >= -tolerance(d0):
+        return answer(d0, 0.0)
     # a first multiplier from the unconstrained model, then growth to a bracket
     scale = float(a @ np.linalg.solve(M, a))
     eta_hi = -f0 / scale if scale > 0 else 1.0
@@ -268,15 +286,18 @@ def box_qp_cut(H, g, lo, hi, a, b):
     else:
         return d_hi, _model(H, g, d_hi), eta_hi, False
     # regula falsi (Illinois) on the piecewise-linear, non-decreasing a.d(eta) - b;
-    # w_lo, w_hi are the (Illinois-halved) values the secant uses
+    # w_lo, w_hi are the (Illinois-halved) values the secant uses; a trial within the
+    # tolerance of the cut on either side ends it
     w_lo, w_hi, side = f_lo, f_hi, 0
     for _ in range(CUT_ITERATIONS):
-        if f_hi <= tol:
+        if f_hi <= tolerance(d_hi):
             break
         eta = eta_hi - w_hi * (eta_hi - eta_lo) / (w_hi - w_lo)
         if not eta_lo < eta < eta_hi:
             eta = 0.5 * (eta_lo + eta_hi)
         f, step = at(eta)
+        if abs(f) <= tolerance(step):
+            return answer(step, eta)
         if f >= 0.0:
             eta_hi, f_hi, w_hi, d_hi = eta, f, f, step
             w_lo = 0.5 * w_lo if side == 1 else w_lo
@@ -285,4 +306,4 @@ def box_qp_cut(H, g, lo, hi, a, b):
             eta_lo, f_lo, w_lo = eta, f, f
             w_hi = 0.5 * w_hi if side == -1 else w_hi
             side = -1
-    return d_hi, _model(H, g, d_hi), eta_hi, True
+    return answer(d_hi, eta_hi)

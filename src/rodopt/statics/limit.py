@@ -10,19 +10,25 @@ and ``nu_f`` the least the iterates accept (``H - nu_f K`` positive definite):
 
 .. math:: c(k_0) = \nu^2 - \nu_t^2 \ge 0, \qquad \nu_t = \nu_f (1 + \delta).
 
-``nu`` itself behaves like the square root of the distance to the fold (where
-``H`` turns singular, ``Z = dtheta/dk0`` blows up like ``1/nu``), ``nu^2`` like
-the distance: its linearisation holds up to the fold. Its gradient:
-``dnu/dk0 = Z^T t`` with ``t_m = v^T (dH/dtheta_m) v``; by the symmetry of
-``E_p'''`` that is ``t = W(v) v``, ``W(v)`` the derivative of ``H`` along ``v``
-(:func:`rodopt.energy.hessian_derivative_angles`), so ``grad c = 2 nu Z^T t``
-costs O(N) once ``Z`` is at hand (the eigenpair O(N^3), dense, N <= 100).
+Its gradient: ``dnu/dk0 = Z^T t`` with ``t_m = v^T (dH/dtheta_m) v``; by the
+symmetry of the third derivatives of ``E_p`` that is ``t = W(v) v``, ``W(v)`` the
+derivative of ``H`` along ``v`` (:func:`rodopt.energy.hessian_derivative_angles`),
+so ``grad c = 2 nu Z^T t``: O(N) once ``Z`` is at hand (the eigenpair O(N^3),
+dense, N <= 100). Why ``nu^2``: next to the fold ``nu`` behaves like the square
+root of the distance to it (``H`` turns singular, ``Z`` grows like ``1/nu``), and
+the box QP's step, whose model extrapolates the objective's fall towards the fold,
+often predicts ``nu`` to reach the target; linearising ``nu`` itself, those steps
+jump across the fold (on a soft curl of the battery the iterates then stopped at
+1.6e4 ``nu_f``, fenced by failed trials, instead of reaching 1.01 ``nu_f``).
+Farther from the fold ``nu`` falls linearly with the step, and the ``nu^2`` cut
+only halves it per iteration (a review measured 16.5 iterations on the limit,
+median, against 9 with ``nu``): a few more iterations, not a stop short of it.
 
 Newton's model then has one cut besides the box, ``grad c . d >= -c``: its
 minimiser comes from the box QP of the shifted gradient ``g - eta grad c`` with
 the multiplier ``eta >= 0`` found by a safeguarded secant search
-(:func:`rodopt.statics.boxqp.box_qp_cut`; ``a . d(eta)`` does not decrease with ``eta`` for a
-positive-definite model).
+(:func:`rodopt.statics.boxqp.box_qp_cut`; ``a . d(eta)`` does not decrease with
+``eta`` for a positive-definite model).
 """
 
 import numpy as np
@@ -74,7 +80,8 @@ def stability_cut(metric, H, Z, lengths, theta, q, moments, floor):
     -------
     nu : float
     c : float
-        ``nu^2 - min(nu, nu_t)^2`` (N^2 m^4, >= 0).
+        ``nu^2 - min(nu, nu_t)^2`` (N^2 m^4, >= 0: below the target already, the cut
+        only keeps ``nu`` from falling further).
     grad : ndarray, shape (N,)
         ``dc/dk0`` (N^2 m^5).
     """
@@ -83,7 +90,5 @@ def stability_cut(metric, H, Z, lengths, theta, q, moments, floor):
     t = w_d * v
     t[:-1] += w_o * v[1:]
     t[1:] += w_o * v[:-1]
-    target = floor * (1.0 + LIMIT_SLACK)
-    # (below the target already: the cut only keeps nu from falling further)
-    target = min(target, nu)
+    target = min(floor * (1.0 + LIMIT_SLACK), nu)
     return nu, nu * nu - target * target, 2.0 * nu * (Z.T @ t)

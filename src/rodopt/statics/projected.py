@@ -21,10 +21,11 @@ branch, the limit is a constraint of the model (the cut of
 :mod:`rodopt.statics.limit`, ``nu^2 >= nu_t^2`` linearised), and trial points are
 taken along the angles, ``theta + Z dk0`` with their own closed-form ``k0``
 (:meth:`_Context.point_along`), which exist up to the fold where settling ``k0``
-from a prediction does not. The iterates then reach the limit (``nu`` within
-:data:`rodopt.statics.limit.LIMIT_SLACK` of the least margin; before the cut they
-stopped up to 1e5 times above it) and stop there (status ``"stability limit"``,
-``stats["limit_multiplier"] > 0``): near the fold the model in ``k0`` is
+from a prediction does not. The iterates then approach the limit much closer
+(before the cut they stopped up to 1e5 times above it; now 46 of 114 such runs on the
+battery end within 5 % of the least margin ``nu_f``, the cut aiming at 1 % above it;
+``stats["limit_ratio"]`` says how near) and stop there (status ``"stability limit"``, ``stats["limit_multiplier"] > 0`` when the
+cut held the last step): near the fold the model in ``k0`` is
 ill-conditioned, so a small predicted decrease there is no proof of a minimum, and
 moving along the limit is left to the stability-constrained NLP.
 
@@ -91,6 +92,10 @@ SETTLE_TOL = 1e-12
 #: When Newton stops contracting (a rounding floor, or near a fold), its best iterate
 #: is accepted below this (10 times inside the verification's RESIDUAL_TOL).
 SETTLE_FLOOR = 1e-9
+#: The held rest curvatures of a trial along the angles (:meth:`_Context.point_along`)
+#: are accepted this close to their bound (relative) when Gauss-Newton stops
+#: contracting at the rounding level before 1e-13 (the settle then finishes the trial).
+GAUSS_NEWTON_FLOOR = 1e-10
 #: Backtracking steps of one line search.
 HALVINGS = 12
 #: Iterations of forward statics' globalised Newton for a trial the fast settle misses.
@@ -117,13 +122,16 @@ class ProjectedResult:
         ``iterations``, ``settle_iterations`` (Newton steps of the trial points),
         ``decrease`` (last predicted decrease, relative to F), ``active`` (held
         bounds), ``status``: ``"converged"``, ``"stability limit"`` (the iterates
-        stopped next to a fold: the longer trials left the stable branch),
+        stopped next to a fold: the longer trials left the stable branch, the cut held
+        the last step, or trials kept leaving despite it),
         ``"stalled"`` or ``"max_iter"``; ``polished`` (whether a polish ran), and when
         it did ``polish_status``, ``polish_iterations``, ``polish_decrease``,
         ``first_stage_kkt`` (whether the projected gradient agreed at the hand-over) and
         ``first_stage_score`` (the ranking score there); ``limit_iterations`` (those with
-        the stability limit a constraint of the model) and ``limit_multiplier`` (its
-        multiplier at the last one: > 0 when the last iterate is on the limit).
+        the stability limit a constraint of the model), ``limit_multiplier`` (its
+        multiplier at the last one: > 0 when the cut held the last step) and
+        ``limit_ratio`` (the last iterate's least pencil eigenvalue over the least margin
+        ``nu_f``; None before the limit was a constraint).
     """
 
     angles: np.ndarray
@@ -235,12 +243,14 @@ class _Context:
         theta = np.array(theta, dtype=float)
         held = (k0 <= lo) | (k0 >= hi)
         scale = 1.0 / float(np.sum(lengths))
-        for _ in range(8):
+        for step in range(9):
             k = rest_curvatures_of_angles(lengths, theta, EI, q)
             out = held | (k < lo) | (k > hi)
             target = np.clip(np.where(held, k0, k), lo, hi)
             r = (target - k)[out]
-            if not np.any(np.abs(r) > 1e-13 * np.maximum(np.abs(target[out]), scale)):
+            miss = float(np.max(np.abs(r) / np.maximum(np.abs(target[out]), scale),
+                                initial=0.0))
+            if miss <= 1e-13 or step == 8:
                 break
             m = rotated_moments(theta[:-1], np.diff(theta), 3)
             _, _, diag, off = terms_angles(lengths, theta, k, EI, q, moments=m)
@@ -250,7 +260,7 @@ class _Context:
                 theta[1:] += rows.T @ np.linalg.solve(rows @ rows.T, r)
             except np.linalg.LinAlgError:
                 return None
-        else:
+        if miss > GAUSS_NEWTON_FLOOR:
             return None
         return self.point(np.where(out, target, k), theta)
 
@@ -364,7 +374,7 @@ def solve_projected(problem, rest_curvatures, angles, *, max_iter=60, polish_wei
             continue
         if not decrease > rtol:
             status = ("converged" if _cauchy_agrees(cur, lo, hi, rtol, shift) else
-                      "stability limit" if at_limit else "stalled")
+                      "stability limit" if at_limit and eta > 0.0 else "stalled")
             converged = status == "converged"
             break
         slope = float(g @ d)
@@ -396,7 +406,7 @@ def solve_projected(problem, rest_curvatures, angles, *, max_iter=60, polish_wei
             # no descent within HALVINGS: the objective's rounding floor, the stability
             # limit (the trials left the stable branch), or stalled
             status = ("converged" if decrease < 1e-8 else
-                      "stability limit" if left or at_limit else "stalled")
+                      "stability limit" if left or at_limit and eta > 0.0 else "stalled")
             converged = status == "converged"
             break
         cur = nxt
@@ -418,7 +428,8 @@ def solve_projected(problem, rest_curvatures, angles, *, max_iter=60, polish_wei
     stats = {"iterations": it, "settle_iterations": ctx.settle_iterations,
              "decrease": decrease, "active": int(np.sum((cur.k0 <= lo) | (cur.k0 >= hi))),
              "status": status, "polished": first_stage is not None,
-             "limit_iterations": limit_iterations, "limit_multiplier": float(eta)}
+             "limit_iterations": limit_iterations, "limit_multiplier": float(eta),
+             "limit_ratio": cur.cut(ctx)[0] / ctx.floor if at_limit else None}
     if first_stage is not None:
         # converged: the polish converged (its projected gradient agreeing) or stopped at
         # the stability limit; one that stalled or ran out of iterations is not
