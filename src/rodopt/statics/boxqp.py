@@ -303,7 +303,7 @@ def box_qp_cut(H, g, lo, hi, a, b):
             w_lo = 0.5 * w_lo if side == 1 else w_lo
             side = 1
         else:
-            eta_lo, f_lo, w_lo = eta, f, f
+            eta_lo, w_lo = eta, f
             w_hi = 0.5 * w_hi if side == -1 else w_hi
             side = -1
     return answer(d_hi, eta_hi)

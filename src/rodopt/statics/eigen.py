@@ -46,7 +46,7 @@ import numpy as np
 
 from ..energy import elastic_stiffness
 from ..errors import InputError
-from ..tridiagonal import OddEvenLDL, matvec
+from ..tridiagonal import OddEvenLDL, matvec, to_dense
 
 __all__ = ["min_generalized_eigenvalue", "dense_min_eigenvalue", "smallest_eigenvalue",
            "DENSE_MAX_N"]
@@ -243,7 +243,7 @@ def dense_min_eigenvalue(g_diag, g_off, lengths):
     g_diag, g_off = np.asarray(g_diag, float), np.asarray(g_off, float)
     if not (np.all(np.isfinite(g_diag)) and np.all(np.isfinite(g_off))):
         raise InputError("stability: the gravity Hessian has non-finite entries")
-    dense = np.diag(g_diag) + np.diag(g_off, 1) + np.diag(g_off, -1)
+    dense = to_dense(g_diag, g_off)
     root = np.sqrt(np.asarray(lengths, float))
     with np.errstate(over="ignore", invalid="ignore"):
         suffix = np.cumsum(np.cumsum(dense[::-1, ::-1], axis=0), axis=1)[::-1, ::-1]

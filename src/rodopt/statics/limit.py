@@ -34,6 +34,7 @@ the multiplier ``eta >= 0`` found by a safeguarded secant search
 import numpy as np
 
 from ..energy import hessian_derivative_angles
+from ..tridiagonal import matvec, to_dense
 
 __all__ = ["LimitMetric", "stability_cut", "LIMIT_SLACK"]
 
@@ -48,8 +49,7 @@ class LimitMetric:
     problem: the pencil ``(H, K)`` becomes ``C^{-1} H C^{-T}`` (``K = C C^T``)."""
 
     def __init__(self, k_diag, k_off):
-        K = np.diag(k_diag) + np.diag(k_off, 1) + np.diag(k_off, -1)
-        self.c_inv = np.linalg.inv(np.linalg.cholesky(K))
+        self.c_inv = np.linalg.inv(np.linalg.cholesky(to_dense(k_diag, k_off)))
 
     def smallest(self, H):
         """``(nu, v)``: the smallest eigenvalue of ``H v = nu K v``, ``v^T K v = 1``."""
@@ -87,8 +87,6 @@ def stability_cut(metric, H, Z, lengths, theta, q, moments, floor):
     """
     nu, v = metric.smallest(H)
     w_d, w_o = hessian_derivative_angles(lengths, theta, q, v, moments)
-    t = w_d * v
-    t[:-1] += w_o * v[1:]
-    t[1:] += w_o * v[:-1]
+    t = matvec(w_d, w_o, v)
     target = min(floor * (1.0 + LIMIT_SLACK), nu)
     return nu, nu * nu - target * target, 2.0 * nu * (Z.T @ t)

@@ -24,10 +24,10 @@ taken along the angles, ``theta + Z dk0`` with their own closed-form ``k0``
 from a prediction does not. The iterates then approach the limit much closer
 (before the cut they stopped up to 1e5 times above it; now 46 of 114 such runs on the
 battery end within 5 % of the least margin ``nu_f``, the cut aiming at 1 % above it;
-``stats["limit_ratio"]`` says how near) and stop there (status ``"stability limit"``, ``stats["limit_multiplier"] > 0`` when the
-cut held the last step): near the fold the model in ``k0`` is
-ill-conditioned, so a small predicted decrease there is no proof of a minimum, and
-moving along the limit is left to the stability-constrained NLP.
+``stats["limit_ratio"]`` says how near) and stop there (status ``"stability limit"``,
+``stats["limit_multiplier"] > 0`` when the cut held the last step): near the fold the
+model in ``k0`` is ill-conditioned, so a small predicted decrease there is no proof of
+a minimum, and moving along the limit is left to the stability-constrained NLP.
 
 Derivatives (node angles ``theta_1..theta_N``, ``H`` the tridiagonal Hessian of
 ``E_p``). The gradient of ``E_p`` is linear in ``k0`` with the constant
