@@ -41,7 +41,7 @@ def _convexified(H):
     return (V * lam) @ V.T
 
 
-def box_qp(H, g, lo, hi, *, max_iter=40):
+def box_qp(H, g, lo, hi, *, max_iter=40, convex=False):
     """Minimiser of ``g.d + d.H.d/2`` over ``lo <= d <= hi`` (``lo <= 0 <= hi``).
 
     Primal-dual active sets (Hintermueller, Ito and Kunisch, *SIAM J. Optim.* 13,
@@ -55,6 +55,8 @@ def box_qp(H, g, lo, hi, *, max_iter=40):
     (:func:`_primal_active_set`, which cannot cycle), from the last face or the
     vertex the gradient points to, whichever is lower, and should it not end,
     gradient projection with subspace Newton steps (:func:`_gradient_projection_qp`).
+    ``convex=True`` says ``H`` is positive definite already (the free block then
+    needs no test).
 
     Returns
     -------
@@ -64,18 +66,30 @@ def box_qp(H, g, lo, hi, *, max_iter=40):
     converged : bool
         Whether the active sets settled (else the fallback's answer).
     """
+    d, model, converged, _ = _box_qp(H, g, lo, hi, max_iter, convex)
+    return d, model, converged
+
+
+def _box_qp(H, g, lo, hi, max_iter=40, convex=False):
+    """:func:`box_qp`, and the convexified model when it made one (else None)."""
     # Newton's model itself first: when the active sets settle with a positive-definite
     # free block, that is a local minimiser of the model and the outer iteration keeps
     # its quadratic convergence (an indefinite H often curves only along held entries)
-    d, free, converged = _active_sets(H, g, lo, hi, min(max_iter, RAW_QP_ITERATIONS))
-    if converged:
+    d, free, converged, cycled = _active_sets(H, g, lo, hi, min(max_iter, RAW_QP_ITERATIONS))
+    if converged and not convex:
         try:
             np.linalg.cholesky(H[np.ix_(free, free)])
         except np.linalg.LinAlgError:
             converged = False
+    made = None
     if not converged:
-        H = _convexified(H)
-        d, free, converged = _active_sets(H, g, lo, hi, max_iter)
+        M = _convexified(H)
+        made = None if M is H else M
+        if made is not None or not cycled:
+            # (on H itself again only when the first run ran out of iterations: a cycle
+            # or a singular block would repeat exactly)
+            d, free, converged, _ = _active_sets(M, g, lo, hi, max_iter)
+        H = M
         if not converged:
             # from the better of the last face and the vertex the gradient points to
             # (optima with most entries held are reached from there in a few releases)
@@ -90,7 +104,7 @@ def box_qp(H, g, lo, hi, *, max_iter=40):
     model = float(g @ d + 0.5 * d @ H @ d)
     if not model < 0.0:
         d, model = np.zeros_like(g), 0.0
-    return d, model, converged
+    return d, model, converged, made
 
 
 def _model(H, g, d):
@@ -98,7 +112,8 @@ def _model(H, g, d):
 
 
 def _active_sets(H, g, lo, hi, max_iter):
-    """Primal-dual active-set iterations: ``(d, free, settled)``."""
+    """Primal-dual active-set iterations: ``(d, free, settled, cycled)``; ``cycled`` when
+    they stopped on a repeated set or a singular block (more iterations would not help)."""
     scale = np.maximum(np.abs(np.diag(H)), 1e-300)
     d = np.clip(-g / scale, lo, hi)
     up = lw = None
@@ -109,11 +124,11 @@ def _active_sets(H, g, lo, hi, max_iter):
         trial = d + nu / scale
         new_up, new_lw = trial > hi, trial < lo
         if up is not None and np.array_equal(new_up, up) and np.array_equal(new_lw, lw):
-            return d, free, True
+            return d, free, True, False
         # the next sets depend on these alone: sets seen before (not the last) are a cycle
         key = new_up.tobytes() + new_lw.tobytes()
         if key in seen:
-            return np.clip(d, lo, hi), free, False
+            return np.clip(d, lo, hi), free, False, True
         seen.add(key)
         up, lw = new_up, new_lw
         free = ~(up | lw)
@@ -123,8 +138,8 @@ def _active_sets(H, g, lo, hi, max_iter):
             try:
                 d[free] = np.linalg.solve(H[np.ix_(free, free)], rhs)
             except np.linalg.LinAlgError:
-                return np.clip(d, lo, hi), free, False
-    return np.clip(d, lo, hi), free, False
+                return np.clip(d, lo, hi), free, False, True
+    return np.clip(d, lo, hi), free, False, False
 
 
 def _primal_active_set(H, g, lo, hi, d, free, max_iter):
@@ -242,7 +257,7 @@ def box_qp_cut(H, g, lo, hi, a, b):
         Whether ``a.d >= b`` to ``CUT_RTOL`` of the terms' scale (False, and ``d = 0``,
         when no point of the box meets the cut).
     """
-    d, model, _ = box_qp(H, g, lo, hi)
+    d, model, _, made = _box_qp(H, g, lo, hi)
 
     def tolerance(step):
         # rounding of a.d at this step's scale: |f| below it counts as on the cut
@@ -256,10 +271,10 @@ def box_qp_cut(H, g, lo, hi, a, b):
     top = float(np.sum(reach))
     if not top >= b - CUT_RTOL * (abs(b) + float(np.sum(np.abs(reach)))):
         return np.zeros_like(g), 0.0, 0.0, False
-    M = _convexified(H)
+    M = _convexified(H) if made is None else made
 
     def at(eta):
-        step = box_qp(M, g - eta * a, lo, hi)[0]
+        step = box_qp(M, g - eta * a, lo, hi, convex=True)[0]
         return float(a @ step) - b, step
 
     def answer(step, eta):
@@ -268,8 +283,8 @@ def box_qp_cut(H, g, lo, hi, a, b):
             return np.zeros_like(g), 0.0, eta, True     # (d = 0 is feasible and no worse)
         return step, model, eta, True
 
-    # (the first QP again only when the model had to be convexified)
-    f0, d0 = (float(a @ d) - b, d) if M is H else at(0.0)
+    # (the first QP again only when it was solved on H and H had to be convexified)
+    f0, d0 = (float(a @ d) - b, d) if M is H or made is not None else at(0.0)
     if f0 >= -tolerance(d0):
         return answer(d0, 0.0)
     # a first multiplier from the unconstrained model, then growth to a bracket
