@@ -111,8 +111,8 @@ def test_box_qp_with_a_cut_is_the_enumerated_minimum(seed, kind, monkeypatch):
         b = 0.0 if kind == "zero" else 0.5 * float(a @ d_box)
     assert a @ d_box < b
     calls = []
-    real = boxqp.box_qp
-    monkeypatch.setattr(boxqp, "box_qp", lambda *args, **kw: calls.append(1) or real(*args, **kw))
+    real = boxqp._box_qp
+    monkeypatch.setattr(boxqp, "_box_qp", lambda *args, **kw: calls.append(1) or real(*args, **kw))
     d, model, eta, met = boxqp.box_qp_cut(H, g, lo, hi, a, b)
     monkeypatch.undo()
     M = boxqp._convexified(H)

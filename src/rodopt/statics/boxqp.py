@@ -66,16 +66,20 @@ def box_qp(H, g, lo, hi, *, max_iter=40, convex=False):
     converged : bool
         Whether the active sets settled (else the fallback's answer).
     """
-    d, model, converged, _ = _box_qp(H, g, lo, hi, max_iter, convex)
+    d, model, converged, _, _ = _box_qp(H, g, lo, hi, max_iter, convex)
     return d, model, converged
 
 
-def _box_qp(H, g, lo, hi, max_iter=40, convex=False):
-    """:func:`box_qp`, and the convexified model when it made one (else None)."""
+def _box_qp(H, g, lo, hi, max_iter=40, convex=False, sets=None):
+    """:func:`box_qp` from the active ``sets`` of a QP like it (:func:`_active_sets`), if
+    given: ``(d, model, converged, made, sets)``, ``made`` the convexified model when it
+    made one (else None), ``sets`` those the active sets ended with."""
+    warm = sets is not None
     # Newton's model itself first: when the active sets settle with a positive-definite
     # free block, that is a local minimiser of the model and the outer iteration keeps
     # its quadratic convergence (an indefinite H often curves only along held entries)
-    d, free, converged, cycled = _active_sets(H, g, lo, hi, min(max_iter, RAW_QP_ITERATIONS))
+    d, free, converged, cycled, sets = _active_sets(H, g, lo, hi,
+                                                    min(max_iter, RAW_QP_ITERATIONS), sets)
     if converged and not convex:
         try:
             np.linalg.cholesky(H[np.ix_(free, free)])
@@ -85,10 +89,10 @@ def _box_qp(H, g, lo, hi, max_iter=40, convex=False):
     if not converged:
         M = _convexified(H)
         made = None if M is H else M
-        if made is not None or not cycled:
-            # (on H itself again only when the first run ran out of iterations: a cycle
-            # or a singular block would repeat exactly)
-            d, free, converged, _ = _active_sets(M, g, lo, hi, max_iter)
+        if made is not None or not cycled or warm:
+            # (on H itself again, from the start, only when the first run ran out of
+            # iterations or started warm: a cycle or a singular block would repeat exactly)
+            d, free, converged, _, sets = _active_sets(M, g, lo, hi, max_iter)
         H = M
         if not converged:
             # from the better of the last face and the vertex the gradient points to
@@ -104,42 +108,61 @@ def _box_qp(H, g, lo, hi, max_iter=40, convex=False):
     model = float(g @ d + 0.5 * d @ H @ d)
     if not model < 0.0:
         d, model = np.zeros_like(g), 0.0
-    return d, model, converged, made
+    return d, model, converged, made, sets
 
 
 def _model(H, g, d):
     return float(g @ d + 0.5 * d @ (H @ d))
 
 
-def _active_sets(H, g, lo, hi, max_iter):
-    """Primal-dual active-set iterations: ``(d, free, settled, cycled)``; ``cycled`` when
-    they stopped on a repeated set or a singular block (more iterations would not help)."""
+def _active_sets(H, g, lo, hi, max_iter, sets=None):
+    """Primal-dual active-set iterations: ``(d, free, settled, cycled, sets)``; ``cycled``
+    when they stopped on a repeated set or a singular block (more iterations would not
+    help); ``sets`` the last ``(up, lw)`` held on the upper and lower bounds, the start
+    of a QP like it (given as ``sets``, the first iterate is their face)."""
     scale = np.maximum(np.abs(np.diag(H)), 1e-300)
-    d = np.clip(-g / scale, lo, hi)
     up = lw = None
     free = np.ones(g.size, dtype=bool)
     seen = set()
+    if sets is None:
+        d = np.clip(-g / scale, lo, hi)
+    else:
+        up, lw = sets
+        seen.add(up.tobytes() + lw.tobytes())
+        free, d = _face(H, g, lo, hi, up, lw)
+        if d is None:
+            return np.zeros_like(g), free, False, True, sets
     for _ in range(max_iter):
         nu = -(H @ d + g)
         trial = d + nu / scale
         new_up, new_lw = trial > hi, trial < lo
         if up is not None and np.array_equal(new_up, up) and np.array_equal(new_lw, lw):
-            return d, free, True, False
+            return d, free, True, False, (up, lw)
         # the next sets depend on these alone: sets seen before (not the last) are a cycle
         key = new_up.tobytes() + new_lw.tobytes()
         if key in seen:
-            return np.clip(d, lo, hi), free, False, True
+            return np.clip(d, lo, hi), free, False, True, (up, lw)
         seen.add(key)
         up, lw = new_up, new_lw
-        free = ~(up | lw)
-        d = np.where(up, hi, np.where(lw, lo, 0.0))
-        if free.any():
-            rhs = -g[free] - H[np.ix_(free, ~free)] @ d[~free]
-            try:
-                d[free] = np.linalg.solve(H[np.ix_(free, free)], rhs)
-            except np.linalg.LinAlgError:
-                return np.clip(d, lo, hi), free, False, True
-    return np.clip(d, lo, hi), free, False, False
+        free, face = _face(H, g, lo, hi, up, lw)
+        if face is None:
+            return np.clip(d, lo, hi), free, False, True, (up, lw)
+        d = face
+    return np.clip(d, lo, hi), free, False, False, (up, lw)
+
+
+def _face(H, g, lo, hi, up, lw):
+    """The model's minimiser with ``up`` / ``lw`` held on their bounds: ``(free, d)``,
+    ``d`` None when the free block is singular."""
+    free = ~(up | lw)
+    d = np.where(up, hi, np.where(lw, lo, 0.0))
+    if free.any():
+        rhs = -g[free] - H[np.ix_(free, ~free)] @ d[~free]
+        try:
+            d[free] = np.linalg.solve(H[np.ix_(free, free)], rhs)
+        except np.linalg.LinAlgError:
+            return free, None
+    return free, d
 
 
 def _primal_active_set(H, g, lo, hi, d, free, max_iter):
@@ -257,7 +280,7 @@ def box_qp_cut(H, g, lo, hi, a, b):
         Whether ``a.d >= b`` to ``CUT_RTOL`` of the terms' scale (False, and ``d = 0``,
         when no point of the box meets the cut).
     """
-    d, model, _, made = _box_qp(H, g, lo, hi)
+    d, model, _, made, _ = _box_qp(H, g, lo, hi)
 
     def tolerance(step):
         # rounding of a.d at this step's scale: |f| below it counts as on the cut
@@ -273,8 +296,10 @@ def box_qp_cut(H, g, lo, hi, a, b):
         return np.zeros_like(g), 0.0, 0.0, False
     M = _convexified(H) if made is None else made
 
+    last = [None]          # the active sets of the last multiplier: the next one's start
+
     def at(eta):
-        step = box_qp(M, g - eta * a, lo, hi, convex=True)[0]
+        step, _, _, _, last[0] = _box_qp(M, g - eta * a, lo, hi, convex=True, sets=last[0])
         return float(a @ step) - b, step
 
     def answer(step, eta):
