@@ -7,6 +7,8 @@ import pytest
 import rodopt
 from rodopt.energy import equilibrium_rest_curvatures
 from rodopt.statics import acceptance
+from rodopt.statics.formulations import ProblemData
+from rodopt.statics.objective import unwound
 
 
 def settled_baseline(sketch, mat, bounds):
@@ -200,3 +202,47 @@ def test_forward_statics_reaches_a_very_soft_rod_from_its_rest_shape(wave):
     fw = rodopt.forward_statics(sketch.lengths, kc, mat, sketch.theta0, full_output=True)
     assert rodopt.stability_report(fw.equilibrium, mat).stable
     assert fw.stats["relative_residual"] <= 1e-8
+
+
+@pytest.mark.parametrize("method", ["nlp-angles", "nlp-curvature"])
+@pytest.mark.parametrize("scale", [1e-5, 1e-4])
+def test_soft_rods_converge_by_name(wave, scale, method):
+    """The NLPs' rest-curvature variable is ``k0 L / max(1, q L^3 / EI)``: on soft rods
+    ``k0 L`` alone is 1e4 to 1e5 and IPOPT ran out of its 500 iterations (both
+    formulations, EI / (q L^3) = 1e-5 and 1e-4, before the scaling); now each converges
+    to an equilibrium inside the bounds."""
+    mat = rodopt.Material(EI=scale * 0.981, rhoS=0.1)
+    sketch = wave(24, origin=(0.0, 0.0))
+    k0 = equilibrium_rest_curvatures(sketch, mat.EI, mat.q)
+    bound = 0.5 * np.max(np.abs(k0))
+    res = rodopt.inverse_statics(sketch, mat, rest_curvature_bounds=(-bound, bound),
+                                 method=method, stability="any")
+    assert res.stats["status"] == "Solve_Succeeded"
+    assert np.all(np.abs(res.rest_curvatures) <= bound * (1 + 1e-12))
+    grad = rodopt.energy.gradient(res.equilibrium, res.rest_curvatures, mat)
+    scale_m = mat.q + mat.EI * (1 + np.abs(res.equilibrium.curvatures) + np.abs(res.rest_curvatures))
+    assert np.max(np.abs(grad) / sketch.lengths / scale_m) <= 1e-8
+
+
+def _angle_data(n=8):
+    lengths = np.full(n, 1.0 / n)
+    angles = np.linspace(0.3, 2.0, n + 1)
+    return ProblemData(lengths=lengths, target=np.zeros((n + 1, 2)), target_angles=angles,
+                       theta0=0.3, EI=1.0, q=1.0, rest_bounds=(None, None),
+                       curvature_bounds=(None, None))
+
+
+def test_unwound_measures_the_angle_term_from_the_nearest_turn():
+    data = _angle_data()
+    # a rod that coils once more from node 4 on: its tangents are the sketch's, 0.01 apart
+    coiled = data.target_angles + np.where(np.arange(9) >= 4, 2 * np.pi, 0.0) + 0.01
+    out = unwound(data, coiled)
+    np.testing.assert_allclose(coiled - out.target_angles, 0.01, atol=1e-14)
+    assert out.theta0 == data.theta0 and out.lengths is data.lengths
+    # the term from there is the tangents' error: 1e-4 of the wound term (and 0 turns: itself)
+    h = data.node_weights
+    assert np.sum((h * (coiled - out.target_angles)[1:]) ** 2) < 1e-4 * np.sum(
+        (h * (coiled - data.target_angles)[1:]) ** 2)
+    assert unwound(data, data.target_angles + 3.0) is data
+    # a rod short of the sketch by a little more than half a turn at its tip: the term stays
+    assert unwound(data, data.target_angles - np.linspace(0.0, 3.3, 9)) is data

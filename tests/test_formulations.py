@@ -476,3 +476,17 @@ def test_scipy_bad_input(wave, material):
         rodopt.SolverOptions(scipy_solver="nelder-mead")
     with pytest.raises(rodopt.InputError, match="EI"):
         rodopt.inverse_statics(spline, rodopt.Material(EI=None, rhoS=1.0), method="scipy")
+
+
+def test_local_infeasibility_with_rest_bounds_alone_is_a_solver_failure():
+    """With rest-curvature bounds alone every admissible k0 has equilibria, so IPOPT's
+    Infeasible_Problem_Detected (a soft rod of the battery, EI / (q L^3) = 4e-5, after 177
+    iterations) is no proof: SolverError, not InfeasibleError; auto answers it."""
+    from rodopt.bench import battery
+    p = battery.problem(126, 0)
+    assert p.expected == "feasible" and p.kwargs["curvature_bounds"] is None
+    with pytest.raises(SolverError, match="Infeasible_Problem_Detected after .* a local "
+                                          "infeasibility"):
+        rodopt.inverse_statics(p.spline, p.material, method="nlp-angles", **p.kwargs)
+    res = rodopt.inverse_statics(p.spline, p.material, **p.kwargs)
+    assert res.stable and res.stats["success"]

@@ -68,7 +68,7 @@ from ..geometry import ArcSpline, node_angles
 from .acceptance import CURVATURE_RTOL, excess_by_entry, snap, verify
 from .formulations.base import Flags, Method
 from .forward import newton_statics
-from .objective import objective_and_score
+from .objective import objective_and_score, unwound
 from .problem import violation
 from .projected import MAX_N as PROJECTED_MAX_N
 from .projected import DECREASE_RTOL, POLISH_RTOL, solve_projected
@@ -120,6 +120,7 @@ SOFT_STIFFNESS = 1e-2
 CURVATURE_START_MAX_N = 30
 #: Two verified candidates are the same answer when their nodes agree to this (in L).
 DISTINCT_RTOL = 1e-6
+UNWIND_POLISH = True
 
 
 @dataclass(frozen=True)
@@ -259,7 +260,7 @@ def _run_nlp(problem, flags, start, collector, source, method=Method.NLP_ANGLES.
         options = dataclasses.replace(options, ipopt={**options.ipopt,
                                                       "max_iter": auto_max_iter(problem.n)})
     form, built = get_formulation(method, problem.n, flags, options)
-    data = problem.data(problem.material.EI)
+    data = unwound(problem.data(problem.material.EI), start["angles"])
     try:
         sol = form.solve(data, start, strict=False)
     except SolverError as exc:
@@ -456,7 +457,8 @@ def _projected(problem, col, seed, log, source="projected", weight=None, polish=
     res = solve_projected(problem, seed.rest_curvatures, seed.angles,
                           max_iter=projected_max_iter(problem.n),
                           polish_weight=_polish_weight(problem) if polish else None,
-                          rtol=POLISH_RTOL if weight is not None else DECREASE_RTOL)
+                          rtol=POLISH_RTOL if weight is not None else DECREASE_RTOL,
+                          unwind=weight is not None and UNWIND_POLISH)
     if res is None:
         return None, None
     if res.stats["polished"]:

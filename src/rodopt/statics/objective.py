@@ -7,11 +7,17 @@ minimises (:mod:`rodopt.statics.formulations.base`), evaluated here for any
 candidate answer so that candidates from different solvers compare on one scale.
 """
 
+import dataclasses
+
 import numpy as np
 
 from ..moments import rotated_moments
 
-__all__ = ["objective_angles", "objective", "objective_and_score"]
+__all__ = ["objective_angles", "objective", "objective_and_score", "unwound", "UNWOUND_RATIO"]
+
+#: :func:`unwound` measures the node-angle term from the nearest turns when that makes it
+#: smaller than this fraction of itself.
+UNWOUND_RATIO = 0.1
 
 
 def _chord_parts(lengths, angles, moments=None):
@@ -129,3 +135,28 @@ def objective_and_score(data, angles, rest_curvatures):
     positions, tangents = _position_and_tangent_sums(data, angles)
     smooth = _smoothness(data, np.asarray(rest_curvatures, dtype=float))
     return positions + data.tangent_weight * tangents + smooth, positions + smooth
+
+
+def unwound(data, angles):
+    """``data`` with each node's target angle moved by whole turns to the nearest of
+    ``angles``, when the rod of ``angles`` winds otherwise than the sketch (else ``data``).
+
+    The node-angle term of ``J`` measures ``theta_i - theta^_i``, while the positions see
+    the tangent direction only: a candidate whose rod winds once more than the sketch
+    (soft rods settled from their rest shape coil) is far from it in that term alone
+    (1e4 to 1e6 times its score on the battery), and IPOPT from there spent its 500
+    iterations unwinding it. Measured from the nearest turn, the term is an error in the
+    tangent's direction. Winding otherwise means: the term from the nearest turns is
+    below :data:`UNWOUND_RATIO` of the term itself (a rod that turns short of the sketch
+    by a little more than half a turn, a stiff curl held by its bounds, keeps its term).
+    """
+    target = data.target_angles
+    error = np.asarray(angles, float) - target
+    turns = np.round(error / (2.0 * np.pi))
+    if not np.any(turns):
+        return data
+    h = data.node_weights
+    rest = error - 2.0 * np.pi * turns
+    if not np.sum((h * rest[1:]) ** 2) < UNWOUND_RATIO * np.sum((h * error[1:]) ** 2):
+        return data
+    return dataclasses.replace(data, target_angles=target + 2.0 * np.pi * turns)

@@ -63,7 +63,7 @@ from ..tridiagonal import ldl_factor, ldl_solve, to_dense
 from .forward import newton_statics, ratio_of_gradient
 from .boxqp import box_qp, box_qp_cut
 from .limit import LimitMetric, stability_cut
-from .objective import objective_and_score, objective_angles
+from .objective import objective_and_score, objective_angles, unwound
 from .problem import MARGIN_FLOOR
 
 __all__ = ["ProjectedResult", "solve_projected", "MAX_N"]
@@ -300,7 +300,7 @@ def _cauchy_agrees(cur, lo, hi, rtol, shift=0.0):
 
 
 def solve_projected(problem, rest_curvatures, angles, *, max_iter=60, polish_weight=None,
-                    rtol=DECREASE_RTOL):
+                    rtol=DECREASE_RTOL, unwind=False):
     """Minimise ``F`` over the rest-curvature box from a stable equilibrium.
 
     Each iteration solves the box QP of Newton's model (:func:`box_qp`; the
@@ -330,6 +330,10 @@ def solve_projected(problem, rest_curvatures, angles, *, max_iter=60, polish_wei
         stability limit.
     rtol : float
         Converged when the predicted decrease is below this fraction of ``F``.
+    unwind : bool
+        Measure the node-angle term from the turns of the start's nodes
+        (:func:`rodopt.statics.objective.unwound`: the polish of a candidate that winds
+        otherwise than the sketch).
 
     Returns
     -------
@@ -337,6 +341,8 @@ def solve_projected(problem, rest_curvatures, angles, *, max_iter=60, polish_wei
         None when no stable equilibrium is found at the start.
     """
     ctx = _Context(problem)
+    if unwind:
+        ctx.data = unwound(ctx.data, angles)
     polish = None if polish_weight is None else dataclasses.replace(
         ctx.data, tangent_weight=float(polish_weight))
     first_stage = None

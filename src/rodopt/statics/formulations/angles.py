@@ -20,11 +20,12 @@ class AngleNLP(Formulation):
 
     Decision vector (``N (4 + s) + e`` entries), block ``j = 1..N`` in order::
 
-        [K0_{j-1}, theta_j, X_j, Y_j, (dhat_j)]   then   (E)
+        [U_{j-1}, theta_j, X_j, Y_j, (dhat_j)]   then   (E)
 
-    ``K0_i = k0_i L`` (dimensionless rest curvature, as in :class:`CurvatureNLP`:
-    IPOPT relaxes bounds by ``1e-8 max(1, |bound|)``, so the variable must be O(1)
-    for the bounds to mean the same in both), ``theta_j`` the node angle
+    ``U_i = k0_i L / r`` with ``r = max(1, q L^3 / EI_ref)`` (1 for the softest problem):
+    on soft rods the rest curvature as about the elastic moment it holds, ``EI k0 / sigma``
+    (:meth:`Formulation._k0_scale`), O(1) for a rod that holds its shape against its
+    weight, however soft; ``theta_j`` the node angle
     (``theta_0`` is the clamp, a parameter), ``(X_j, Y_j) = (p_j - p_0)/L``,
     ``dhat_j`` the j-th scaled pivot, ``E = EI/EI_ref``.
 
@@ -49,11 +50,11 @@ class AngleNLP(Formulation):
         nb = 4 + int(fl.stability)
         x = self._S.sym("x", nb * n + int(fl.softest))
         blocks = ca.reshape(x[:nb * n], nb, n)
-        K0, theta, X, Y = (blocks[r, :].T for r in range(4))
+        U, theta, X, Y = (blocks[r, :].T for r in range(4))
         d = self._unpack()
         l, L = d["l"], d["L"]
         EI = x[-1] * d["EI_ref"] if fl.softest else d["EI_ref"]
-        k0 = K0 / L
+        k0 = self._k0_of(U, d)
         full, grad, a_diag, a_off = self._physics(d, theta, k0, EI)
         (p0, q0), = rotated_moments(full[:-1], full[1:] - full[:-1], 0)
         Xp = ca.vertcat(0, _column(X[:-1]))
@@ -71,7 +72,7 @@ class AngleNLP(Formulation):
         f, err = self._objective(d, X, Y, theta, k0, EI)
         if fl.softest and fl.shape_constraint:
             g = ca.vertcat(g, err)
-        self.layout = ["K0", "theta", "X", "Y"] + (["dhat"] if fl.stability else [])
+        self.layout = ["U", "theta", "X", "Y"] + (["dhat"] if fl.stability else [])
         self.constraint_layout = names
         self._nb, self._ngb = nb, len(rows)
         return x, f, g
@@ -79,14 +80,16 @@ class AngleNLP(Formulation):
     def _start(self, data, start):
         angles = start["angles"]
         nodes = np.cumsum(chords(data.lengths, angles), axis=0) / data.length
-        cols = [start["rest_curvatures"] * data.length, angles[1:], nodes[:, 0], nodes[:, 1]]
+        cols = [start["rest_curvatures"] * (data.length / self._k0_scale(data)), angles[1:],
+                nodes[:, 0], nodes[:, 1]]
         return self._pack_start(data, start, cols)
 
     def _bounds(self, data, start):
         n, nb = self.n, self._nb
         lo = np.full((n, nb), -np.inf)
         hi = np.full((n, nb), np.inf)
-        lo[:, 0], hi[:, 0] = data.rest_bounds[0] * data.length, data.rest_bounds[1] * data.length
+        unit = data.length / self._k0_scale(data)
+        lo[:, 0], hi[:, 0] = data.rest_bounds[0] * unit, data.rest_bounds[1] * unit
         if self.flags.softest and not self.flags.shape_constraint:
             lo[:, 1] = hi[:, 1] = start["angles"][1:]
         if self.flags.stability:
@@ -106,6 +109,6 @@ class AngleNLP(Formulation):
         blocks = xopt[:nb * n].reshape(n, nb)
         angles = np.concatenate(([data.theta0], blocks[:, 1]))
         EI = xopt[-1] * data.EI if self.flags.softest else data.EI
-        return angles, blocks[:, 0] / data.length, float(EI)
+        return angles, blocks[:, 0] * self._k0_scale(data) / data.length, float(EI)
 
 

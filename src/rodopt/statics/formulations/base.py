@@ -346,6 +346,27 @@ class Formulation:
             (data.shape_tolerance / total) ** 2, total, data.tangent_weight]))
 
     # -- shared expression pieces ------------------------------------------
+    def _k0_scale(self, data):
+        """``r``: the IPOPT formulations' rest-curvature variable is ``k0 L / r``. With EI
+        given, ``r = max(1, q L^3 / EI)``, so that on soft rods the variable is about
+        ``EI k0 / sigma`` (``sigma = q L^2 + EI / L``, the moment scale), O(1) however
+        soft, where ``k0 L`` grows like ``q L^3 / EI`` and IPOPT's regularisation, the same
+        on every variable, hardly moved it (500 iterations without converging on soft
+        battery problems that then took 30 to 300); stiff rods keep ``k0 L``. ``r = 1``
+        for the softest problem (``EI`` a variable: scaled by its start, IPOPT took 139
+        iterations instead of 11 on one arc). ``EI`` is the data's, as in the built
+        expression (:meth:`_k0_of`)."""
+        if self.flags.softest:
+            return 1.0
+        return max(1.0, data.q * data.length**3 / data.EI)
+
+    def _k0_of(self, U, d):
+        """``k0 = U r / L`` from the variable ``U`` (:meth:`_k0_scale`), ``r`` from the
+        parameters (``k0 = U / L`` exactly when ``r = 1``)."""
+        if self.flags.softest:
+            return U / d["L"]
+        return U * _sx().fmax(1.0, d["q"] * d["L"] ** 3 / d["EI_ref"]) / d["L"]
+
     def _physics(self, d, theta, k0, EI):
         """Equilibrium residual, stability-matrix entries and positions."""
         ca = _sx()
@@ -429,6 +450,16 @@ class Formulation:
         }
         converged = bool(raw["success"]) and raw["return_status"] in _SUCCESS
         stats["success"] = converged
+        fl = self.flags
+        if raw["return_status"] in _INFEASIBLE and strict and not (
+                fl.curvature_bounds or fl.stability or fl.softest):
+            # (with rest-curvature bounds alone every admissible k0 has equilibria: IPOPT's
+            # verdict is a local one, as on 4 soft battery problems)
+            raise SolverError(
+                f"{self.name}: {self.solver_label} reports {raw['return_status']} after "
+                f"{stats['iterations']} iterations, a local infeasibility: with rest-curvature "
+                "bounds alone every admissible k0 has an equilibrium (method='auto' answers "
+                "such problems)", stats)
         if raw["return_status"] in _INFEASIBLE and strict:
             raise InfeasibleError(
                 f"{self.name}: {self.solver_label} reports {raw['return_status']} after "

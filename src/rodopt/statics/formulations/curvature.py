@@ -17,9 +17,10 @@ class CurvatureNLP(Formulation):
     -----
     Decision vector (``N (2 + s) + e`` entries), block ``i = 0..N-1``::
 
-        [K_i, K0_i, (dhat_{i+1})]   then   (E)
+        [K_i, U_i, (dhat_{i+1})]   then   (E)
 
-    with ``K = k L`` and ``K0 = k0 L`` (dimensionless curvatures). Node angles
+    with ``K = k L`` and ``U = k0 L / r`` (dimensionless; ``r`` of
+    :meth:`Formulation._k0_scale`, as in :class:`AngleNLP`). Node angles
     ``theta = theta0 + cumsum(k l)`` and positions ``p = p_0 + cumsum(chords)``
     are expressions, so every constraint depends on every ``K_i``.
 
@@ -41,11 +42,11 @@ class CurvatureNLP(Formulation):
         nb = 2 + int(fl.stability)
         x = self._S.sym("x", nb * n + int(fl.softest))
         blocks = ca.reshape(x[:nb * n], nb, n)
-        K, K0 = blocks[0, :].T, blocks[1, :].T
+        K, U = blocks[0, :].T, blocks[1, :].T
         d = self._unpack()
         l, L = d["l"], d["L"]
         EI = x[-1] * d["EI_ref"] if fl.softest else d["EI_ref"]
-        k, k0 = K / L, K0 / L
+        k, k0 = K / L, self._k0_of(U, d)
         theta = d["theta0"] + ca.cumsum(k * l)
         full, _, a_diag, a_off = self._physics(d, theta, k0, EI)
         (p0, q0), = rotated_moments(full[:-1], k * l, 0)
@@ -59,7 +60,7 @@ class CurvatureNLP(Formulation):
         f, err = self._objective(d, X, Y, theta, k0, EI)
         if fl.softest and fl.shape_constraint:
             g = ca.vertcat(g, err)
-        self.layout = ["K", "K0"] + (["dhat"] if fl.stability else [])
+        self.layout = ["K", "U"] + (["dhat"] if fl.stability else [])
         self.constraint_layout = names
         self._nb, self._ngb = nb, len(rows)
         return x, f, g
@@ -67,7 +68,8 @@ class CurvatureNLP(Formulation):
     def _start(self, data, start):
         L = data.length
         angles = start["angles"]
-        cols = [np.diff(angles) / data.lengths * L, start["rest_curvatures"] * L]
+        cols = [np.diff(angles) / data.lengths * L,
+                start["rest_curvatures"] * (L / self._k0_scale(data))]
         return self._pack_start(data, start, cols)
 
     def _bounds(self, data, start):
@@ -75,7 +77,8 @@ class CurvatureNLP(Formulation):
         lo = np.full((n, nb), -np.inf)
         hi = np.full((n, nb), np.inf)
         lo[:, 0], hi[:, 0] = data.curvature_bounds[0] * L, data.curvature_bounds[1] * L
-        lo[:, 1], hi[:, 1] = data.rest_bounds[0] * L, data.rest_bounds[1] * L
+        unit = L / self._k0_scale(data)
+        lo[:, 1], hi[:, 1] = data.rest_bounds[0] * unit, data.rest_bounds[1] * unit
         if self.flags.softest and not self.flags.shape_constraint:
             lo[:, 0] = hi[:, 0] = np.diff(start["angles"]) / data.lengths * L
         if self.flags.stability:
@@ -90,6 +93,6 @@ class CurvatureNLP(Formulation):
         blocks = xopt[:nb * n].reshape(n, nb)
         angles = np.concatenate(([data.theta0], data.theta0 + np.cumsum(blocks[:, 0] / L * data.lengths)))
         EI = xopt[-1] * data.EI if self.flags.softest else data.EI
-        return angles, blocks[:, 1] / L, float(EI)
+        return angles, blocks[:, 1] * self._k0_scale(data) / L, float(EI)
 
 
