@@ -120,7 +120,6 @@ SOFT_STIFFNESS = 1e-2
 CURVATURE_START_MAX_N = 30
 #: Two verified candidates are the same answer when their nodes agree to this (in L).
 DISTINCT_RTOL = 1e-6
-UNWIND_POLISH = True
 
 
 @dataclass(frozen=True)
@@ -458,7 +457,7 @@ def _projected(problem, col, seed, log, source="projected", weight=None, polish=
                           max_iter=projected_max_iter(problem.n),
                           polish_weight=_polish_weight(problem) if polish else None,
                           rtol=POLISH_RTOL if weight is not None else DECREASE_RTOL,
-                          unwind=weight is not None and UNWIND_POLISH)
+                          unwind=weight is not None)
     if res is None:
         return None, None
     if res.stats["polished"]:
