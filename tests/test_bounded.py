@@ -208,9 +208,9 @@ def test_forward_statics_reaches_a_very_soft_rod_from_its_rest_shape(wave):
 @pytest.mark.parametrize("scale", [1e-5, 1e-4])
 def test_soft_rods_converge_by_name(wave, scale, method):
     """The NLPs' rest-curvature variable is ``k0 L / max(1, q L^3 / EI)``: on soft rods
-    ``k0 L`` alone is 1e4 to 1e5 and IPOPT ran out of its 500 iterations (both
-    formulations, EI / (q L^3) = 1e-5 and 1e-4, before the scaling); now each converges
-    to an equilibrium inside the bounds."""
+    ``k0 L`` alone is 1e4 to 1e5, and before the scaling nlp-angles ran out of its 500
+    iterations at both stiffnesses, nlp-curvature at 1e-5 (at 1e-4 it ended 1.8e-12 outside
+    a bound); now each converges to an equilibrium inside the bounds."""
     mat = rodopt.Material(EI=scale * 0.981, rhoS=0.1)
     sketch = wave(24, origin=(0.0, 0.0))
     k0 = equilibrium_rest_curvatures(sketch, mat.EI, mat.q)

@@ -478,15 +478,36 @@ def test_scipy_bad_input(wave, material):
         rodopt.inverse_statics(spline, rodopt.Material(EI=None, rhoS=1.0), method="scipy")
 
 
-def test_local_infeasibility_with_rest_bounds_alone_is_a_solver_failure():
+class _ReportsInfeasible:
+    """A compiled solver whose status says Infeasible_Problem_Detected, whatever it found."""
+
+    def __init__(self, solver):
+        self._solver = solver
+
+    def __call__(self, **kw):
+        return self._solver(**kw)
+
+    def stats(self):
+        return dict(self._solver.stats(), return_status="Infeasible_Problem_Detected",
+                    success=False)
+
+
+@pytest.mark.parametrize("method", FORMULATIONS)
+def test_infeasibility_is_proof_only_where_bounds_can_conflict(material, method, monkeypatch):
     """With rest-curvature bounds alone every admissible k0 has equilibria, so IPOPT's
-    Infeasible_Problem_Detected (a soft rod of the battery, EI / (q L^3) = 4e-5, after 177
-    iterations) is no proof: SolverError, not InfeasibleError; auto answers it."""
-    from rodopt.bench import battery
-    p = battery.problem(126, 0)
-    assert p.expected == "feasible" and p.kwargs["curvature_bounds"] is None
-    with pytest.raises(SolverError, match="Infeasible_Problem_Detected after .* a local "
-                                          "infeasibility"):
-        rodopt.inverse_statics(p.spline, p.material, method="nlp-angles", **p.kwargs)
-    res = rodopt.inverse_statics(p.spline, p.material, **p.kwargs)
-    assert res.stable and res.stats["success"]
+    Infeasible_Problem_Detected is a local verdict (it came after 177 to 484 iterations on
+    soft battery problems): SolverError. With curvature bounds (nlp-curvature's are variable
+    bounds, no flag) it is InfeasibleError, as before."""
+    spline = rodopt.ArcSpline(np.full(10, 0.1), np.ones(10), theta0=0.3)
+    for flags, kw, error in (
+            (nlp.Flags(), dict(rest_curvature_bounds=(-0.5, 0.5)), SolverError),
+            (nlp.Flags(curvature_bounds=True),
+             dict(rest_curvature_bounds=(-0.5, 0.5), curvature_bounds=(-3.0, 3.0)),
+             InfeasibleError)):
+        form, _ = nlp.get_formulation(method, 10, flags)
+        monkeypatch.setattr(form, "_solver", _ReportsInfeasible(form._solver))
+        match = ("a local infeasibility" if error is SolverError else "admit no equilibrium")
+        with pytest.raises(error, match=match) as info:
+            rodopt.inverse_statics(spline, material, method=method, **kw)
+        assert type(info.value) is error
+        monkeypatch.undo()

@@ -77,12 +77,14 @@ __all__ = ["Candidate", "solve_bounded", "settle", "equilibrium_start", "clipped
            "auto_max_iter", "projected_max_iter", "polish"]
 
 #: IPOPT iterations of each NLP candidate unless the caller's options say otherwise:
-#: ``clip(60000 / N, 150, 500)``, so that a stalled solve costs about the same at any
-#: N; its last iterate is verified (or settled) anyway. On the battery converged
-#: solves took 14 iterations (median), 125 (95th percentile), 7 of 297 over 150.
+#: ``clip(60000 / N, 200, 500)``, so that a stalled solve costs about the same at any
+#: N; its last iterate is verified (or settled) anyway. On the battery the scaled
+#: ``nlp-angles`` by name converged in 15 iterations (median), 128 (95th percentile); above
+#: N = 300 one of 17 took more than 150 (168: with the floor at 150 ``auto`` answered that
+#: wave 2.2 times farther from the sketch, and a curl that stalled there 1.65 times).
 def auto_max_iter(n):
     """IPOPT's iteration limit for an ``auto`` NLP candidate of ``n`` arcs."""
-    return int(min(500, max(150, 60000 // max(n, 1))))
+    return int(min(500, max(200, 60000 // max(n, 1))))
 
 
 def projected_max_iter(n):

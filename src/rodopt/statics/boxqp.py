@@ -62,7 +62,7 @@ def box_qp(H, g, lo, hi, *, max_iter=40, convex=False):
     -------
     d : ndarray
     model : float
-        ``g.d + d.H.d/2`` (<= 0).
+        ``g.d + d.H.d/2`` (<= 0), of the convexified ``H`` when the model was convexified.
     converged : bool
         Whether the active sets settled (else the fallback's answer).
     """
@@ -273,7 +273,8 @@ def box_qp_cut(H, g, lo, hi, a, b):
     -------
     d : ndarray
     model : float
-        ``g.d + d.H.d/2`` of ``H`` as given.
+        ``g.d + d.H.d/2`` of ``H`` as given; when the box QP's own step meets the cut
+        (``eta = 0``), that QP's value (:func:`box_qp`: of the convexified ``H`` if it was).
     eta : float
         The cut's multiplier (0 when the box QP's step meets it).
     met : bool

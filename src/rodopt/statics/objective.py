@@ -147,8 +147,9 @@ def unwound(data, angles):
     (1e4 to 1e6 times its score on the battery), and IPOPT from there spent its 500
     iterations unwinding it. Measured from the nearest turn, the term is an error in the
     tangent's direction. Winding otherwise means: the term from the nearest turns is
-    below :data:`UNWOUND_RATIO` of the term itself (a rod that turns short of the sketch
-    by a little more than half a turn, a stiff curl held by its bounds, keeps its term).
+    below :data:`UNWOUND_RATIO` of the term itself (a rod whose tip alone turns short of
+    the sketch by a little more than half a turn keeps its term; one a turn or more short
+    along much of its length, a curl held by its bounds, is measured from the turns).
     """
     target = data.target_angles
     error = np.asarray(angles, float) - target

@@ -358,14 +358,16 @@ class Formulation:
         expression (:meth:`_k0_of`)."""
         if self.flags.softest:
             return 1.0
-        return max(1.0, data.q * data.length**3 / data.EI)
+        L = data.length
+        return max(1.0, data.q * (L * L * L) / data.EI)
 
     def _k0_of(self, U, d):
         """``k0 = U r / L`` from the variable ``U`` (:meth:`_k0_scale`), ``r`` from the
         parameters (``k0 = U / L`` exactly when ``r = 1``)."""
         if self.flags.softest:
             return U / d["L"]
-        return U * _sx().fmax(1.0, d["q"] * d["L"] ** 3 / d["EI_ref"]) / d["L"]
+        L = d["L"]
+        return U * _sx().fmax(1.0, d["q"] * (L * L * L) / d["EI_ref"]) / L
 
     def _physics(self, d, theta, k0, EI):
         """Equilibrium residual, stability-matrix entries and positions."""
@@ -450,9 +452,10 @@ class Formulation:
         }
         converged = bool(raw["success"]) and raw["return_status"] in _SUCCESS
         stats["success"] = converged
-        fl = self.flags
+        # (from the data: nlp-curvature's curvature bounds are variable bounds, not a flag)
+        curved = any(np.isfinite(side).any() for side in data.curvature_bounds)
         if raw["return_status"] in _INFEASIBLE and strict and not (
-                fl.curvature_bounds or fl.stability or fl.softest):
+                curved or self.flags.stability or self.flags.softest):
             # (with rest-curvature bounds alone every admissible k0 has equilibria: IPOPT's
             # verdict is a local one, as on 4 soft battery problems)
             raise SolverError(
