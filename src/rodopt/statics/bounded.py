@@ -38,7 +38,9 @@ passes the project's own verification:
    optimum was unstable, it stalled, a baseline is closer), ``nlp-angles`` again
    with the stability constraint, from the best verified candidate; and when the
    projected iterates stopped at the stability limit and the NLP's answer is the
-   best, from that limit;
+   best, from that limit (the node-angle term measured from the seed's turns when it
+   winds otherwise than the sketch, :func:`rodopt.statics.objective.unwound`, as in every
+   polish of step 6);
 6. **polished** (as step 2): the best four distinct candidates, each polished by
    projected Newton on the ranking score itself, the node-angle term at
    :data:`PROJECTED_TANGENT_WEIGHT` (the NLPs' weight ``w_t`` trades node distance
@@ -251,9 +253,11 @@ def polish(problem, sol, build_time):
     return eq, k0, stats
 
 
-def _run_nlp(problem, flags, start, collector, source, method=Method.NLP_ANGLES.value):
+def _run_nlp(problem, flags, start, collector, source, method=Method.NLP_ANGLES.value,
+             unwind=False):
     """One NLP solve (``method``, by default ``nlp-angles``) from ``start``; its polished
-    answer, or its settled one."""
+    answer, or its settled one. ``unwind``: the node-angle term from the turns of the start's
+    nodes (:func:`rodopt.statics.objective.unwound`)."""
     from .formulations import get_formulation
 
     options = problem.options
@@ -261,7 +265,9 @@ def _run_nlp(problem, flags, start, collector, source, method=Method.NLP_ANGLES.
         options = dataclasses.replace(options, ipopt={**options.ipopt,
                                                       "max_iter": auto_max_iter(problem.n)})
     form, built = get_formulation(method, problem.n, flags, options)
-    data = unwound(problem.data(problem.material.EI), start["angles"])
+    data = problem.data(problem.material.EI)
+    if unwind:
+        data = unwound(data, start["angles"])
     try:
         sol = form.solve(data, start, strict=False)
     except SolverError as exc:
@@ -410,9 +416,13 @@ def solve_bounded(problem, start, tic):
         seed = best if not solved and best is not None else limit if solved else first
         s_start = dict(start) if seed is None else {
             "angles": seed.angles, "rest_curvatures": seed.rest_curvatures, "EI": EI}
+        # (its node-angle term from the seed's turns: a seed that winds otherwise than the
+        # sketch, often a soft rod settled from its coiled rest shape, kept IPOPT unwinding
+        # it for its 500 iterations; the first NLPs keep the term's pull across whole turns,
+        # which found closer answers as often as not: objective.unwound)
         cand2, stats2, why2 = _run_nlp(problem, Flags(stability=True,
                                                       curvature_bounds=problem.curvature_bounded),
-                                       s_start, col, "nlp-stable")
+                                       s_start, col, "nlp-stable", unwind=True)
         log.append(f"nlp-stable: {'verified' if cand2 is not None and cand2.verified else why2}")
         if cand2 is not None and cand2.verified:
             nlp_stats = stats2
