@@ -179,14 +179,21 @@ def test_bench_help_names_every_formulation(capsys):
 
 # -- signals -------------------------------------------------------------------------
 
+def default_signals():
+    """In a child before exec: SIGINT and SIGTERM at their defaults, as from a terminal."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+
 def _solve_and_signal(models, out, sig, after, jobs):
     args = [sys.executable, "-m", "rodopt", "solve", *map(str, models), "--out", str(out),
             "--quiet", "--jobs", str(jobs)]
-    # the child gets the default SIGTERM disposition (a test runner may ignore it), and the
-    # signal comes once the first scene is written (rodopt is past its start-up then)
+    # the child gets the default SIGINT and SIGTERM dispositions, as from a terminal (a test
+    # runner started in the background ignores SIGINT, and its children inherit that: Python
+    # then installs no KeyboardInterrupt handler), and the signal comes once the first scene
+    # is written (rodopt is past its start-up then)
     proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            start_new_session=True,
-                            preexec_fn=lambda: signal.signal(signal.SIGTERM, signal.SIG_DFL))
+                            start_new_session=True, preexec_fn=default_signals)
     deadline = time.monotonic() + 60
     while time.monotonic() < deadline and proc.poll() is None:
         if out.is_dir() and any(p.is_dir() and not p.name.startswith(".") for p in out.iterdir()):

@@ -329,11 +329,21 @@ def kill_study(tmp_path_factory):
     return path, _values(reference.table)
 
 
+def _default_signals():
+    """In the child before exec: SIGINT and SIGTERM at their defaults, as from a terminal (a
+    test run started in the background ignores SIGINT, and its children would inherit that:
+    Python then installs no KeyboardInterrupt handler and Ctrl-C cannot reach the pool's
+    parent)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+
 def _start(path, out, jobs=1):
     env = dict(os.environ, PYTHONUNBUFFERED="1")
     return subprocess.Popen([sys.executable, "-m", "rodopt", "study", str(path), "--out",
                              str(out), "--quiet", "--no-plots", "--jobs", str(jobs)], env=env,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=_default_signals)
 
 
 def _gone(processes, limit=10.0):
