@@ -41,7 +41,7 @@ def _convexified(H):
     return (V * lam) @ V.T
 
 
-def box_qp(H, g, lo, hi, *, max_iter=40, convex=False):
+def box_qp(H, g, lo, hi, *, max_iter=40):
     """Minimiser of ``g.d + d.H.d/2`` over ``lo <= d <= hi`` (``lo <= 0 <= hi``).
 
     Primal-dual active sets (Hintermueller, Ito and Kunisch, *SIAM J. Optim.* 13,
@@ -55,8 +55,6 @@ def box_qp(H, g, lo, hi, *, max_iter=40, convex=False):
     (:func:`_primal_active_set`, which cannot cycle), from the last face or the
     vertex the gradient points to, whichever is lower, and should it not end,
     gradient projection with subspace Newton steps (:func:`_gradient_projection_qp`).
-    ``convex=True`` says ``H`` is positive definite already (the free block then
-    needs no test).
 
     Returns
     -------
@@ -66,14 +64,15 @@ def box_qp(H, g, lo, hi, *, max_iter=40, convex=False):
     converged : bool
         Whether the active sets settled (else the fallback's answer).
     """
-    d, model, converged, _, _ = _box_qp(H, g, lo, hi, max_iter, convex)
+    d, model, converged, _, _ = _box_qp(H, g, lo, hi, max_iter)
     return d, model, converged
 
 
 def _box_qp(H, g, lo, hi, max_iter=40, convex=False, sets=None):
     """:func:`box_qp` from the active ``sets`` of a QP like it (:func:`_active_sets`), if
     given: ``(d, model, converged, made, sets)``, ``made`` the convexified model when it
-    made one (else None), ``sets`` those the active sets ended with."""
+    made one (else None), ``sets`` those the active sets ended with. ``convex=True`` says
+    ``H`` is positive definite already (the free block then needs no test)."""
     warm = sets is not None
     # Newton's model itself first: when the active sets settle with a positive-definite
     # free block, that is a local minimiser of the model and the outer iteration keeps

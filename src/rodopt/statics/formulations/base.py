@@ -263,6 +263,14 @@ def _sx():
     return casadi
 
 
+def _k0_ratio(q, L, EI):
+    """``r = max(1, q L^3 / EI)`` of :meth:`Formulation._k0_scale`, from floats or CasADi
+    symbols by the same operations (so the start and bounds, in numpy, and the model agree
+    to the last bit)."""
+    ratio = q * (L * L * L) / EI
+    return max(1.0, ratio) if isinstance(ratio, float) else _sx().fmax(1.0, ratio)
+
+
 def _column(x):
     """A CasADi slice as a column (slices of length-1 vectors come out 1x0)."""
     return _sx().reshape(x, x.numel(), 1)
@@ -356,18 +364,14 @@ class Formulation:
         for the softest problem (``EI`` a variable: scaled by its start, IPOPT took 139
         iterations instead of 11 on one arc). ``EI`` is the data's, as in the built
         expression (:meth:`_k0_of`)."""
-        if self.flags.softest:
-            return 1.0
-        L = data.length
-        return max(1.0, data.q * (L * L * L) / data.EI)
+        return 1.0 if self.flags.softest else float(_k0_ratio(data.q, data.length, data.EI))
 
     def _k0_of(self, U, d):
         """``k0 = U r / L`` from the variable ``U`` (:meth:`_k0_scale`), ``r`` from the
         parameters (``k0 = U / L`` exactly when ``r = 1``)."""
         if self.flags.softest:
             return U / d["L"]
-        L = d["L"]
-        return U * _sx().fmax(1.0, d["q"] * (L * L * L) / d["EI_ref"]) / L
+        return U * _k0_ratio(d["q"], d["L"], d["EI_ref"]) / d["L"]
 
     def _physics(self, d, theta, k0, EI):
         """Equilibrium residual, stability-matrix entries and positions."""
@@ -452,18 +456,17 @@ class Formulation:
         }
         converged = bool(raw["success"]) and raw["return_status"] in _SUCCESS
         stats["success"] = converged
-        # (from the data: nlp-curvature's curvature bounds are variable bounds, not a flag)
-        curved = any(np.isfinite(side).any() for side in data.curvature_bounds)
-        if raw["return_status"] in _INFEASIBLE and strict and not (
-                curved or self.flags.stability or self.flags.softest):
-            # (with rest-curvature bounds alone every admissible k0 has equilibria: IPOPT's
-            # verdict is a local one, as on 4 soft battery problems)
-            raise SolverError(
-                f"{self.name}: {self.solver_label} reports {raw['return_status']} after "
-                f"{stats['iterations']} iterations, a local infeasibility: with rest-curvature "
-                "bounds alone every admissible k0 has an equilibrium (method='auto' answers "
-                "such problems)", stats)
         if raw["return_status"] in _INFEASIBLE and strict:
+            # (from the data: nlp-curvature's curvature bounds are variable bounds, not a flag)
+            curved = any(np.isfinite(side).any() for side in data.curvature_bounds)
+            if not (curved or self.flags.stability or self.flags.softest):
+                # (with rest-curvature bounds alone every admissible k0 has equilibria:
+                # IPOPT's verdict is a local one, as on 4 soft battery problems)
+                raise SolverError(
+                    f"{self.name}: {self.solver_label} reports {raw['return_status']} after "
+                    f"{stats['iterations']} iterations, a local infeasibility: with "
+                    "rest-curvature bounds alone every admissible k0 has an equilibrium "
+                    "(method='auto' answers such problems)", stats)
             raise InfeasibleError(
                 f"{self.name}: {self.solver_label} reports {raw['return_status']} after "
                 f"{stats['iterations']} iterations: the bounds (and stability margin) admit "
