@@ -246,3 +246,22 @@ def test_unwound_measures_the_angle_term_from_the_nearest_turn():
     assert unwound(data, data.target_angles + 3.0) is data
     # a rod short of the sketch by a little more than half a turn at its tip: the term stays
     assert unwound(data, data.target_angles - np.linspace(0.0, 3.3, 9)) is data
+
+
+def test_answers_above_the_projected_range_are_polished():
+    """A stroke with cusps at N = 128 (the battery's ``0095``: rest bounds at 0.8 of the
+    closed form's range), beyond projected Newton's N <= 100: the best candidate,
+    polished on the ranking score, is the answer, verified independently and more than
+    twice as close to the sketch as every candidate before the polish (measured 2.7 times:
+    rms node distance 4.3e-5 against 1.2e-4 L, the NLP's answer)."""
+    from rodopt.bench import battery, battery_run
+    from rodopt.statics import bounded
+
+    p = battery.problem(95)
+    assert p.n == 128 and bounded.POLISH_MAX_N >= p.n
+    res = rodopt.inverse_statics(p.spline, p.material, **p.kwargs)
+    assert res.stats["answer_source"] == "polished" and "polished" in res.stats["strategy"]
+    check = battery_run.check_answer(p, res.equilibrium, res.rest_curvatures)
+    assert check.ok
+    others = [a["shape_rms"] for a in res.alternatives if a["source"] != "polished"]
+    assert others and check.rms < 0.5 * min(others)

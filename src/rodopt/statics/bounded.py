@@ -45,7 +45,8 @@ passes the project's own verification:
    projected Newton on the ranking score itself, the node-angle term at
    :data:`PROJECTED_TANGENT_WEIGHT` (the NLPs' weight ``w_t`` trades node distance
    for angle error; on the battery the polish moved 172 of 500 answers > 0.1 %
-   closer to the sketch and none farther).
+   closer to the sketch and none farther); above projected Newton's range, up to
+   :data:`POLISH_MAX_N` arcs (rest bounds only), the best candidate alone.
 
 Verification (:func:`rodopt.statics.acceptance.verify`) is independent of the
 solvers: rest curvatures inside their bounds, equilibrium curvatures inside theirs,
@@ -76,7 +77,7 @@ from .projected import MAX_N as PROJECTED_MAX_N
 from .projected import DECREASE_RTOL, POLISH_RTOL, solve_projected
 
 __all__ = ["Candidate", "solve_bounded", "settle", "equilibrium_start", "clipped_angles",
-           "auto_max_iter", "projected_max_iter", "polish"]
+           "auto_max_iter", "projected_max_iter", "polish", "POLISH_MAX_N"]
 
 #: IPOPT iterations of each NLP candidate unless the caller's options say otherwise:
 #: ``clip(60000 / N, 200, 500)``, so that a stalled solve costs about the same at any
@@ -122,6 +123,12 @@ SOFT_STIFFNESS = 1e-2
 #: on the battery's limit problems it costs 0.29 s (median) at N <= 30, but 1.7 s at 31 to
 #: 60 and 4 s at 61 to 100.
 CURVATURE_START_MAX_N = 30
+#: Largest N at which the best candidate is polished (step 6) when projected Newton does
+#: not run (N > :data:`rodopt.statics.projected.MAX_N`, rest bounds only). On the battery's
+#: 104 answers at 101 to 300 arcs it moved 11 > 1 % closer to the sketch (four tornado
+#: strokes 2.1 to 7.5 times, a wave 1.6 times) and none > 0.1 % farther, for 48.5 s instead
+#: of 39.2 s; above 300 arcs its O(N^3) iterations took 0.3 to 71 s (2 of 19 > 1 % closer).
+POLISH_MAX_N = 300
 #: Two verified candidates are the same answer when their nodes agree to this (in L).
 DISTINCT_RTOL = 1e-6
 
@@ -429,6 +436,9 @@ def solve_bounded(problem, start, tic):
     if projectable:
         # (from the four best: the closest candidate is not always the one whose polish is)
         nlp_stats = _polish(problem, col, log, nlp_stats, count=4)
+    elif not problem.curvature_bounded and problem.n <= POLISH_MAX_N:
+        # (above projected Newton's own range, the best candidate alone: O(N^3) iterations)
+        nlp_stats = _polish(problem, col, log, nlp_stats, count=1)
     return _answer(problem, col, log, nlp_stats, tic)
 
 

@@ -21,6 +21,9 @@ RAW_QP_ITERATIONS = 15
 #: ``a . d = b`` (on the safe side of the cut).
 CUT_ITERATIONS = 40
 CUT_RTOL = 1e-6
+#: Primal-dual active-set iterations of :func:`box_qp_cut` on the box and the cut
+#: together before the multiplier search takes over.
+CUT_SETS_ITERATIONS = 20
 
 
 def _convexified(H):
@@ -280,7 +283,7 @@ def box_qp_cut(H, g, lo, hi, a, b):
         Whether ``a.d >= b`` to ``CUT_RTOL`` of the terms' scale (False, and ``d = 0``,
         when no point of the box meets the cut).
     """
-    d, model, _, made, _ = _box_qp(H, g, lo, hi)
+    d, model, _, made, sets = _box_qp(H, g, lo, hi)
 
     def tolerance(step):
         # rounding of a.d at this step's scale: |f| below it counts as on the cut
@@ -308,6 +311,12 @@ def box_qp_cut(H, g, lo, hi, a, b):
             return np.zeros_like(g), 0.0, eta, True     # (d = 0 is feasible and no worse)
         return step, model, eta, True
 
+    # the box and the cut in one primal-dual active-set iteration on M, from the box QP's
+    # sets (the cut active: it may let go of it); the multiplier search below when its
+    # sets do not settle
+    direct = _active_sets_cut(M, g, lo, hi, a, b, sets, tolerance)
+    if direct is not None:
+        return answer(*direct)
     # (the first QP again only when it was solved on H and H had to be convexified)
     f0, d0 = (float(a @ d) - b, d) if M is H or made is not None else at(0.0)
     if f0 >= -tolerance(d0):
@@ -347,3 +356,50 @@ def box_qp_cut(H, g, lo, hi, a, b):
             w_hi = 0.5 * w_hi if side == -1 else w_hi
             side = -1
     return answer(d_hi, eta_hi)
+
+
+def _active_sets_cut(M, g, lo, hi, a, b, sets, tolerance, max_iter=CUT_SETS_ITERATIONS):
+    """Primal-dual active sets on ``lo <= d <= hi`` and ``a.d >= b`` together (``M``
+    positive definite), from the box sets ``sets`` with the cut active: on each face the
+    minimiser with the cut as an equality is ``x + eta y`` (``M_ff [x y] = [-g_f - M_fh d_h,
+    a_f]``, one factorisation), ``eta`` the multiplier that puts it on the cut; the bounds'
+    sets follow from ``nu = -(M d + g - eta a)`` as in :func:`_active_sets`, the cut stays
+    active while ``eta > 0`` and becomes so when ``a.d < b``. ``(d, eta)`` when the sets
+    settle (a KKT point: the minimiser, ``M`` being positive definite), None when they
+    cycle, a face is singular or ``max_iter`` runs out."""
+    scale = np.maximum(np.abs(np.diag(M)), 1e-300)
+    up, lw = (np.zeros(g.size, dtype=bool),) * 2 if sets is None else sets
+    active, seen = True, set()
+    for _ in range(max_iter):
+        free = ~(up | lw)
+        d = np.where(up, hi, np.where(lw, lo, 0.0))
+        rest = b - float(a[~free] @ d[~free])
+        eta = 0.0
+        if free.any():
+            rhs = np.column_stack((-g[free] - M[np.ix_(free, ~free)] @ d[~free], a[free]))
+            try:
+                x, y = np.linalg.solve(M[np.ix_(free, free)], rhs).T
+            except np.linalg.LinAlgError:
+                return None
+            if active:
+                slope = float(a[free] @ y)
+                if not slope > 0.0:
+                    return None      # (no free entry moves the cut: no multiplier puts d on it)
+                eta = (rest - float(a[free] @ x)) / slope
+                x = x + eta * y
+            d[free] = x
+        elif active:
+            return None
+        nu = -(M @ d + g - eta * a)
+        trial = d + nu / scale
+        new_up, new_lw = trial > hi, trial < lo
+        new_active = bool(eta > 0.0 if active else float(a @ d) - b < -tolerance(d))
+        if (np.array_equal(new_up, up) and np.array_equal(new_lw, lw)
+                and new_active == active):
+            return np.clip(d, lo, hi), eta
+        key = new_up.tobytes() + new_lw.tobytes() + bytes([new_active])
+        if key in seen:
+            return None
+        seen.add(key)
+        up, lw, active = new_up, new_lw, new_active
+    return None
