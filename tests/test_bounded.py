@@ -265,3 +265,72 @@ def test_answers_above_the_projected_range_are_polished():
     assert check.ok
     others = [a["shape_rms"] for a in res.alternatives if a["source"] != "polished"]
     assert others and check.rms < 0.5 * min(others)
+
+
+def test_random_rest_curvatures_are_admissible_and_repeatable(wave, material):
+    """The random starts' draws: inside the box (one-sided, per-arc), the uniform ones up
+    to 10 / L beyond the closed form on the infinite side, and the same in every call."""
+    from rodopt.statics import bounded
+    from rodopt.statics.problem import InverseProblem
+
+    sketch = wave(12)
+    kc = equilibrium_rest_curvatures(sketch, material.EI, material.q)
+    lo = np.linspace(-2.0, -1.0, 12)
+    problem = InverseProblem.from_arguments(
+        sketch, material, rest_curvature_bounds=(lo, None), curvature_bounds=None,
+        stability="check", stiffness="given", method="auto", stiffness_bounds=None,
+        smoothness=0.0, tangent_weight=1.0, stability_margin=0.01, shape_tolerance=0.0,
+        options=None)
+    kc = np.clip(kc, *problem.rest)
+    draws = bounded.random_rest_curvatures(problem, kc, 40, bounded.RANDOM_SEED)
+    assert draws.shape == (40, 12) and np.all(draws >= lo)
+    assert np.all(draws[1::2] <= kc + 10.0 / sketch.length)      # (the uniform draws)
+    np.testing.assert_array_equal(draws, bounded.random_rest_curvatures(problem, kc, 40, bounded.RANDOM_SEED))
+    assert np.ptp(draws[1::2], axis=0).min() > 0.5 * (kc + 10.0 / sketch.length - lo).min()
+
+
+def test_random_starts_find_a_closer_stable_optimum():
+    """A stiff curl (the battery's ``0326``: N = 15, EI = 1.3 q L^3, one-sided rest bounds):
+    projected Newton from the sketch's baseline converges to a local optimum, the fast path
+    (no random starts by default); eight random starts asked for reach another basin, 25 %
+    closer to the sketch (rms node distance 0.227 against 0.305 L), verified independently
+    and the same in a second call."""
+    from rodopt.bench import battery, battery_run
+
+    p = battery.problem(326)
+    default = rodopt.inverse_statics(p.spline, p.material, **p.kwargs)
+    asked = rodopt.SolverOptions(random_starts=8)
+    res = rodopt.inverse_statics(p.spline, p.material, **p.kwargs, options=asked)
+    assert "random starts" not in default.stats["strategy"]
+    assert "random starts: 16 of 16" in res.stats["strategy"]
+    checks = [battery_run.check_answer(p, r.equilibrium, r.rest_curvatures)
+              for r in (res, default)]
+    assert all(c.ok for c in checks)
+    assert checks[0].rms < 0.8 * checks[1].rms
+    again = rodopt.inverse_statics(p.spline, p.material, **p.kwargs, options=asked)
+    np.testing.assert_array_equal(again.rest_curvatures, res.rest_curvatures)
+
+
+def test_random_starts_run_by_default_where_the_nlps_ran():
+    """A soft curl on the stability limit (the battery's ``0416``: N = 4, EI = 7.6e-5 q L^3,
+    ``stability="enforce"``): the NLPs answer, the random starts follow by default and
+    their polish is the answer, 20 % closer than without them (rms 0.333 against 0.416 L,
+    ``random_starts=0``)."""
+    from rodopt.bench import battery, battery_run
+
+    p = battery.problem(416)
+    res = rodopt.inverse_statics(p.spline, p.material, **p.kwargs)
+    off = rodopt.inverse_statics(p.spline, p.material, **p.kwargs,
+                                 options=rodopt.SolverOptions(random_starts=0))
+    assert "random starts" in res.stats["strategy"] and "nlp-stable" in res.stats["strategy"]
+    assert "random starts" not in off.stats["strategy"]
+    checks = [battery_run.check_answer(p, r.equilibrium, r.rest_curvatures) for r in (res, off)]
+    assert all(c.ok for c in checks)
+    assert checks[0].rms < 0.9 * checks[1].rms
+
+
+def test_random_starts_option_is_checked():
+    for bad in (-1, 2.5, True, "8"):
+        with pytest.raises(rodopt.InputError, match="random_starts"):
+            rodopt.SolverOptions(random_starts=bad)
+    assert rodopt.SolverOptions(random_starts=3).to_dict()["random_starts"] == 3

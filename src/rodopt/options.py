@@ -84,6 +84,13 @@ class SolverOptions:
         Build a CasADi formulation with another symbol class than its own.
     casadi : dict
         Options of CasADi's ``nlpsol`` itself (``{"jit": True}``).
+    random_starts : int, optional
+        Random admissible rest-curvature starts of bounded ``method="auto"`` (rest bounds
+        only, N <= 30), each settled twice, the best three polished: they find stable
+        optima the other starts do not reach. None (default):
+        :data:`rodopt.statics.bounded.RANDOM_STARTS` of them where projected Newton's
+        fast path did not answer; an integer: that many on every such problem (0: none).
+        docs/statics.md, "Random starts".
     """
 
     ipopt: dict = field(default_factory=dict)
@@ -94,6 +101,7 @@ class SolverOptions:
     nlp_solver: str | None = None
     symbolic: str | None = None
     casadi: dict = field(default_factory=dict)
+    random_starts: int | None = None
 
     def __post_init__(self):
         object.__setattr__(self, "ipopt", _frozen("ipopt", self.ipopt))
@@ -113,11 +121,16 @@ class SolverOptions:
         it = self.scipy_max_iter
         if isinstance(it, bool) or not isinstance(it, int) or it < 1:
             raise InputError(f"scipy_max_iter: expected a positive integer, got {it!r}")
+        starts = self.random_starts
+        if starts is not None and (isinstance(starts, bool) or not isinstance(starts, int)
+                                   or starts < 0):
+            raise InputError(f"random_starts: expected None or an integer >= 0, got {starts!r}")
 
     def key(self):
         """Hashable identity of these options (part of every solver cache key)."""
         return (_key(self.ipopt), _key(self.sqp), self.scipy_solver, float(self.scipy_tol),
-                self.scipy_max_iter, self.nlp_solver, self.symbolic, _key(self.casadi))
+                self.scipy_max_iter, self.nlp_solver, self.symbolic, _key(self.casadi),
+                self.random_starts)
 
     def __hash__(self):
         return hash(self.key())
@@ -130,7 +143,7 @@ class SolverOptions:
         return {"ipopt": thaw(self.ipopt), "sqp": thaw(self.sqp), "scipy_solver": self.scipy_solver,
                 "scipy_tol": self.scipy_tol, "scipy_max_iter": self.scipy_max_iter,
                 "nlp_solver": self.nlp_solver, "symbolic": self.symbolic,
-                "casadi": thaw(self.casadi)}
+                "casadi": thaw(self.casadi), "random_starts": self.random_starts}
 
     def casadi_options(self, plugin, defaults):
         """The ``nlpsol`` options dict for ``plugin``: ``defaults``, then these overrides."""

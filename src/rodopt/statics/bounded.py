@@ -46,7 +46,14 @@ passes the project's own verification:
    :data:`PROJECTED_TANGENT_WEIGHT` (the NLPs' weight ``w_t`` trades node distance
    for angle error; on the battery the polish moved 172 of 500 answers > 0.1 %
    closer to the sketch and none farther); above projected Newton's range, up to
-   :data:`POLISH_MAX_N` arcs (rest bounds only), the best candidate alone.
+   :data:`POLISH_MAX_N` arcs (rest bounds only), the best candidate alone;
+7. **random starts** (rest bounds only, N <= :data:`RANDOM_STARTS_MAX_N`; by default
+   only where step 2's fast path did not answer): :data:`RANDOM_STARTS` admissible
+   rest curvatures drawn in the box from a fixed seed, each settled from the clipped
+   sketch and from its own rest shape, the best :data:`RANDOM_POLISHES` polished as in
+   step 6 (on the battery: 9 answers > 0.1 % closer, none farther; asked for on every
+   problem with ``SolverOptions(random_starts=8)``: 17 closer, at 3.3 times the median
+   time at N <= 30).
 
 Verification (:func:`rodopt.statics.acceptance.verify`) is independent of the
 solvers: rest curvatures inside their bounds, equilibrium curvatures inside theirs,
@@ -61,23 +68,24 @@ afresh every solve, and the projected iteration is plain numpy.
 
 import dataclasses
 import time
-from dataclasses import dataclass, field
 
 import numpy as np
 
 from ..energy import equilibrium_rest_curvatures
 from ..errors import InfeasibleError, SolverError
 from ..geometry import ArcSpline, node_angles
-from .acceptance import CURVATURE_RTOL, excess_by_entry, snap, verify
+from .acceptance import CURVATURE_RTOL, excess_by_entry
+from .candidates import (Candidate, Collector, clipped_angles, distinct, equilibrium_start,
+                         polish, random_rest_curvatures, settle)
 from .formulations.base import Flags, Method
-from .forward import newton_statics
-from .objective import objective_and_score, unwound
+from .objective import unwound
 from .problem import violation
 from .projected import MAX_N as PROJECTED_MAX_N
 from .projected import DECREASE_RTOL, POLISH_RTOL, solve_projected
 
 __all__ = ["Candidate", "solve_bounded", "settle", "equilibrium_start", "clipped_angles",
-           "auto_max_iter", "projected_max_iter", "polish", "POLISH_MAX_N"]
+           "auto_max_iter", "projected_max_iter", "polish", "POLISH_MAX_N",
+           "random_rest_curvatures"]
 
 #: IPOPT iterations of each NLP candidate unless the caller's options say otherwise:
 #: ``clip(60000 / N, 200, 500)``, so that a stalled solve costs about the same at any
@@ -129,137 +137,23 @@ CURVATURE_START_MAX_N = 30
 #: strokes 2.1 to 7.5 times, a wave 1.6 times) and none > 0.1 % farther, for 48.5 s instead
 #: of 39.2 s; above 300 arcs its O(N^3) iterations took 0.3 to 71 s (2 of 19 > 1 % closer).
 POLISH_MAX_N = 300
-#: Two verified candidates are the same answer when their nodes agree to this (in L).
-DISTINCT_RTOL = 1e-6
-
-
-@dataclass(frozen=True)
-class Candidate:
-    """One candidate answer and its verification.
-
-    Attributes
-    ----------
-    source : str
-        ``"baseline"``, ``"nlp"``, ``"settled nlp"``, ``"nlp-stable"``, ...
-    equilibrium : ArcSpline
-    rest_curvatures : ndarray, shape (N,)
-    objective : float
-        The NLPs' objective ``J + w R`` of this answer.
-    score : float
-        What answers are ranked by: the sum of squared node distances to the
-        sketch (in units of L) plus the smoothness term (``J`` without its
-        node-angle regulariser).
-    verified : bool
-    reason : str
-        Why it is not verified ("" when it is).
-    report : StabilityReport or None
-    stats : dict
-        Solver statistics of the solve that produced it.
-    angles : ndarray, shape (N+1,)
-        The node angles as the solver gave them (the start of a later NLP).
-    """
-
-    source: str
-    equilibrium: ArcSpline
-    rest_curvatures: np.ndarray
-    objective: float
-    score: float
-    verified: bool
-    reason: str
-    report: object = None
-    stats: dict = field(default_factory=dict)
-    angles: np.ndarray = None
-
-    def summary(self, sketch):
-        """Plain-Python summary: source, shape errors, objective, stability margin."""
-        dist = np.linalg.norm(self.equilibrium.nodes() - sketch.nodes(), axis=1)
-        return {"source": self.source, "shape_rms": float(np.sqrt(np.mean(dist**2))),
-                "shape_error": float(dist.max()), "objective": self.objective,
-                "score": self.score,
-                "min_eigenvalue": None if self.report is None else self.report.min_eigenvalue,
-                "critical_stiffness": None if self.report is None else
-                self.report.critical_stiffness}
-
-
-def clipped_angles(spline, curvature):
-    """Node angles of the sketch with its curvatures clipped to ``curvature`` bounds."""
-    k = np.clip(spline.curvatures, curvature[0], curvature[1])
-    return node_angles(spline.lengths, k, spline.theta0)
-
-
-def settle(lengths, k0, EI, q, angles):
-    """The stable equilibrium forward Newton reaches from ``angles``; None if it fails."""
-    try:
-        out, _ = newton_statics(lengths, k0, EI, q, angles)
-    except SolverError:
-        return None
-    return out
-
-
-def equilibrium_start(spline, start, q):
-    """Start an NLP from the equilibrium Newton reaches from the clipped sketch.
-
-    The clipped closed-form ``k0`` with the (clipped) sketch shape violates the
-    equilibrium rows; their forward-statics equilibrium satisfies them and is
-    stable, which matters most when stability is constrained: an interior-point
-    method started where the stability pivots are negative crawls (146 against
-    16 iterations at N = 40). O(N); if Newton fails the clipped start is kept.
-    """
-    angles = settle(spline.lengths, start["rest_curvatures"], start["EI"], q, start["angles"])
-    return start if angles is None else dict(start, angles=angles)
-
-
-class _Collector:
-    """Candidates of one problem, verified as they come."""
-
-    def __init__(self, problem):
-        self.problem = problem
-        self.data = problem.data(problem.material.EI)
-        self.items = []
-
-    def add(self, source, angles, k0, stats=None):
-        p = self.problem
-        eq = ArcSpline.from_angles(p.spline.lengths, angles, p.spline.origin)
-        ok, reason, report = verify(p, eq, k0, p.material)
-        k0 = np.asarray(k0, float)
-        value, score = objective_and_score(self.data, angles, k0)
-        cand = Candidate(source=source, equilibrium=eq, rest_curvatures=k0, objective=value,
-                         score=score, verified=ok, reason=reason, report=report,
-                         stats=dict(stats or {}), angles=np.array(angles, dtype=float))
-        self.items.append(cand)
-        return cand
-
-    def settle_and_add(self, source, angles, k0, stats=None):
-        """Clip ``k0`` to the rest bounds and settle from ``angles``."""
-        p = self.problem
-        k0 = np.clip(k0, *p.rest)
-        settled = settle(p.spline.lengths, k0, p.material.EI, p.q, angles)
-        if settled is None:
-            return None
-        return self.add(source, settled, k0, stats)
-
-    def best(self):
-        ok = [c for c in self.items if c.verified]
-        return min(ok, key=lambda c: c.score) if ok else None
-
-
-def polish(problem, sol, build_time):
-    """An NLP's answer as an exact equilibrium: ``(equilibrium, k0, stats)``.
-
-    ``k0`` is the closed form of the NLP's shape (:func:`equilibrium_rest_curvatures`),
-    its rounding-level bound violations (<= 1e-12 relative) snapped onto the bound;
-    ``stats`` are the solver's with ``build_time``, ``objective``,
-    ``nlp_moment_residual`` (before the polish) and ``polish_change``.
-    """
-    spline = problem.spline
-    eq = ArcSpline.from_angles(spline.lengths, sol.angles, spline.origin)
-    k0 = snap(equilibrium_rest_curvatures(eq, sol.EI, problem.q), problem.rest, eq.length)
-    stats = dict(sol.stats, build_time=build_time, objective=sol.objective,
-                 nlp_moment_residual=sol.stats["moment_residual"],
-                 polish_change=float(np.max(np.abs(k0 - sol.rest_curvatures))))
-    return eq, k0, stats
-
-
+#: Random admissible starts (rest bounds only, N <= :data:`RANDOM_STARTS_MAX_N`): this many
+#: rest-curvature vectors drawn in the box (:func:`random_rest_curvatures`), each settled
+#: from the clipped sketch and from its own rest shape; the best :data:`RANDOM_POLISHES`
+#: distinct verified ones are polished (step 6). Inverse elastica problems have many
+#: stable optima and the NLPs and projected Newton all start near the sketch's closed form;
+#: a start in another basin finds those they cannot reach. On the battery (where the fast
+#: path did not answer) 9 answers moved > 0.1 % closer, none farther, for 9 s more at
+#: N <= 30 (46 -> 55 s; median unchanged); on every problem 17 closer, the median at
+#: N <= 30 16.7 -> 54 ms (docs/statics.md, "Random starts").
+RANDOM_STARTS = 8
+RANDOM_STARTS_MAX_N = 30
+RANDOM_POLISHES = 3
+#: Whether the default random starts also run when projected Newton's fast path answered
+#: (they do whenever the caller sets ``SolverOptions.random_starts``).
+RANDOM_ON_FAST_PATH = False
+#: The draws are the same in every call (no state across calls): a fixed seed.
+RANDOM_SEED = 20101215
 def _run_nlp(problem, flags, start, collector, source, method=Method.NLP_ANGLES.value,
              unwind=False):
     """One NLP solve (``method``, by default ``nlp-angles``) from ``start``; its polished
@@ -315,7 +209,7 @@ def solve_bounded(problem, start, tic):
         No candidate could be verified (rest bounds only: forward statics failed
         on the baseline too).
     """
-    col = _Collector(problem)
+    col = Collector(problem)
     q, EI = problem.q, problem.material.EI
     lengths = problem.spline.lengths
     log = []
@@ -381,6 +275,8 @@ def solve_bounded(problem, start, tic):
                 # a baseline is closer than the optimum at w_t (the angle term pulled it
                 # away) or than its polish: polish the closest candidate too
                 _polish(problem, col, log, {}, skip_polished=False)
+            if RANDOM_ON_FAST_PATH or problem.options.random_starts is not None:
+                _random_starts(problem, col, log, kc, start["angles"])
             # (the statistics of the run that produced the answer; none for a baseline)
             best = col.best()
             stats = dict(best.stats) if best.source in ("projected", "polished") else {}
@@ -436,6 +332,8 @@ def solve_bounded(problem, start, tic):
     if projectable:
         # (from the four best: the closest candidate is not always the one whose polish is)
         nlp_stats = _polish(problem, col, log, nlp_stats, count=4)
+        # (after those polishes: a polished random start ranked best would have skipped them)
+        nlp_stats = _random_starts(problem, col, log, kc, start["angles"]) or nlp_stats
     elif not problem.curvature_bounded and problem.n <= POLISH_MAX_N:
         # (above projected Newton's own range, the best candidate alone: O(N^3) iterations)
         nlp_stats = _polish(problem, col, log, nlp_stats, count=1)
@@ -451,13 +349,39 @@ def _polish(problem, col, log, stats, count=1, skip_polished=True):
     best = col.best()
     if best is None or (skip_polished and best.source == "polished"):
         return stats
-    starts = [c for c in _distinct([c for c in col.items if c.verified])
-              if c.source != "polished"][:count]
+    # (random starts have their own polishes: among these they would push out the NLPs')
+    starts = [c for c in distinct([c for c in col.items if c.verified])
+              if c.source not in ("polished", "random start") and id(c) not in col.polished][:count]
     weight = _polish_weight(problem)
     for start in starts:
         _, cand = _projected(problem, col, start, log, source="polished", weight=weight)
         if cand is not None and col.best() is cand:
             stats = dict(cand.stats, polished_from=start.source)
+    return stats
+
+
+def _random_starts(problem, col, log, kc, sketch_angles):
+    """Step 6's random starts (:data:`RANDOM_STARTS`): settled, verified, the best
+    :data:`RANDOM_POLISHES` polished; the statistics of a polish that became the best
+    candidate (else None)."""
+    count = problem.options.random_starts
+    count = RANDOM_STARTS if count is None else count
+    if problem.n > RANDOM_STARTS_MAX_N or count <= 0:
+        return None
+    lengths, EI, q = problem.spline.lengths, problem.material.EI, problem.q
+    first = len(col.items)
+    for k0 in random_rest_curvatures(problem, kc, count, RANDOM_SEED):
+        for angles in (sketch_angles, node_angles(lengths, k0, problem.spline.theta0)):
+            settled = settle(lengths, k0, EI, q, angles)
+            if settled is not None:
+                col.add("random start", settled, k0)
+    drawn = [c for c in col.items[first:] if c.verified]
+    log.append(f"random starts: {len(drawn)} of {2 * count} settled and verified")
+    stats, weight = None, _polish_weight(problem)
+    for seed in distinct(drawn)[:RANDOM_POLISHES]:
+        _, cand = _projected(problem, col, seed, log, source="polished", weight=weight)
+        if cand is not None and col.best() is cand:
+            stats = dict(cand.stats, polished_from=seed.source)
     return stats
 
 
@@ -475,6 +399,7 @@ def _projected(problem, col, seed, log, source="projected", weight=None, polish=
         return None, None
     if weight is not None:
         problem = dataclasses.replace(problem, tangent_weight=weight)
+        col.polished.add(id(seed))
     res = solve_projected(problem, seed.rest_curvatures, seed.angles,
                           max_iter=projected_max_iter(problem.n),
                           polish_weight=_polish_weight(problem) if polish else None,
@@ -503,7 +428,7 @@ def _answer(problem, col, log, solver_stats, tic):
             raise InfeasibleError(_conflict(problem, col.items, reasons))
         raise SolverError(f"inverse_statics: no verified stable equilibrium within the bounds "
                           f"({reasons})", solver_stats)
-    alternatives = _distinct([c for c in col.items if c.verified])
+    alternatives = distinct([c for c in col.items if c.verified])
     stats = dict(solver_stats)
     stats.update(best.stats)      # the statistics of the solve that produced the answer
     method = ("projected" if best.source in ("projected", "polished") else
@@ -532,18 +457,6 @@ def _hanging(problem):
         down = -0.5 * np.pi + 2.0 * np.pi * np.round((theta[-1] + 0.5 * np.pi) / (2.0 * np.pi))
         theta.append(theta[-1] + l * float(np.clip((down - theta[-1]) / l, a, b)))
     return np.array(theta)
-
-
-def _distinct(verified):
-    """Verified candidates with different shapes, best objective first."""
-    out, kept = [], []
-    for c in sorted(verified, key=lambda c: c.score):
-        nodes = c.equilibrium.nodes()
-        tol = DISTINCT_RTOL * c.equilibrium.length
-        if all(np.max(np.abs(nodes - other)) > tol for other in kept):
-            out.append(c)
-            kept.append(nodes)
-    return out
 
 
 def _conflict(problem, candidates, reasons):

@@ -8,6 +8,7 @@
 :func:`get_formulation` builds each solver once per problem shape and options.
 """
 
+import dataclasses
 from functools import lru_cache
 
 from ...errors import InputError
@@ -48,6 +49,9 @@ def get_formulation(method, n, flags, options=None):
     if method not in _CLASSES:
         raise InputError(f"method: {method.value!r} is not an NLP formulation")
     options = DEFAULT_OPTIONS if options is None else options
+    if options.random_starts is not None:
+        # (a strategy option of auto, not of the solver: one cache entry)
+        options = dataclasses.replace(options, random_starts=None)
     if method in (Method.NLP_CURVATURE, Method.SCIPY) and flags.curvature_bounds:
         # curvatures are variables there: their bounds need no rows (one cache entry)
         flags = Flags(stability=flags.stability, softest=flags.softest,

@@ -1,0 +1,183 @@
+"""Candidate answers of bounded inverse statics: what a candidate holds, how one is
+verified and ranked as it is collected, and where candidates start (the clipped sketch,
+settled rest curvatures, random admissible rest curvatures).
+
+The strategy that combines them is :mod:`rodopt.statics.bounded`.
+"""
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..energy import equilibrium_rest_curvatures
+from ..errors import SolverError
+from ..geometry import ArcSpline, node_angles
+from .acceptance import snap, verify
+from .forward import newton_statics
+from .objective import objective_and_score
+
+__all__ = ["Candidate", "Collector", "clipped_angles", "settle", "equilibrium_start", "polish",
+           "distinct", "random_rest_curvatures", "DISTINCT_RTOL"]
+
+#: Two verified candidates are the same answer when their nodes agree to this (in L).
+DISTINCT_RTOL = 1e-6
+
+
+@dataclass(frozen=True)
+class Candidate:
+    """One candidate answer and its verification.
+
+    Attributes
+    ----------
+    source : str
+        ``"baseline"``, ``"nlp"``, ``"settled nlp"``, ``"nlp-stable"``, ...
+    equilibrium : ArcSpline
+    rest_curvatures : ndarray, shape (N,)
+    objective : float
+        The NLPs' objective ``J + w R`` of this answer.
+    score : float
+        What answers are ranked by: the sum of squared node distances to the
+        sketch (in units of L) plus the smoothness term (``J`` without its
+        node-angle regulariser).
+    verified : bool
+    reason : str
+        Why it is not verified ("" when it is).
+    report : StabilityReport or None
+    stats : dict
+        Solver statistics of the solve that produced it.
+    angles : ndarray, shape (N+1,)
+        The node angles as the solver gave them (the start of a later NLP).
+    """
+
+    source: str
+    equilibrium: ArcSpline
+    rest_curvatures: np.ndarray
+    objective: float
+    score: float
+    verified: bool
+    reason: str
+    report: object = None
+    stats: dict = field(default_factory=dict)
+    angles: np.ndarray = None
+
+    def summary(self, sketch):
+        """Plain-Python summary: source, shape errors, objective, stability margin."""
+        dist = np.linalg.norm(self.equilibrium.nodes() - sketch.nodes(), axis=1)
+        return {"source": self.source, "shape_rms": float(np.sqrt(np.mean(dist**2))),
+                "shape_error": float(dist.max()), "objective": self.objective,
+                "score": self.score,
+                "min_eigenvalue": None if self.report is None else self.report.min_eigenvalue,
+                "critical_stiffness": None if self.report is None else
+                self.report.critical_stiffness}
+
+
+def clipped_angles(spline, curvature):
+    """Node angles of the sketch with its curvatures clipped to ``curvature`` bounds."""
+    k = np.clip(spline.curvatures, curvature[0], curvature[1])
+    return node_angles(spline.lengths, k, spline.theta0)
+
+
+def settle(lengths, k0, EI, q, angles):
+    """The stable equilibrium forward Newton reaches from ``angles``; None if it fails."""
+    try:
+        out, _ = newton_statics(lengths, k0, EI, q, angles)
+    except SolverError:
+        return None
+    return out
+
+
+def equilibrium_start(spline, start, q):
+    """Start an NLP from the equilibrium Newton reaches from the clipped sketch.
+
+    The clipped closed-form ``k0`` with the (clipped) sketch shape violates the
+    equilibrium rows; their forward-statics equilibrium satisfies them and is
+    stable, which matters most when stability is constrained: an interior-point
+    method started where the stability pivots are negative crawls (146 against
+    16 iterations at N = 40). O(N); if Newton fails the clipped start is kept.
+    """
+    angles = settle(spline.lengths, start["rest_curvatures"], start["EI"], q, start["angles"])
+    return start if angles is None else dict(start, angles=angles)
+
+
+class Collector:
+    """Candidates of one problem, verified as they come."""
+
+    def __init__(self, problem):
+        self.problem = problem
+        self.data = problem.data(problem.material.EI)
+        self.items = []
+        self.polished = set()     # ids of the candidates polished already
+
+    def add(self, source, angles, k0, stats=None):
+        p = self.problem
+        eq = ArcSpline.from_angles(p.spline.lengths, angles, p.spline.origin)
+        ok, reason, report = verify(p, eq, k0, p.material)
+        k0 = np.asarray(k0, float)
+        value, score = objective_and_score(self.data, angles, k0)
+        cand = Candidate(source=source, equilibrium=eq, rest_curvatures=k0, objective=value,
+                         score=score, verified=ok, reason=reason, report=report,
+                         stats=dict(stats or {}), angles=np.array(angles, dtype=float))
+        self.items.append(cand)
+        return cand
+
+    def settle_and_add(self, source, angles, k0, stats=None):
+        """Clip ``k0`` to the rest bounds and settle from ``angles``."""
+        p = self.problem
+        k0 = np.clip(k0, *p.rest)
+        settled = settle(p.spline.lengths, k0, p.material.EI, p.q, angles)
+        if settled is None:
+            return None
+        return self.add(source, settled, k0, stats)
+
+    def best(self):
+        ok = [c for c in self.items if c.verified]
+        return min(ok, key=lambda c: c.score) if ok else None
+
+
+def polish(problem, sol, build_time):
+    """An NLP's answer as an exact equilibrium: ``(equilibrium, k0, stats)``.
+
+    ``k0`` is the closed form of the NLP's shape (:func:`equilibrium_rest_curvatures`),
+    its rounding-level bound violations (<= 1e-12 relative) snapped onto the bound;
+    ``stats`` are the solver's with ``build_time``, ``objective``,
+    ``nlp_moment_residual`` (before the polish) and ``polish_change``.
+    """
+    spline = problem.spline
+    eq = ArcSpline.from_angles(spline.lengths, sol.angles, spline.origin)
+    k0 = snap(equilibrium_rest_curvatures(eq, sol.EI, problem.q), problem.rest, eq.length)
+    stats = dict(sol.stats, build_time=build_time, objective=sol.objective,
+                 nlp_moment_residual=sol.stats["moment_residual"],
+                 polish_change=float(np.max(np.abs(k0 - sol.rest_curvatures))))
+    return eq, k0, stats
+
+
+def distinct(verified):
+    """Verified candidates with different shapes, best objective first."""
+    out, kept = [], []
+    for c in sorted(verified, key=lambda c: c.score):
+        nodes = c.equilibrium.nodes()
+        tol = DISTINCT_RTOL * c.equilibrium.length
+        if all(np.max(np.abs(nodes - other)) > tol for other in kept):
+            out.append(c)
+            kept.append(nodes)
+    return out
+
+
+def random_rest_curvatures(problem, kc, count, seed):
+    """``count`` admissible rest-curvature vectors, shape (count, N): alternately uniform in
+    the box and the closed form ``kc`` plus a normal deviation of 0.3 of the box's width,
+    clipped to the bounds, each entry. For both, an infinite side of the box is taken
+    ``10 / L`` beyond ``kc`` (about 1.6 turns over the rod). The same draws for the same
+    arguments (``seed``: a seed of :func:`numpy.random.default_rng`)."""
+    rng = np.random.default_rng(seed)
+    lo, hi = problem.rest
+    reach = 10.0 / problem.spline.length
+    flo = np.where(np.isfinite(lo), lo, kc - reach)
+    fhi = np.where(np.isfinite(hi), hi, kc + reach)
+    out = np.empty((count, kc.size))
+    for s in range(count):
+        if s % 2:
+            out[s] = flo + (fhi - flo) * rng.random(kc.size)
+        else:
+            out[s] = np.clip(kc + 0.3 * (fhi - flo) * rng.normal(size=kc.size), lo, hi)
+    return out
