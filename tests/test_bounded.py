@@ -312,18 +312,20 @@ def test_random_starts_find_a_closer_stable_optimum():
 
 
 def test_random_starts_run_by_default_where_the_nlps_ran():
-    """A soft curl on the stability limit (the battery's ``0416``: N = 4, EI = 7.6e-5 q L^3,
-    ``stability="enforce"``): the NLPs answer, the random starts follow by default and
-    their polish is the answer, 20 % closer than without them (rms 0.333 against 0.416 L,
-    ``random_starts=0``)."""
+    """A soft stroke with a stability margin (the battery's ``0017``: N = 8, EI = 9.7e-5
+    q L^3, one-sided rest bounds, ``stability="enforce"`` at 0.1): projected Newton stops
+    at the stability limit, the NLPs run, the random starts follow by default and the
+    polish of one of them is the answer, 15 % closer than without them (rms 0.0761 against
+    0.0898 L, ``random_starts=0``)."""
     from rodopt.bench import battery, battery_run
 
-    p = battery.problem(416)
+    p = battery.problem(17)
     res = rodopt.inverse_statics(p.spline, p.material, **p.kwargs)
     off = rodopt.inverse_statics(p.spline, p.material, **p.kwargs,
                                  options=rodopt.SolverOptions(random_starts=0))
     assert "random starts" in res.stats["strategy"] and "nlp-stable" in res.stats["strategy"]
     assert "random starts" not in off.stats["strategy"]
+    assert res.stats["polished_from"] == "random start"
     checks = [battery_run.check_answer(p, r.equilibrium, r.rest_curvatures) for r in (res, off)]
     assert all(c.ok for c in checks)
     assert checks[0].rms < 0.9 * checks[1].rms

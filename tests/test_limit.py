@@ -123,7 +123,8 @@ def test_box_qp_with_a_cut_is_the_enumerated_minimum(seed, kind, path, monkeypat
                         lambda *args, **kw: direct.append(real_cut(*args, **kw)) or direct[-1])
     d, model, eta, met = boxqp.box_qp_cut(H, g, lo, hi, a, b)
     monkeypatch.undo()
-    assert len(direct) == 1 and (path == "active sets" or direct[0] is None)
+    # (the joint sets from the box QP's sets, then from every entry free when those fail)
+    assert 1 <= len(direct) <= 2 and (path == "active sets" or direct[-1] is None)
     M = boxqp._convexified(H)
     ref, d_ref = brute_force_qp(M, g, lo, hi, a, b)
     assert met and eta > 0 and len(calls) <= 20

@@ -51,9 +51,9 @@ passes the project's own verification:
    only where step 2's fast path did not answer): :data:`RANDOM_STARTS` admissible
    rest curvatures drawn in the box from a fixed seed, each settled from the clipped
    sketch and from its own rest shape, the best :data:`RANDOM_POLISHES` polished as in
-   step 6 (on the battery: 9 answers > 0.1 % closer, none farther; asked for on every
-   problem with ``SolverOptions(random_starts=8)``: 17 closer, at 3.3 times the median
-   time at N <= 30).
+   step 6 (on the battery: 16 answers > 0.1 % closer, none farther; asked for on every
+   problem with ``SolverOptions(random_starts=8)``, the fast path's too, at 3.3 times the
+   median time at N <= 30).
 
 Verification (:func:`rodopt.statics.acceptance.verify`) is independent of the
 solvers: rest curvatures inside their bounds, equilibrium curvatures inside theirs,
@@ -143,9 +143,9 @@ POLISH_MAX_N = 300
 #: distinct verified ones are polished (step 6). Inverse elastica problems have many
 #: stable optima and the NLPs and projected Newton all start near the sketch's closed form;
 #: a start in another basin finds those they cannot reach. On the battery (where the fast
-#: path did not answer) 9 answers moved > 0.1 % closer, none farther, for 9 s more at
-#: N <= 30 (46 -> 55 s; median unchanged); on every problem 17 closer, the median at
-#: N <= 30 16.7 -> 54 ms (docs/statics.md, "Random starts").
+#: path did not answer) 16 answers moved > 0.1 % closer (up to 1.55 times), none farther,
+#: for 12 s more at N <= 30 (46 -> 58 s; median unchanged); also on the fast path the median
+#: at N <= 30 was 3.3 times higher (docs/statics.md, "Random starts").
 RANDOM_STARTS = 8
 RANDOM_STARTS_MAX_N = 30
 RANDOM_POLISHES = 3
@@ -154,6 +154,8 @@ RANDOM_POLISHES = 3
 RANDOM_ON_FAST_PATH = False
 #: The draws are the same in every call (no state across calls): a fixed seed.
 RANDOM_SEED = 20101215
+
+
 def _run_nlp(problem, flags, start, collector, source, method=Method.NLP_ANGLES.value,
              unwind=False):
     """One NLP solve (``method``, by default ``nlp-angles``) from ``start``; its polished
@@ -218,7 +220,7 @@ def solve_bounded(problem, start, tic):
     #    bounds only it is settled only for soft rods or when the projected candidate from
     #    the former is not the answer: on the battery the answer was then the same on all
     #    150 problems where it was, the soft ones aside)
-    kc = start["rest_curvatures"]
+    kc, sketch_angles = start["rest_curvatures"], start["angles"]
     rest_angles = node_angles(lengths, kc, problem.spline.theta0)
 
     def add_baseline(source, angles):
@@ -270,16 +272,18 @@ def solve_bounded(problem, start, tic):
         done = [(s, c) for s, st, c in runs if st == "converged" and c.verified
                 and not c.stats.get("limit_multiplier")]
         if done:
+            polished = None      # the statistics of a later polish that is the answer
             if any(c is not col.best() or s.score < c.stats.get("first_stage_score", c.score)
                    for s, c in done):
                 # a baseline is closer than the optimum at w_t (the angle term pulled it
                 # away) or than its polish: polish the closest candidate too
-                _polish(problem, col, log, {}, skip_polished=False)
+                polished = _polish(problem, col, log, {}, skip_polished=False) or None
             if RANDOM_ON_FAST_PATH or problem.options.random_starts is not None:
-                _random_starts(problem, col, log, kc, start["angles"])
+                polished = _random_starts(problem, col, log, kc, sketch_angles) or polished
             # (the statistics of the run that produced the answer; none for a baseline)
             best = col.best()
-            stats = dict(best.stats) if best.source in ("projected", "polished") else {}
+            stats = (polished if polished is not None else
+                     dict(best.stats) if best.source in ("projected", "polished") else {})
             return _answer(problem, col, log, stats, tic)
         if (cand is not None and cand.verified
                 and (status == "stability limit" or cand.stats.get("limit_multiplier"))):
@@ -333,7 +337,7 @@ def solve_bounded(problem, start, tic):
         # (from the four best: the closest candidate is not always the one whose polish is)
         nlp_stats = _polish(problem, col, log, nlp_stats, count=4)
         # (after those polishes: a polished random start ranked best would have skipped them)
-        nlp_stats = _random_starts(problem, col, log, kc, start["angles"]) or nlp_stats
+        nlp_stats = _random_starts(problem, col, log, kc, sketch_angles) or nlp_stats
     elif not problem.curvature_bounded and problem.n <= POLISH_MAX_N:
         # (above projected Newton's own range, the best candidate alone: O(N^3) iterations)
         nlp_stats = _polish(problem, col, log, nlp_stats, count=1)
@@ -349,9 +353,8 @@ def _polish(problem, col, log, stats, count=1, skip_polished=True):
     best = col.best()
     if best is None or (skip_polished and best.source == "polished"):
         return stats
-    # (random starts have their own polishes: among these they would push out the NLPs')
     starts = [c for c in distinct([c for c in col.items if c.verified])
-              if c.source not in ("polished", "random start") and id(c) not in col.polished][:count]
+              if c.source != "polished"][:count]
     weight = _polish_weight(problem)
     for start in starts:
         _, cand = _projected(problem, col, start, log, source="polished", weight=weight)
@@ -361,7 +364,7 @@ def _polish(problem, col, log, stats, count=1, skip_polished=True):
 
 
 def _random_starts(problem, col, log, kc, sketch_angles):
-    """Step 6's random starts (:data:`RANDOM_STARTS`): settled, verified, the best
+    """Step 7's random starts (:data:`RANDOM_STARTS`): settled, verified, the best
     :data:`RANDOM_POLISHES` polished; the statistics of a polish that became the best
     candidate (else None)."""
     count = problem.options.random_starts
@@ -399,7 +402,6 @@ def _projected(problem, col, seed, log, source="projected", weight=None, polish=
         return None, None
     if weight is not None:
         problem = dataclasses.replace(problem, tangent_weight=weight)
-        col.polished.add(id(seed))
     res = solve_projected(problem, seed.rest_curvatures, seed.angles,
                           max_iter=projected_max_iter(problem.n),
                           polish_weight=_polish_weight(problem) if polish else None,

@@ -1,7 +1,7 @@
 r"""Box-constrained quadratic programs: Newton's model of projected Newton on ``k0``.
 
 :func:`box_qp` minimises ``g.d + d.H.d/2`` over ``lo <= d <= hi`` (``H`` dense,
-N <= 100, indefinite allowed); :func:`box_qp_cut` adds one linear inequality, the
+N up to a few hundred, indefinite allowed); :func:`box_qp_cut` adds one linear inequality, the
 linearised stability limit of :mod:`rodopt.statics.limit`.
 """
 
@@ -260,10 +260,13 @@ def _gradient_projection_qp(H, g, lo, hi, d, max_iter=50):
 def box_qp_cut(H, g, lo, hi, a, b):
     """Minimiser of ``g.d + d.H.d/2`` over ``lo <= d <= hi`` and ``a.d >= b``.
 
-    The multiplier ``eta >= 0`` of the cut is found by a safeguarded secant search
-    (Illinois) on ``a . d(eta) - b``, ``d(eta)`` the box QP's minimiser for the gradient
-    ``g - eta a`` (of the positive-definite :func:`_convexified` model, so that
-    ``a . d(eta)`` does not decrease with ``eta``).
+    When the box QP's step violates the cut, the QP is solved on the positive-definite
+    :func:`_convexified` model by primal-dual active sets on the box and the cut together
+    (:func:`_active_sets_cut`); where those do not settle, the multiplier ``eta >= 0`` of
+    the cut is found by a safeguarded secant search (Illinois) on ``a . d(eta) - b``,
+    ``d(eta)`` the box QP's minimiser for the gradient ``g - eta a`` (``a . d(eta)`` does
+    not decrease with ``eta``), within ``CUT_ITERATIONS`` (else its last bracket end, on
+    the safe side of the cut).
 
     Parameters
     ----------
@@ -312,9 +315,12 @@ def box_qp_cut(H, g, lo, hi, a, b):
         return step, model, eta, True
 
     # the box and the cut in one primal-dual active-set iteration on M, from the box QP's
-    # sets (the cut active: it may let go of it); the multiplier search below when its
-    # sets do not settle
+    # sets (the cut active: it may let go of it), else from every entry free (a start at a
+    # vertex leaves no entry to move the cut); the multiplier search below when neither
+    # settles
     direct = _active_sets_cut(M, g, lo, hi, a, b, sets, tolerance)
+    if direct is None and sets is not None and (sets[0] | sets[1]).any():
+        direct = _active_sets_cut(M, g, lo, hi, a, b, None, tolerance)
     if direct is not None:
         return answer(*direct)
     # (the first QP again only when it was solved on H and H had to be convexified)
@@ -364,9 +370,11 @@ def _active_sets_cut(M, g, lo, hi, a, b, sets, tolerance, max_iter=CUT_SETS_ITER
     minimiser with the cut as an equality is ``x + eta y`` (``M_ff [x y] = [-g_f - M_fh d_h,
     a_f]``, one factorisation), ``eta`` the multiplier that puts it on the cut; the bounds'
     sets follow from ``nu = -(M d + g - eta a)`` as in :func:`_active_sets`, the cut stays
-    active while ``eta > 0`` and becomes so when ``a.d < b``. ``(d, eta)`` when the sets
-    settle (a KKT point: the minimiser, ``M`` being positive definite), None when they
-    cycle, a face is singular or ``max_iter`` runs out."""
+    active while ``eta > 0`` and becomes so when ``a.d < b``. ``sets`` None: every entry
+    free. ``(d, eta)`` when the sets settle (a KKT point: the minimiser, ``M`` being
+    positive definite); None when they cycle, a face is singular, the cut is active on a
+    face whose free entries it does not see (none free, or ``a`` zero on them), or
+    ``max_iter`` runs out."""
     scale = np.maximum(np.abs(np.diag(M)), 1e-300)
     up, lw = (np.zeros(g.size, dtype=bool),) * 2 if sets is None else sets
     active, seen = True, set()

@@ -106,7 +106,6 @@ class Collector:
         self.problem = problem
         self.data = problem.data(problem.material.EI)
         self.items = []
-        self.polished = set()     # ids of the candidates polished already
 
     def add(self, source, angles, k0, stats=None):
         p = self.problem
@@ -164,9 +163,9 @@ def distinct(verified):
 
 
 def random_rest_curvatures(problem, kc, count, seed):
-    """``count`` admissible rest-curvature vectors, shape (count, N): alternately uniform in
-    the box and the closed form ``kc`` plus a normal deviation of 0.3 of the box's width,
-    clipped to the bounds, each entry. For both, an infinite side of the box is taken
+    """``count`` admissible rest-curvature vectors, shape (count, N): alternately the closed
+    form ``kc`` plus a normal deviation of 0.3 of the box's width, clipped to the bounds,
+    each entry (the first), and uniform in the box. For both, an infinite side of the box is taken
     ``10 / L`` beyond ``kc`` (about 1.6 turns over the rod). The same draws for the same
     arguments (``seed``: a seed of :func:`numpy.random.default_rng`)."""
     rng = np.random.default_rng(seed)

@@ -14,7 +14,7 @@ Its gradient: ``dnu/dk0 = Z^T t`` with ``t_m = v^T (dH/dtheta_m) v``; by the
 symmetry of the third derivatives of ``E_p`` that is ``t = W(v) v``, ``W(v)`` the
 derivative of ``H`` along ``v`` (:func:`rodopt.energy.hessian_derivative_angles`),
 so ``grad c = 2 nu Z^T t``: O(N) once ``Z`` is at hand (the eigenpair O(N^3),
-dense, N <= 100). Why ``nu^2``: next to the fold ``nu`` behaves like the square
+dense: N <= 300 in ``auto``). Why ``nu^2``: next to the fold ``nu`` behaves like the square
 root of the distance to it (``H`` turns singular, ``Z`` grows like ``1/nu``), and
 the box QP's step, whose model extrapolates the objective's fall towards the fold,
 often predicts ``nu`` to reach the target; linearising ``nu`` itself, those steps
