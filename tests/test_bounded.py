@@ -336,3 +336,23 @@ def test_random_starts_option_is_checked():
         with pytest.raises(rodopt.InputError, match="random_starts"):
             rodopt.SolverOptions(random_starts=bad)
     assert rodopt.SolverOptions(random_starts=3).to_dict()["random_starts"] == 3
+
+
+def test_battery_command_passes_random_starts(capsys, tmp_path):
+    """``python -m rodopt.bench.battery_run --random-starts K`` solves with
+    ``SolverOptions(random_starts=K)`` (``0326``: rms 0.227 L with eight, 0.305 without);
+    a negative K is refused, naming the option."""
+    from rodopt.bench import battery_run
+
+    rows = {}
+    for k in (8, 0):
+        path = tmp_path / f"rows{k}.csv"
+        assert battery_run.main(["--first", "326", "--count", "1", "--methods", "auto",
+                                 "--random-starts", str(k), "--csv", str(path)]) == 0
+        assert "1 problems (seed 0, from 326)" in capsys.readouterr().out
+        (rows[k],) = battery_run.load_rows(path)
+    assert rows[8]["status"] == rows[0]["status"] == "ok"
+    assert float(rows[8]["rms"]) < 0.8 * float(rows[0]["rms"])
+    with pytest.raises(SystemExit):
+        battery_run.main(["--count", "1", "--random-starts", "-1"])
+    assert "--random-starts: expected an integer >= 0, got -1" in capsys.readouterr().err

@@ -526,7 +526,11 @@ def main(argv=None):
                         help="solve the problems in reverse order (determinism check)")
     parser.add_argument("--ipopt", action="append", default=[], metavar="KEY=VALUE",
                         help="an IPOPT option for every solve (repeatable), e.g. tol=1e-9")
+    parser.add_argument("--random-starts", type=int, default=None, metavar="K",
+                        help="SolverOptions.random_starts of every solve (default: auto's own)")
     args = parser.parse_args(argv)
+    if args.random_starts is not None and args.random_starts < 0:
+        parser.error(f"--random-starts: expected an integer >= 0, got {args.random_starts}")
     if args.summarize:
         rows = [row for path in args.summarize for row in load_rows(path)]
         print(format_summary(summarize(rows)))
@@ -547,7 +551,8 @@ def main(argv=None):
             ipopt[key] = float(value) if any(c.isdigit() for c in value) else value
         except ValueError:
             ipopt[key] = value
-    options = rodopt.SolverOptions(ipopt=ipopt) if ipopt else None
+    options = (rodopt.SolverOptions(ipopt=ipopt, random_starts=args.random_starts)
+               if ipopt or args.random_starts is not None else None)
     if args.reverse:
         problems = problems[::-1]
     rows = run(problems, methods, repeat_limit=args.repeat_limit,

@@ -144,8 +144,8 @@ POLISH_MAX_N = 300
 #: stable optima and the NLPs and projected Newton all start near the sketch's closed form;
 #: a start in another basin finds those they cannot reach. On the battery (where the fast
 #: path did not answer) 16 answers moved > 0.1 % closer (up to 1.55 times), none farther,
-#: for 12 s more at N <= 30 (46 -> 58 s; median unchanged); also on the fast path the median
-#: at N <= 30 was 3.3 times higher (docs/statics.md, "Random starts").
+#: for 12 s more at N <= 30 (46 -> 58 s; median unchanged); also on the fast path: 24
+#: closer, the median at N <= 30 3.3 times higher (docs/statics.md, "Random starts").
 RANDOM_STARTS = 8
 RANDOM_STARTS_MAX_N = 30
 RANDOM_POLISHES = 3
