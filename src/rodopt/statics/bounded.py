@@ -149,9 +149,6 @@ POLISH_MAX_N = 300
 RANDOM_STARTS = 8
 RANDOM_STARTS_MAX_N = 30
 RANDOM_POLISHES = 3
-#: Whether the default random starts also run when projected Newton's fast path answered
-#: (they do whenever the caller sets ``SolverOptions.random_starts``).
-RANDOM_ON_FAST_PATH = False
 #: The draws are the same in every call (no state across calls): a fixed seed.
 RANDOM_SEED = 20101215
 
@@ -224,8 +221,7 @@ def solve_bounded(problem, start, tic):
     rest_angles = node_angles(lengths, kc, problem.spline.theta0)
 
     def add_baseline(source, angles):
-        settled = settle(lengths, kc, EI, q, angles)
-        return None if settled is None else col.add(source, settled, kc)
+        return col.settle_and_add(source, angles, kc)
 
     base = add_baseline("baseline", start["angles"])
     projectable = not problem.curvature_bounded and problem.n <= PROJECTED_MAX_N
@@ -278,7 +274,7 @@ def solve_bounded(problem, start, tic):
                 # a baseline is closer than the optimum at w_t (the angle term pulled it
                 # away) or than its polish: polish the closest candidate too
                 polished = _polish(problem, col, log, {}, skip_polished=False) or None
-            if RANDOM_ON_FAST_PATH or problem.options.random_starts is not None:
+            if problem.options.random_starts is not None:     # (asked for: here too)
                 polished = _random_starts(problem, col, log, kc, sketch_angles) or polished
             # (the statistics of the run that produced the answer; none for a baseline)
             best = col.best()
@@ -355,6 +351,13 @@ def _polish(problem, col, log, stats, count=1, skip_polished=True):
         return stats
     starts = [c for c in distinct([c for c in col.items if c.verified])
               if c.source != "polished"][:count]
+    return _polish_each(problem, col, log, starts, stats)
+
+
+def _polish_each(problem, col, log, starts, stats):
+    """Polish each candidate of ``starts`` (projected Newton at :func:`_polish_weight`);
+    ``stats`` of the polish that became the best candidate, with ``polished_from`` (else
+    ``stats`` as given)."""
     weight = _polish_weight(problem)
     for start in starts:
         _, cand = _projected(problem, col, start, log, source="polished", weight=weight)
@@ -371,21 +374,14 @@ def _random_starts(problem, col, log, kc, sketch_angles):
     count = RANDOM_STARTS if count is None else count
     if problem.n > RANDOM_STARTS_MAX_N or count <= 0:
         return None
-    lengths, EI, q = problem.spline.lengths, problem.material.EI, problem.q
     first = len(col.items)
     for k0 in random_rest_curvatures(problem, kc, count, RANDOM_SEED):
-        for angles in (sketch_angles, node_angles(lengths, k0, problem.spline.theta0)):
-            settled = settle(lengths, k0, EI, q, angles)
-            if settled is not None:
-                col.add("random start", settled, k0)
+        for angles in (sketch_angles, node_angles(problem.spline.lengths, k0,
+                                                  problem.spline.theta0)):
+            col.settle_and_add("random start", angles, k0)
     drawn = [c for c in col.items[first:] if c.verified]
     log.append(f"random starts: {len(drawn)} of {2 * count} settled and verified")
-    stats, weight = None, _polish_weight(problem)
-    for seed in distinct(drawn)[:RANDOM_POLISHES]:
-        _, cand = _projected(problem, col, seed, log, source="polished", weight=weight)
-        if cand is not None and col.best() is cand:
-            stats = dict(cand.stats, polished_from=seed.source)
-    return stats
+    return _polish_each(problem, col, log, distinct(drawn)[:RANDOM_POLISHES], None)
 
 
 def _polish_weight(problem):
