@@ -356,3 +356,26 @@ def test_battery_command_passes_random_starts(capsys, tmp_path):
     with pytest.raises(SystemExit):
         battery_run.main(["--count", "1", "--random-starts", "-1"])
     assert "--random-starts: expected an integer >= 0, got -1" in capsys.readouterr().err
+
+
+def test_nlp_polish_moves_along_the_stability_limit():
+    """A soft curl with ``stability="enforce"`` (the battery's ``0416``: N = 4, EI = 7.6e-5
+    q L^3, rest bounds at half the closed form's range, margin 0, so the NLPs' floor 1e-6
+    EI): the NLPs' optima sit on the stability limit, where projected Newton's polish cannot
+    move (its trials leave the stable branch). ``nlp-angles`` with the stability constraint
+    from the best of them at the polish's node-angle weight moves along the limit: 1.2 times
+    closer to the sketch than ``nlp-angles`` by name (rms 0.348 against 0.416 L), verified
+    independently, still on the limit."""
+    from rodopt.bench import battery, battery_run
+
+    p = battery.problem(416)
+    res = rodopt.inverse_statics(p.spline, p.material, **p.kwargs)
+    by_name = rodopt.inverse_statics(p.spline, p.material, **dict(p.kwargs, method="nlp-angles"))
+    assert res.stats["answer_source"] == "nlp-polish"
+    assert res.stats["polished_from"] != "nlp-polish"
+    checks = [battery_run.check_answer(p, r.equilibrium, r.rest_curvatures)
+              for r in (res, by_name)]
+    assert all(c.ok for c in checks)
+    assert checks[0].rms < checks[1].rms / 1.15
+    floor = 1e-6 / (1.0 + 1e-6) * p.material.EI
+    assert abs(checks[0].min_eigenvalue / floor - 1.0) < 1e-4

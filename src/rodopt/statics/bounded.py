@@ -154,16 +154,17 @@ RANDOM_SEED = 20101215
 
 
 def _run_nlp(problem, flags, start, collector, source, method=Method.NLP_ANGLES.value,
-             unwind=False):
+             unwind=False, max_iter=None):
     """One NLP solve (``method``, by default ``nlp-angles``) from ``start``; its polished
     answer, or its settled one. ``unwind``: the node-angle term from the turns of the start's
-    nodes (:func:`rodopt.statics.objective.unwound`)."""
+    nodes (:func:`rodopt.statics.objective.unwound`). ``max_iter``: IPOPT's limit unless the
+    caller's options set one (default :func:`auto_max_iter`)."""
     from .formulations import get_formulation
 
     options = problem.options
     if "max_iter" not in options.ipopt:
-        options = dataclasses.replace(options, ipopt={**options.ipopt,
-                                                      "max_iter": auto_max_iter(problem.n)})
+        limit = auto_max_iter(problem.n) if max_iter is None else max_iter
+        options = dataclasses.replace(options, ipopt={**options.ipopt, "max_iter": limit})
     form, built = get_formulation(method, problem.n, flags, options)
     data = problem.data(problem.material.EI)
     if unwind:
@@ -337,6 +338,9 @@ def solve_bounded(problem, start, tic):
     elif not problem.curvature_bounded and problem.n <= POLISH_MAX_N:
         # (above projected Newton's own range, the best candidate alone: O(N^3) iterations)
         nlp_stats = _polish(problem, col, log, nlp_stats, count=1)
+    # 8. the NLP's polish of an NLP's answer (on the stability limit, or beyond projected
+    #    Newton's reach)
+    nlp_stats = _nlp_polish(problem, col, log, nlp_stats)
     return _answer(problem, col, log, nlp_stats, tic)
 
 
@@ -352,6 +356,31 @@ def _polish(problem, col, log, stats, count=1, skip_polished=True):
     starts = [c for c in distinct([c for c in col.items if c.verified])
               if c.source != "polished"][:count]
     return _polish_each(problem, col, log, starts, stats)
+
+
+def _nlp_polish(problem, col, log, stats):
+    """Step 8: when the best candidate is an NLP's answer, ``nlp-angles`` with the stability
+    constraint from it at the polish's node-angle weight (:func:`_polish_weight`; its term
+    from the answer's turns), at most half of :func:`auto_max_iter` iterations: the NLP's own
+    polish, which moves along the stability limit where projected Newton's trials leave the
+    stable branch, and answers where projected Newton does not run (curvature bounds, N >
+    :data:`POLISH_MAX_N`). ``stats`` of the solve that produced the answer."""
+    best = col.best()
+    weight = _polish_weight(problem)
+    if (best is None or "nlp" not in best.source or problem.stability == "any"
+            or not weight < problem.tangent_weight):
+        return stats
+    light = dataclasses.replace(problem, tangent_weight=weight)
+    s_start = {"angles": best.angles, "rest_curvatures": best.rest_curvatures,
+               "EI": problem.material.EI}
+    cand, st, why = _run_nlp(light, Flags(stability=True,
+                                          curvature_bounds=problem.curvature_bounded), s_start,
+                             col, "nlp-polish", unwind=True,
+                             max_iter=auto_max_iter(problem.n) // 2)
+    log.append(f"nlp-polish: {'verified' if cand is not None and cand.verified else why}")
+    if cand is not None and col.best() is cand:
+        stats = dict(st, polished_from=best.source)
+    return stats
 
 
 def _polish_each(problem, col, log, starts, stats):
