@@ -86,8 +86,9 @@ def test_alternatives_are_distinct_verified_and_best_first(wave):
 
 def test_a_stalled_solve_that_verifies_is_an_answer():
     """The wave of the issue at N = 500, IPOPT stopped after 8 iterations (it needs 26):
-    its last iterate verifies, so it is the answer, and the status says how it ended;
-    ``nlp-angles`` by name raises instead."""
+    its last iterate verifies, so it is the answer (or the NLP's polish from it, stopped
+    after 8 iterations too), and the status says how it ended; ``nlp-angles`` by name
+    raises instead."""
     n = 500
     lengths = np.full(n, 1.0 / n)
     s = np.cumsum(lengths) - 0.5 * lengths
@@ -97,7 +98,8 @@ def test_a_stalled_solve_that_verifies_is_an_answer():
     stopped = rodopt.SolverOptions(ipopt={"max_iter": 8})
     res = rodopt.inverse_statics(sketch, mat, rest_curvature_bounds=bounds, options=stopped)
     assert_verified(res, sketch, mat, bounds)
-    assert res.stats["answer_source"] in ("nlp", "settled nlp")
+    assert res.stats["answer_source"] in ("nlp", "settled nlp", "nlp-polish",
+                                          "settled nlp-polish")
     assert res.stats["status"] == "Maximum_Iterations_Exceeded"
     full = rodopt.inverse_statics(sketch, mat, rest_curvature_bounds=bounds)
     assert_verified(full, sketch, mat, bounds)

@@ -359,12 +359,13 @@ def _polish(problem, col, log, stats, count=1, skip_polished=True):
 
 
 def _nlp_polish(problem, col, log, stats):
-    """Step 8: when the best candidate is an NLP's answer, ``nlp-angles`` with the stability
-    constraint from it at the polish's node-angle weight (:func:`_polish_weight`; its term
-    from the answer's turns), at most half of :func:`auto_max_iter` iterations: the NLP's own
-    polish, which moves along the stability limit where projected Newton's trials leave the
-    stable branch, and answers where projected Newton does not run (curvature bounds, N >
-    :data:`POLISH_MAX_N`). ``stats`` of the solve that produced the answer."""
+    """Step 8: when the best candidate is an NLP's answer, ``nlp-angles`` from it at the
+    polish's node-angle weight (:func:`_polish_weight`; its term from the answer's turns),
+    stability constrained with ``stability="enforce"``, at most half of
+    :func:`auto_max_iter` iterations: the NLP's own polish, which moves along the stability
+    limit where projected Newton's trials leave the stable branch, and polishes where
+    projected Newton does not run (curvature bounds, N > :data:`POLISH_MAX_N`). ``stats`` of
+    the solve that produced the answer."""
     best = col.best()
     weight = _polish_weight(problem)
     if (best is None or "nlp" not in best.source or problem.stability == "any"
@@ -373,9 +374,12 @@ def _nlp_polish(problem, col, log, stats):
     light = dataclasses.replace(problem, tangent_weight=weight)
     s_start = {"angles": best.angles, "rest_curvatures": best.rest_curvatures,
                "EI": problem.material.EI}
-    cand, st, why = _run_nlp(light, Flags(stability=True,
-                                          curvature_bounds=problem.curvature_bounded), s_start,
-                             col, "nlp-polish", unwind=True,
+    # (the stability constraint only with "enforce", as in step 3: with "check" the
+    # answer's stability is verified, and the constrained NLP costs about twice as much an
+    # iteration: the issue's wave at N = 500 took 1.01 s with it against 0.24 s without step 8)
+    flags = Flags(stability=problem.stability == "enforce",
+                  curvature_bounds=problem.curvature_bounded)
+    cand, st, why = _run_nlp(light, flags, s_start, col, "nlp-polish", unwind=True,
                              max_iter=auto_max_iter(problem.n) // 2)
     log.append(f"nlp-polish: {'verified' if cand is not None and cand.verified else why}")
     if cand is not None and col.best() is cand:
