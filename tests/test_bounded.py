@@ -381,3 +381,15 @@ def test_nlp_polish_moves_along_the_stability_limit():
     assert checks[0].rms < checks[1].rms / 1.15
     floor = 1e-6 / (1.0 + 1e-6) * p.material.EI
     assert abs(checks[0].min_eigenvalue / floor - 1.0) < 1e-4
+
+
+def test_nlp_polish_stops_at_its_largest_n(monkeypatch):
+    """Step 8 runs only up to ``NLP_POLISH_MAX_N`` arcs: above, the NLP's answer stands."""
+    from rodopt.bench import battery
+    from rodopt.statics import bounded
+
+    monkeypatch.setattr(bounded, "NLP_POLISH_MAX_N", 3)
+    p = battery.problem(416)                          # N = 4
+    res = rodopt.inverse_statics(p.spline, p.material, **p.kwargs)
+    assert "nlp-polish" not in res.stats["strategy"]
+    assert res.stats["answer_source"] != "nlp-polish"

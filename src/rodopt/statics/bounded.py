@@ -53,7 +53,13 @@ passes the project's own verification:
    sketch and from its own rest shape, the best :data:`RANDOM_POLISHES` polished as in
    step 6 (on the battery: 16 answers > 0.1 % closer, none farther; asked for on every
    problem with ``SolverOptions(random_starts=8)``, the fast path's too, at 3.3 times the
-   median time at N <= 30).
+   median time at N <= 30);
+8. **nlp-polish**: when the best candidate is still an NLP's answer (projected Newton
+   could not move it: it sits on the stability limit, where its trials leave the stable
+   branch, or projected Newton does not run: curvature bounds, N > :data:`POLISH_MAX_N`),
+   ``nlp-angles`` from it at the polish's node-angle weight, stability constrained with
+   ``"enforce"``, at most half of :func:`auto_max_iter` iterations, N <=
+   :data:`NLP_POLISH_MAX_N` (:func:`_nlp_polish`).
 
 Verification (:func:`rodopt.statics.acceptance.verify`) is independent of the
 solvers: rest curvatures inside their bounds, equilibrium curvatures inside theirs,
@@ -151,6 +157,11 @@ RANDOM_STARTS_MAX_N = 30
 RANDOM_POLISHES = 3
 #: The draws are the same in every call (no state across calls): a fixed seed.
 RANDOM_SEED = 20101215
+#: Largest N of step 8, the NLP's polish (:func:`_nlp_polish`). On the battery (2026-12-21)
+#: it moved 48 answers > 0.1 % closer to the sketch and none farther at no visible cost up to
+#: N = 500; above, on the 19 problems of 501 to 2000 arcs, 2 > 1 % closer (1.03 and 1.07
+#: times) for 25 % more time, the median 2.96 -> 6.67 s (this session's machine).
+NLP_POLISH_MAX_N = 500
 
 
 def _run_nlp(problem, flags, start, collector, source, method=Method.NLP_ANGLES.value,
@@ -364,12 +375,12 @@ def _nlp_polish(problem, col, log, stats):
     stability constrained with ``stability="enforce"``, at most half of
     :func:`auto_max_iter` iterations: the NLP's own polish, which moves along the stability
     limit where projected Newton's trials leave the stable branch, and polishes where
-    projected Newton does not run (curvature bounds, N > :data:`POLISH_MAX_N`). ``stats`` of
-    the solve that produced the answer."""
+    projected Newton does not run (curvature bounds, :data:`POLISH_MAX_N` < N <=
+    :data:`NLP_POLISH_MAX_N`). ``stats`` of the solve that produced the answer."""
     best = col.best()
     weight = _polish_weight(problem)
     if (best is None or "nlp" not in best.source or problem.stability == "any"
-            or not weight < problem.tangent_weight):
+            or not weight < problem.tangent_weight or problem.n > NLP_POLISH_MAX_N):
         return stats
     light = dataclasses.replace(problem, tangent_weight=weight)
     s_start = {"angles": best.angles, "rest_curvatures": best.rest_curvatures,
