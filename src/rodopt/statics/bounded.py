@@ -158,9 +158,9 @@ RANDOM_POLISHES = 3
 #: The draws are the same in every call (no state across calls): a fixed seed.
 RANDOM_SEED = 20101215
 #: Largest N of step 8, the NLP's polish (:func:`_nlp_polish`). On the battery (2026-12-21)
-#: it moved 48 answers > 0.1 % closer to the sketch and none farther at no visible cost up to
-#: N = 500; above, on the 19 problems of 501 to 2000 arcs, 2 > 1 % closer (1.03 and 1.07
-#: times) for 25 % more time, the median 2.96 -> 6.67 s (this session's machine).
+#: it moved 43 answers up to N = 500 > 0.1 % closer to the sketch and none farther at no
+#: visible cost; above, on the 19 problems of 501 to 2000 arcs, 5 > 0.1 % closer (2 > 1 %:
+#: 1.03 and 1.07 times) for 25 % more time, their median 2.96 -> 6.67 s.
 NLP_POLISH_MAX_N = 500
 
 
