@@ -431,7 +431,10 @@ class Server:
 
 @pytest.fixture(scope="module")
 def server():
-    s = Server()
+    # (a time limit under the clients' 60 s timeout but far above any fuzz body's solve: the
+    # tests check answers, not speed; the 503 of the default 10 s limit has its own test. On
+    # a slow machine, 2026-12-21, five fuzz bodies took 9 to 17 s and came back 503)
+    s = Server("--time-limit", "50")
     yield s
     code, rest = s.stop()
     assert "Traceback" not in rest, rest
