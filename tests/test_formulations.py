@@ -325,6 +325,62 @@ def test_structured_derivatives_equal_automatic_differentiation(wave, material, 
             assert np.max(np.abs(a - b)) <= 1e-13 * max(np.max(np.abs(b)), 1e-300)
 
 
+@pytest.mark.parametrize("n", [1, 2, 3, 9, 31])
+@pytest.mark.parametrize("stability", [False, True])
+@pytest.mark.parametrize("ratio", [0.3, 1e-4])
+def test_curvature_derivatives_equal_automatic_differentiation(wave, material, n, stability, ratio):
+    """nlp-curvature's Jacobian and Hessian, assembled from node angles, against CasADi's AD
+    of its own (dense) graph; at straight arcs too (turning exactly 0)."""
+    import casadi as ca
+
+    spline = wave(n, nonuniform=n > 3)
+    mat = material.with_EI(ratio * material.q * spline.length**3)    # 1e-4: k0 scaled (r > 1)
+    k0 = equilibrium_rest_curvatures(spline, mat.EI, mat.q)
+    data = nlp.ProblemData(lengths=spline.lengths, target=spline.nodes(),
+                           target_angles=spline.angles(), theta0=spline.theta0, EI=mat.EI,
+                           q=mat.q, rest_bounds=(np.full(n, k0.min()), np.full(n, k0.max())),
+                           curvature_bounds=(np.full(n, -np.inf), np.full(n, np.inf)),
+                           smoothness=0.37, tangent_weight=0.6, margin=0.2)
+    form = nlp.CurvatureNLP(n, nlp.Flags(stability=stability))
+    x, p_sym, f, g = (form._recipe[1][key] for key in ("x", "p", "f", "g"))
+    lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", g.numel())
+    auto_hess = ca.Function("h", [x, p_sym, lam_f, lam_g],
+                            [ca.hessian(lam_f * f + ca.dot(lam_g, g), x)[0]])
+    auto_jac = ca.Function("j", [x, p_sym], [g, ca.jacobian(g, x)])
+    jac_g, hess_lag = form._derivatives()
+    rng = np.random.default_rng(n)
+    p = form._parameters(data)
+    start = {"angles": spline.angles(), "rest_curvatures": k0, "EI": mat.EI}
+    x_sketch = form._start(data, start)
+    for trial in range(3):
+        x0 = x_sketch + 0.3 * rng.standard_normal(x_sketch.size)
+        if trial == 2:
+            x0[0::form._nb][::2] = 0.0              # straight arcs
+        lf, lg = rng.uniform(0.5, 2.0), rng.standard_normal(g.numel())
+        upper = np.array(hess_lag(x0, p, lf, lg))
+        assert np.all(np.tril(upper, -1) == 0)
+        mine = upper + np.triu(upper, 1).T
+        ref = np.array(auto_hess(x0, p, lf, lg))
+        assert np.max(np.abs(mine - ref)) <= 1e-12 * np.max(np.abs(ref))
+        for a, b in zip(jac_g(x0, p), auto_jac(x0, p)):
+            a, b = np.array(a), np.array(b)
+            assert np.max(np.abs(a - b)) <= 1e-12 * max(np.max(np.abs(b)), 1e-300)
+
+
+def test_curvature_derivatives_cost_far_less_than_automatic_differentiation(material):
+    """The point of the structured derivatives: the Hessian in O(N^2) instructions where
+    CasADi's AD of the dense graph sweeps it once per variable."""
+    import casadi as ca
+
+    form = nlp.CurvatureNLP(30, nlp.Flags(stability=True))
+    x, p_sym, f, g = (form._recipe[1][key] for key in ("x", "p", "f", "g"))
+    lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", g.numel())
+    auto = ca.Function("h", [x, p_sym, lam_f, lam_g],
+                       [ca.hessian(lam_f * f + ca.dot(lam_g, g), x)[0]]).expand()
+    _, hess_lag = form._derivatives()
+    assert hess_lag.n_instructions() < auto.n_instructions() / 3
+
+
 def test_hessian_cost_is_far_below_automatic_differentiation():
     form = nlp.ReducedNLP(30, nlp.Flags())
     assert form._hess_lag.n_instructions() < 30_000        # AD of |r|^2: ~148k

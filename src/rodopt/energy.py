@@ -56,6 +56,7 @@ __all__ = [
     "hessian_to_curvatures",
     "potential_curvatures_expr",
     "gradient_curvatures_expr",
+    "gradient_curvatures_of",
     "equilibrium_rest_curvatures",
     "rest_curvatures_of_angles",
 ]
@@ -170,8 +171,9 @@ def gradient_angles(lengths, angles, rest_curvatures, EI, q):
     return _gradient_of(t, phi, lengths, rest_curvatures, EI, q)
 
 
-def hessian_angles(lengths, angles, EI, q):
-    """Tridiagonal Hessian of E_p in node angles theta_1..theta_N.
+def hessian_angles(lengths, angles, EI, q, moments=None):
+    """Tridiagonal Hessian of E_p in node angles theta_1..theta_N (``moments``: the arcs'
+    ``rotated_moments`` up to order 3 or more, if at hand).
 
     Returns
     -------
@@ -180,7 +182,7 @@ def hessian_angles(lengths, angles, EI, q):
         ``off[m] = d2E/dtheta_{m+1} dtheta_{m+2}``.
     """
     u, v = angles[:-1], angles[1:]
-    t = segment_gravity(u, v - u, lengths, lever_arms(lengths), order=2)
+    t = segment_gravity(u, v - u, lengths, lever_arms(lengths), order=2, moments=moments)
     return _hessian_of(t, lengths, EI, q)
 
 
@@ -481,7 +483,16 @@ def gradient_curvatures_expr(k, k0, lengths, theta0, EI, q):
 
     phi = k * lengths
     theta = theta0 + casadi.vertcat(0, _column(casadi.cumsum(phi)[:-1]))
-    t = segment_gravity(theta, phi, lengths, lever_arms(lengths), order=1)
+    return gradient_curvatures_of(theta, phi, k, k0, lengths, EI, q)
+
+
+def gradient_curvatures_of(start, phi, k, k0, lengths, EI, q, moments=None):
+    """dE_p/dk from each arc's start angle and turning ``phi = k l``, shape (N,).
+
+    The arcs' own terms and suffix sums, in whatever coordinates ``start`` and
+    ``phi`` are written (node angles: ``start = theta_{0:N-1}``, ``phi`` their
+    differences), numpy or CasADi; ``moments`` as in :func:`hessian_angles`."""
+    t = segment_gravity(start, phi, lengths, lever_arms(lengths), order=1, moments=moments)
     return lengths * (EI * (k - k0) + q * (t["g_p"] + _suffix_after(t["g_t"])))
 
 

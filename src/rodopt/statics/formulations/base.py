@@ -328,9 +328,10 @@ class Formulation:
         return _sx().nlpsol(name, self.plugin, problem, opts)
 
     # -- parameters -------------------------------------------------------
-    def _unpack(self):
-        """Symbolic data: see :meth:`_parameters` for the order."""
-        n, p = self.n, self._p
+    def _unpack(self, p=None):
+        """Symbolic data from ``p`` (default: the problem's parameter symbol): see
+        :meth:`_parameters` for the order."""
+        n, p = self.n, self._p if p is None else p
         d = {
             "l": p[0:n], "X": p[n:2 * n], "Y": p[2 * n:3 * n], "T": p[3 * n:4 * n],
             "theta0": p[4 * n], "EI_ref": p[4 * n + 1], "q": p[4 * n + 2],
@@ -373,13 +374,14 @@ class Formulation:
             return U / d["L"]
         return U * _k0_ratio(d["q"], d["L"], d["EI_ref"]) / d["L"]
 
-    def _physics(self, d, theta, k0, EI):
-        """Equilibrium residual, stability-matrix entries and positions."""
+    def _physics(self, d, theta, k0, EI, moments=None):
+        """Equilibrium residual, stability-matrix entries and positions (``moments``: the
+        arcs' ``rotated_moments`` up to order 3, if at hand)."""
         ca = _sx()
         l = d["l"]
         full = ca.vertcat(d["theta0"], theta)
         grad = gradient_angles(l, full, k0, EI, d["q"])
-        diag, off = hessian_angles(l, full, EI, d["q"])
+        diag, off = hessian_angles(l, full, EI, d["q"], moments=moments)
         inv = 1.0 / l
         scale = d["L"] / (self.n * d["EI_ref"])
         kd = inv + ca.vertcat(_column(inv[1:]), 0)
