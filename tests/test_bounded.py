@@ -383,6 +383,26 @@ def test_nlp_polish_moves_along_the_stability_limit():
     assert abs(checks[0].min_eigenvalue / floor - 1.0) < 1e-4
 
 
+def test_nlp_curvature_start_beyond_projected_newton(monkeypatch):
+    """Above projected Newton's 100 arcs, with rest bounds only, ``nlp-curvature`` from the
+    NLPs' start too (the battery's ``0238``: a hanging rod, N = 145, bounds that exclude
+    zero): another IPOPT path in curvature coordinates, to an optimum 1.05 times closer to
+    the sketch than without it, verified independently."""
+    from rodopt.bench import battery, battery_run
+    from rodopt.statics import bounded
+
+    p = battery.problem(238)
+    res = rodopt.inverse_statics(p.spline, p.material, **p.kwargs)
+    assert "nlp-curvature: verified" in res.stats["strategy"]
+    monkeypatch.setattr(bounded, "CURVATURE_START_MAX_N", 100)
+    without = rodopt.inverse_statics(p.spline, p.material, **p.kwargs)
+    assert "nlp-curvature" not in without.stats["strategy"]
+    checks = [battery_run.check_answer(p, r.equilibrium, r.rest_curvatures)
+              for r in (res, without)]
+    assert all(c.ok for c in checks)
+    assert checks[0].rms < checks[1].rms / 1.04
+
+
 def test_nlp_polish_stops_at_its_largest_n(monkeypatch):
     """Step 8 runs only up to ``NLP_POLISH_MAX_N`` arcs: above, the NLP's answer stands."""
     from rodopt.bench import battery

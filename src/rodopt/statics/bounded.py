@@ -29,7 +29,8 @@ passes the project's own verification:
    a stalled solve that verifies is an answer; with rest bounds only and N <=
    :data:`CURVATURE_START_MAX_N`, ``nlp-curvature`` from the same start too (another
    path, often to another optimum: where projected Newton did not end the solve, most
-   stopped on the stability limit, whose optima are many);
+   stopped on the stability limit, whose optima are many), and then one more candidate
+   polished in step 6;
 4. **settled nlp**: when the NLP's answer is not itself verified (a stalled
    iterate, an unstable equilibrium, rest curvatures off the bounds after the
    polish), its rest curvatures clipped to the bounds and settled from its shape:
@@ -46,7 +47,8 @@ passes the project's own verification:
    :data:`PROJECTED_TANGENT_WEIGHT` (the NLPs' weight ``w_t`` trades node distance
    for angle error; on the battery the polish moved 172 of 500 answers > 0.1 %
    closer to the sketch and none farther); above projected Newton's range, up to
-   :data:`POLISH_MAX_N` arcs (rest bounds only), the best candidate alone;
+   :data:`POLISH_MAX_N` arcs (rest bounds only), the best candidate alone (one more
+   in either case when ``nlp-curvature`` ran);
 7. **random starts** (rest bounds only, N <= :data:`RANDOM_STARTS_MAX_N`; by default
    only where step 2's fast path did not answer): :data:`RANDOM_STARTS` admissible
    rest curvatures drawn in the box from a fixed seed, each settled from the clipped
@@ -130,13 +132,15 @@ PROJECTED_TANGENT_WEIGHT = 1e-3
 #: converged answer from the sketch's baseline).
 SOFT_STIFFNESS = 1e-2
 #: Largest N at which ``nlp-curvature`` runs as a further NLP start (rest bounds only:
-#: the problems projected Newton did not answer). On the battery, with the limit a
-#: constraint of projected Newton, the problems more than 1 % farther from the sketch than
-#: the best of the three NLP formulations by name went from 18 to 12 of 450, for 3.6 % more
-#: battery time (only at the stability limit: 13; alone, without the cut, 12 for 2.9 %);
-#: on the battery's limit problems it costs 0.29 s (median) at N <= 30, but 1.7 s at 31 to
-#: 60 and 4 s at 61 to 100.
-CURVATURE_START_MAX_N = 30
+#: the problems projected Newton did not answer, and every one above its 100 arcs). Its
+#: path in curvature coordinates often ends in another optimum (on the stability limit, and
+#: on stiff curls and strokes). Up to 30 arcs since 2026-12-15; raised to 200 (2026-12-21)
+#: once its derivatives cost O(N^2) instead of AD's sweep per variable: on the battery,
+#: against the best answer of every run of that session and the last, the answers more than
+#: 1 % farther from the sketch went from 29 of 450 (limit 30) to 22 (100) and 12 (200), the
+#: median time at 101 to 200 arcs from 0.49 to 1.61 s (that machine; 150: 16 and 1.14 s):
+#: docs/statics.md, "nlp-curvature up to 200 arcs".
+CURVATURE_START_MAX_N = 200
 #: Largest N at which the best candidate is polished (step 6) when projected Newton does
 #: not run (N > :data:`rodopt.statics.projected.MAX_N`, rest bounds only). On the battery's
 #: 104 answers at 101 to 300 arcs it moved 11 > 1 % closer to the sketch (four tornado
@@ -310,7 +314,8 @@ def solve_bounded(problem, start, tic):
     # too: it was the closer one on 9 others)
     cand, nlp_stats, why = _run_nlp(problem, flags, start, col, "nlp")
     log.append(f"nlp: {'verified' if cand is not None and cand.verified else why}")
-    if projectable and problem.n <= CURVATURE_START_MAX_N:
+    curved = not problem.curvature_bounded and problem.n <= CURVATURE_START_MAX_N
+    if curved:
         # (most of these stopped on the stability limit, whose optima are many:
         # nlp-curvature from the same start takes another path, in curvature coordinates,
         # and often ends in another one)
@@ -343,12 +348,14 @@ def solve_bounded(problem, start, tic):
             nlp_stats = stats2
     if projectable:
         # (from the four best: the closest candidate is not always the one whose polish is)
-        nlp_stats = _polish(problem, col, log, nlp_stats, count=4)
+        # (one more with nlp-curvature's candidate: it took the place of a start whose
+        # polish was the answer without it)
+        nlp_stats = _polish(problem, col, log, nlp_stats, count=4 + int(curved))
         # (after those polishes: a polished random start ranked best would have skipped them)
         nlp_stats = _random_starts(problem, col, log, kc, sketch_angles) or nlp_stats
     elif not problem.curvature_bounded and problem.n <= POLISH_MAX_N:
         # (above projected Newton's own range, the best candidate alone: O(N^3) iterations)
-        nlp_stats = _polish(problem, col, log, nlp_stats, count=1)
+        nlp_stats = _polish(problem, col, log, nlp_stats, count=1 + int(curved))
     # 8. the NLP's polish of an NLP's answer (on the stability limit, or beyond projected
     #    Newton's reach)
     nlp_stats = _nlp_polish(problem, col, log, nlp_stats)
