@@ -101,6 +101,7 @@ class CurvatureNLP(Formulation):
         """
         ca = _sx()
         n, nb, stab = self.n, self._nb, self.flags.stability
+        ng = nb - 1                      # rows per block: equilibrium (and pivot)
         ps = ca.SX.sym("p", self._p.numel())
         d = self._unpack(ps)
         l, L, EI, q, sigma = d["l"], d["L"], d["EI_ref"], d["q"], d["sigma"]
@@ -130,7 +131,7 @@ class CurvatureNLP(Formulation):
         # weighted by prefix sums of their multipliers), positions with their residual
         # sums frozen, plus the positions' Gauss-Newton part
         lam_f, lam_g = ca.SX.sym("lam_f"), ca.SX.sym("lam_g", g.numel())
-        lam_eq = lam_g[0::nb - 1] if stab else lam_g
+        lam_eq = lam_g[0::ng]
         rho = ca.SX.sym("rho", n, 2)
         h = 0.5 * (l + ca.vertcat(_column(l[1:]), 0)) / L
         smooth = ca.sumsqr(L * (k0[1:] - k0[:-1])) if n > 1 else 0
@@ -139,7 +140,7 @@ class CurvatureNLP(Formulation):
                      + ca.dot(lam_eq, own[0])
                      + (q / sigma) * ca.dot(ca.cumsum(lam_eq) - lam_eq, g_t))
         if stab:
-            surrogate += ca.dot(lam_g[1::2], own[1])
+            surrogate += ca.dot(lam_g[1::ng], own[1])
         hess = ca.hessian(surrogate, y)[0]
         count = ca.DM(n - np.maximum.outer(np.arange(n), np.arange(n)).astype(float))
         gauss = ca.SX(n, n)
@@ -151,7 +152,6 @@ class CurvatureNLP(Formulation):
         s = l / L
         jac = _right_T(jac, s, n)
         hess = _right_T(_right_T(hess, s, n).T, s, n).T
-        ng = nb - 1
         order = [c * n + i for i in range(n) for c in range(nb)]
         rows_order = [r * n + i for i in range(n) for r in range(ng)]
         jac_terms = ca.Function("curvature_jac", [theta, U, dhat, ps],
@@ -203,8 +203,6 @@ class CurvatureNLP(Formulation):
         angles = np.concatenate(([data.theta0], data.theta0 + np.cumsum(blocks[:, 0] / L * data.lengths)))
         EI = xopt[-1] * data.EI if self.flags.softest else data.EI
         return angles, blocks[:, 1] * self._k0_scale(data) / L, float(EI)
-
-
 
 
 def _suffix_rows(m, inclusive):
