@@ -109,6 +109,47 @@ def test_a_stalled_solve_that_verifies_is_an_answer():
                                options=stopped)
 
 
+def _issue_wave(n):
+    lengths = np.full(n, 1.0 / n)
+    s = np.cumsum(lengths) - 0.5 * lengths
+    sketch = rodopt.ArcSpline(lengths, 2.5 * np.sin(5 * s) + 0.3, theta0=-0.3)
+    return sketch, rodopt.Material(EI=1.5076, rhoS=1.0, g=9.81), (-2.5822, 2.5822)
+
+
+def test_by_name_a_stall_at_rounding_level_that_verifies_is_an_answer():
+    """The issue's wave at N = 500: ``nlp-angles`` by name stops with
+    Search_Direction_Becomes_Too_Small, its dual infeasibility 1.5e-11 against tol = 1e-11.
+    The iterate verifies independently (bounds, residual, stability) and is the optimum
+    ``auto`` reaches by another route (its NLP polish), to rounding."""
+    sketch, mat, bounds = _issue_wave(500)
+    res = rodopt.inverse_statics(sketch, mat, rest_curvature_bounds=bounds, method="nlp-angles")
+    assert res.stats["status"] == "Search_Direction_Becomes_Too_Small"
+    assert res.stats["stalled"] and res.stats["success"]
+    assert res.stats["final_dual_infeasibility"] <= 1e-8
+    assert_verified(res, sketch, mat, bounds)
+    auto = rodopt.inverse_statics(sketch, mat, rest_curvature_bounds=bounds)
+    assert res.stats["objective"] == pytest.approx(auto.stats["objective"], rel=1e-12)
+    assert np.max(np.abs(res.equilibrium.nodes() - auto.equilibrium.nodes())) <= 1e-8
+
+
+def test_stalled_near_optimum_needs_the_stall_and_acceptable_errors():
+    from rodopt.statics.formulations import get_formulation
+    from rodopt.statics.formulations.base import Flags
+
+    form, _ = get_formulation("nlp-angles", 4, Flags())
+    stall = {"status": "Search_Direction_Becomes_Too_Small", "iterations": 20,
+             "final_dual_infeasibility": 2e-11, "final_primal_infeasibility": 1e-14}
+    assert form.stalled_near_optimum(stall)
+    assert not form.stalled_near_optimum(dict(stall, final_dual_infeasibility=1e-6))
+    assert not form.stalled_near_optimum(dict(stall, final_primal_infeasibility=1e-6))
+    assert not form.stalled_near_optimum(dict(stall, status="Maximum_Iterations_Exceeded"))
+    assert not form.stalled_near_optimum({"status": stall["status"], "iterations": 0})
+    err = form.failure(dict(stall, status="Maximum_Iterations_Exceeded"), None, detail="why")
+    assert isinstance(err, rodopt.SolverError)
+    assert str(err) == ("nlp-angles: ipopt did not converge (status "
+                        "'Maximum_Iterations_Exceeded', 20 iterations); why")
+
+
 def test_answers_do_not_depend_on_earlier_solves(wave):
     """The same problem gives bitwise the same answer whatever was solved before."""
     problems = []

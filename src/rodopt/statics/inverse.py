@@ -15,6 +15,7 @@ Stability margin ``m`` (keyword ``stability_margin``): an equilibrium is
 stiffness; equivalently ``min_eigenvalue >= m/(1+m) EI``.
 """
 
+import dataclasses
 import time
 from dataclasses import dataclass, field
 
@@ -24,10 +25,10 @@ from ..energy import equilibrium_rest_curvatures
 from ..errors import InfeasibleError, InputError
 from ..geometry import ArcSpline
 from ..material import Material
-from .acceptance import check_reachable
+from .acceptance import check_reachable, verify
 from .bounded import clipped_angles, equilibrium_start, polish, solve_bounded
 from .forward import moment_scales, moments
-from .formulations.base import Flags, Method
+from .formulations.base import Flags, Formulation, Method
 from .problem import InverseProblem, violation
 from .stability import closed_form_with_stability, critical_stiffness, stability_report
 
@@ -365,6 +366,26 @@ def _softest(problem):
     return None, (flags, start, guess)
 
 
+def _accept_stall(problem, form, data, equilibrium, k0, material, stats):
+    """Accept a solve that stopped short of the solver's tolerance, or raise its failure.
+
+    Accepted when the solver stalled next to an optimum
+    (:meth:`~rodopt.statics.formulations.base.Formulation.stalled_near_optimum`) and the
+    polished iterate passes the project's verification: inside the bounds, equilibrium
+    residual, and with ``stability="enforce"`` the margin (with ``"check"`` stability is
+    reported, as for a converged solve). ``stats`` then say so (``stalled``); otherwise the
+    error a strict solve raises, with the reason.
+    """
+    if not form.stalled_near_optimum(stats):
+        raise form.failure(stats, data)
+    judged = problem if problem.stability == "enforce" else dataclasses.replace(
+        problem, stability="any")
+    ok, reason, _ = verify(judged, equilibrium, k0, material)
+    if not ok:
+        raise form.failure(stats, data, detail=f"its last iterate does not verify: {reason}")
+    stats.update(success=True, stalled=True)
+
+
 def _solve_nlp(problem, flags, start, data_EI, tic):
     """Build (or reuse) the formulation, solve, polish ``k0``, verify, build the result."""
     from .formulations import get_formulation
@@ -382,10 +403,15 @@ def _solve_nlp(problem, flags, start, data_EI, tic):
     form, built = get_formulation(name, problem.n, flags, problem.options)
     if name != Method.NLP_REDUCED.value and not flags.softest:
         start = equilibrium_start(spline, start, q)
-    sol = form.solve(data, start)
+    # (given EI, CasADi's solvers: a stall at rounding level is judged by the project's
+    # verification below; the softest problem's EI is a variable the verification does
+    # not cover, and scipy's statuses carry no such stall)
+    sol = form.solve(data, start, strict=flags.softest or not isinstance(form, Formulation))
     mat = problem.material.with_EI(sol.EI)
     equilibrium, k0, stats = polish(problem, sol, form.build_time if built else 0.0)
     stats["bound_violation"] = max(violation(k0, *rest), violation(equilibrium.curvatures, *curv))
+    if not sol.stats["success"]:
+        _accept_stall(problem, form, data, equilibrium, k0, mat, stats)
     result = _finish(problem, equilibrium, k0, mat, stats, tic)
     if flags.softest and problem.stiffness_bounds[0] == 0.0 and result.critical_stiffness == 0.0:
         # the NLP only drove EI towards 0: no least EI exists (as with shape_tolerance = 0)

@@ -139,6 +139,8 @@ _SUCCESS = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 #: CasADi's warnings for function evaluations that IPOPT rejects and retries.
 _EVALUATION_NOISE = ("Inf detected for output", "NaN detected for output")
 _INFEASIBLE = ("Infeasible_Problem_Detected",)
+#: IPOPT's status of a solve stopped at rounding level (:meth:`Formulation.stalled_near_optimum`).
+_STALLED = ("Search_Direction_Becomes_Too_Small",)
 
 
 class Method(str, enum.Enum):
@@ -321,6 +323,7 @@ class Formulation:
         self._recipe = (f"{self.name.replace('-', '_')}_{self.n}",
                         {"x": x, "p": self._p, "f": f, "g": g}, opts)
         self._solver = self._nlpsol(*self._recipe)
+        self._acceptable_tol = float(opts.get("ipopt.acceptable_tol", 1e-6))
         self.nx, self.ng = int(x.numel()), int(g.numel())
         self.build_time = time.perf_counter() - start
 
@@ -458,25 +461,14 @@ class Formulation:
         }
         converged = bool(raw["success"]) and raw["return_status"] in _SUCCESS
         stats["success"] = converged
-        if raw["return_status"] in _INFEASIBLE and strict:
-            # (from the data: nlp-curvature's curvature bounds are variable bounds, not a flag)
-            curved = any(np.isfinite(side).any() for side in data.curvature_bounds)
-            if not (curved or self.flags.stability or self.flags.softest):
-                # (with rest-curvature bounds alone every admissible k0 has equilibria:
-                # IPOPT's verdict is a local one, as on 4 soft battery problems)
-                raise SolverError(
-                    f"{self.name}: {self.solver_label} reports {raw['return_status']} after "
-                    f"{stats['iterations']} iterations, a local infeasibility: with "
-                    "rest-curvature bounds alone every admissible k0 has an equilibrium "
-                    "(method='auto' answers such problems)", stats)
-            raise InfeasibleError(
-                f"{self.name}: {self.solver_label} reports {raw['return_status']} after "
-                f"{stats['iterations']} iterations: the bounds (and stability margin) admit "
-                "no equilibrium; widen rest_curvature_bounds/curvature_bounds", )
+        last = raw.get("iterations") or {}
+        if self.plugin == "ipopt" and last.get("inf_du"):
+            # the last iterate's scaled errors: a stall at rounding level short of `tol`
+            # is told from a solve stopped far from an optimum (stalled_near_optimum)
+            stats["final_dual_infeasibility"] = float(last["inf_du"][-1])
+            stats["final_primal_infeasibility"] = float(last["inf_pr"][-1])
         if not converged and strict:
-            raise SolverError(
-                f"{self.name}: {self.solver_label} did not converge (status {raw['return_status']!r}, "
-                f"{stats['iterations']} iterations)", stats)
+            raise self.failure(stats, data)
         xopt = np.asarray(out["x"]).ravel()
         gopt = np.asarray(out["g"]).ravel()
         viol = np.maximum(np.maximum(lbg - gopt, 0.0), np.maximum(gopt - ubg, 0.0))
@@ -496,6 +488,42 @@ class Formulation:
             stats["moment_residual"] = moment_residual(data.lengths, angles, k0, EI, data.q)
         return NLPSolution(angles=angles, rest_curvatures=k0, EI=EI,
                            objective=float(out["f"]), stats=stats)
+
+    def stalled_near_optimum(self, stats):
+        """Whether IPOPT stopped at rounding level next to an optimum: status
+        ``Search_Direction_Becomes_Too_Small`` with the last iterate's scaled dual and
+        primal infeasibilities within ``acceptable_tol`` (the issue's wave at N = 500
+        stops at dual infeasibility 1.5e-11 against ``tol = 1e-11``). Such an iterate is
+        an answer once the project's verification passes it (:mod:`rodopt.statics.inverse`)."""
+        if self.plugin != "ipopt" or stats.get("status") not in _STALLED:
+            return False
+        tol = self._acceptable_tol
+        return (stats.get("final_dual_infeasibility", np.inf) <= tol
+                and stats.get("final_primal_infeasibility", np.inf) <= tol)
+
+    def failure(self, stats, data, detail=""):
+        """The error of a solve that did not converge (``stats`` of :meth:`solve`):
+        InfeasibleError when IPOPT reports infeasibility where the bounds or the stability
+        margin may admit no equilibrium, else SolverError; ``detail`` is appended."""
+        status, its = stats["status"], stats["iterations"]
+        more = f"; {detail}" if detail else ""
+        if status in _INFEASIBLE:
+            # (from the data: nlp-curvature's curvature bounds are variable bounds, not a flag)
+            curved = any(np.isfinite(side).any() for side in data.curvature_bounds)
+            if not (curved or self.flags.stability or self.flags.softest):
+                # (with rest-curvature bounds alone every admissible k0 has equilibria:
+                # IPOPT's verdict is a local one, as on 4 soft battery problems)
+                return SolverError(
+                    f"{self.name}: {self.solver_label} reports {status} after {its} "
+                    "iterations, a local infeasibility: with rest-curvature bounds alone "
+                    "every admissible k0 has an equilibrium (method='auto' answers such "
+                    f"problems){more}", stats)
+            return InfeasibleError(
+                f"{self.name}: {self.solver_label} reports {status} after {its} iterations: "
+                "the bounds (and stability margin) admit no equilibrium; widen "
+                f"rest_curvature_bounds/curvature_bounds{more}")
+        return SolverError(f"{self.name}: {self.solver_label} did not converge (status "
+                           f"{status!r}, {its} iterations){more}", stats)
 
     def _all_bounds(self, data, start):
         """Per-node bounds of the subclass, then the trailing EI variable and the
