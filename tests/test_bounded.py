@@ -374,6 +374,30 @@ def test_random_starts_run_by_default_where_the_nlps_ran():
     assert checks[0].rms < 0.9 * checks[1].rms
 
 
+@pytest.mark.parametrize("index", [153, 163])
+def test_random_starts_asked_for_run_on_any_problem(index):
+    """``random_starts`` asked for is honoured beyond the default's range: ``0153`` (N = 35,
+    rest bounds, the fast path's answer) 4.4 times closer with four starts (rms 0.040
+    against 0.177 L), polished; ``0163`` (N = 14, curvature bounds) settled and verified
+    against the curvature bounds (none passes there; the answer stays the NLP's)."""
+    from rodopt.bench import battery, battery_run
+
+    p = battery.problem(index)
+    default = rodopt.inverse_statics(p.spline, p.material, **p.kwargs)
+    res = rodopt.inverse_statics(p.spline, p.material, **p.kwargs,
+                                 options=rodopt.SolverOptions(random_starts=4))
+    assert "random starts" not in default.stats["strategy"]
+    assert "random starts: " in res.stats["strategy"] and " of 8 settled" in res.stats["strategy"]
+    checks = [battery_run.check_answer(p, r.equilibrium, r.rest_curvatures)
+              for r in (res, default)]
+    assert all(c.ok for c in checks)
+    if index == 153:
+        assert res.stats["polished_from"] == "random start"
+        assert checks[0].rms < 0.3 * checks[1].rms
+    else:
+        assert checks[0].rms == checks[1].rms
+
+
 def test_random_starts_option_is_checked():
     for bad in (-1, 2.5, True, "8"):
         with pytest.raises(rodopt.InputError, match="random_starts"):

@@ -53,9 +53,10 @@ passes the project's own verification:
    only where step 2's fast path did not answer): :data:`RANDOM_STARTS` admissible
    rest curvatures drawn in the box from a fixed seed, each settled from the clipped
    sketch and from its own rest shape, the best :data:`RANDOM_POLISHES` polished as in
-   step 6 (on the battery: 16 answers > 0.1 % closer, none farther; asked for on every
-   problem with ``SolverOptions(random_starts=8)``, the fast path's too, at 3.3 times the
-   median time at N <= 30);
+   step 6 (on the battery: 16 answers > 0.1 % closer, none farther; asked for with
+   ``SolverOptions(random_starts=8)``, on every bounded problem, the fast path's too, at
+   3.3 times the median time at N <= 30; polished with rest bounds only, N <=
+   :data:`POLISH_MAX_N`);
 8. **nlp-polish**: when the best candidate is still an NLP's answer (projected Newton
    could not move it: it sits on the stability limit, where its trials leave the stable
    branch, or projected Newton does not run: curvature bounds, N > :data:`POLISH_MAX_N`),
@@ -353,9 +354,12 @@ def solve_bounded(problem, start, tic):
         nlp_stats = _polish(problem, col, log, nlp_stats, count=4 + int(curved))
         # (after those polishes: a polished random start ranked best would have skipped them)
         nlp_stats = _random_starts(problem, col, log, kc, sketch_angles) or nlp_stats
-    elif not problem.curvature_bounded and problem.n <= POLISH_MAX_N:
-        # (above projected Newton's own range, the best candidate alone: O(N^3) iterations)
-        nlp_stats = _polish(problem, col, log, nlp_stats, count=1 + int(curved))
+    else:
+        if not problem.curvature_bounded and problem.n <= POLISH_MAX_N:
+            # (above projected Newton's own range, the best candidate alone: O(N^3) iterations)
+            nlp_stats = _polish(problem, col, log, nlp_stats, count=1 + int(curved))
+        if problem.options.random_starts is not None:       # (asked for: here too)
+            nlp_stats = _random_starts(problem, col, log, kc, sketch_angles) or nlp_stats
     # 8. the NLP's polish of an NLP's answer (on the stability limit, or beyond projected
     #    Newton's reach)
     nlp_stats = _nlp_polish(problem, col, log, nlp_stats)
@@ -418,12 +422,15 @@ def _polish_each(problem, col, log, starts, stats):
 
 
 def _random_starts(problem, col, log, kc, sketch_angles):
-    """Step 7's random starts (:data:`RANDOM_STARTS`): settled, verified, the best
-    :data:`RANDOM_POLISHES` polished; the statistics of a polish that became the best
-    candidate (else None)."""
+    """Step 7's random starts: settled, verified, the best :data:`RANDOM_POLISHES` polished
+    where projected Newton polishes (rest bounds only, N <= :data:`POLISH_MAX_N`); the
+    statistics of a polish that became the best candidate (else None). By default
+    :data:`RANDOM_STARTS` of them up to :data:`RANDOM_STARTS_MAX_N` arcs; the count the
+    caller asks for (``SolverOptions.random_starts``) on any problem."""
     count = problem.options.random_starts
-    count = RANDOM_STARTS if count is None else count
-    if problem.n > RANDOM_STARTS_MAX_N or count <= 0:
+    if count is None:
+        count = RANDOM_STARTS if problem.n <= RANDOM_STARTS_MAX_N else 0
+    if count <= 0:
         return None
     first = len(col.items)
     for k0 in random_rest_curvatures(problem, kc, count, RANDOM_SEED):
@@ -432,6 +439,8 @@ def _random_starts(problem, col, log, kc, sketch_angles):
             col.settle_and_add("random start", angles, k0)
     drawn = [c for c in col.items[first:] if c.verified]
     log.append(f"random starts: {len(drawn)} of {2 * count} settled and verified")
+    if problem.curvature_bounded or problem.n > POLISH_MAX_N:
+        return None
     return _polish_each(problem, col, log, distinct(drawn)[:RANDOM_POLISHES], None)
 
 
