@@ -478,3 +478,23 @@ def test_nlp_polish_stops_at_its_largest_n(monkeypatch):
     res = rodopt.inverse_statics(p.spline, p.material, **p.kwargs)
     assert "nlp-polish" not in res.stats["strategy"]
     assert res.stats["answer_source"] != "nlp-polish"
+
+
+def test_nlp_polish_starts_from_a_close_nlp_answer(monkeypatch):
+    """The battery's ``0332`` (a curl, N = 7, curvature and rest bounds): the settled clipped
+    sketch ranks first, the NLP's answer scores within 1.25 times of it; step 8 from that
+    NLP answer ends 1.08 times closer to the sketch than from nothing (the ratio at 1: the
+    earlier rule), verified independently."""
+    from rodopt.bench import battery, battery_run
+    from rodopt.statics import bounded
+
+    p = battery.problem(332)
+    res = rodopt.inverse_statics(p.spline, p.material, **p.kwargs)
+    monkeypatch.setattr(bounded, "NLP_POLISH_START_RATIO", 1.0)
+    before = rodopt.inverse_statics(p.spline, p.material, **p.kwargs)
+    assert res.stats["answer_source"] == "nlp-polish"
+    assert before.stats["answer_source"] != "nlp-polish"
+    checks = [battery_run.check_answer(p, r.equilibrium, r.rest_curvatures)
+              for r in (res, before)]
+    assert all(c.ok for c in checks)
+    assert checks[0].rms < checks[1].rms / 1.05

@@ -62,7 +62,9 @@ passes the project's own verification:
    branch, or projected Newton does not run: curvature bounds, N > :data:`POLISH_MAX_N`),
    ``nlp-angles`` from it at the polish's node-angle weight, stability constrained with
    ``"enforce"``, at most half of :func:`auto_max_iter` iterations, N <=
-   :data:`NLP_POLISH_MAX_N` (:func:`_nlp_polish`).
+   :data:`NLP_POLISH_MAX_N` (:func:`_nlp_polish`); also from the best NLP answer when
+   a better-ranked polish or baseline scores within :data:`NLP_POLISH_START_RATIO` of it
+   (:func:`_nlp_polish_start`).
 
 Verification (:func:`rodopt.statics.acceptance.verify`) is independent of the
 solvers: rest curvatures inside their bounds, equilibrium curvatures inside theirs,
@@ -167,6 +169,10 @@ RANDOM_SEED = 20101215
 #: visible cost; above, on the 19 problems of 501 to 2000 arcs, 5 > 0.1 % closer (2 > 1 %:
 #: 1.03 and 1.07 times) for 25 % more time, their median 2.96 -> 6.67 s.
 NLP_POLISH_MAX_N = 500
+#: Step 8 starts from the best NLP answer instead of a better-scoring non-NLP best when the
+#: NLP's score is at most this many times the best's (:func:`_nlp_polish_start`). On the
+#: battery (2026-12-21) 15 answers > 0.1 % closer (up to 1.19 times), none farther.
+NLP_POLISH_START_RATIO = 1.25
 
 
 def _run_nlp(problem, flags, start, collector, source, method=Method.NLP_ANGLES.value,
@@ -381,14 +387,15 @@ def _polish(problem, col, log, stats, count=1, skip_polished=True):
 
 
 def _nlp_polish(problem, col, log, stats):
-    """Step 8: when the best candidate is an NLP's answer, ``nlp-angles`` from it at the
-    polish's node-angle weight (:func:`_polish_weight`; its term from the answer's turns),
-    stability constrained with ``stability="enforce"``, at most half of
+    """Step 8: when the best candidate (or :func:`_nlp_polish_start`'s) is an NLP's
+    answer, ``nlp-angles`` from it at the polish's node-angle weight
+    (:func:`_polish_weight`; its term from the answer's turns), stability constrained
+    with ``stability="enforce"``, at most half of
     :func:`auto_max_iter` iterations: the NLP's own polish, which moves along the stability
     limit where projected Newton's trials leave the stable branch, and polishes where
     projected Newton does not run (curvature bounds, :data:`POLISH_MAX_N` < N <=
     :data:`NLP_POLISH_MAX_N`). ``stats`` of the solve that produced the answer."""
-    best = col.best()
+    best = _nlp_polish_start(col)
     weight = _polish_weight(problem)
     if (best is None or "nlp" not in best.source or problem.stability == "any"
             or not weight < problem.tangent_weight or problem.n > NLP_POLISH_MAX_N):
@@ -407,6 +414,20 @@ def _nlp_polish(problem, col, log, stats):
     if cand is not None and col.best() is cand:
         stats = dict(st, polished_from=best.source)
     return stats
+
+
+def _nlp_polish_start(col):
+    """Step 8's start: the best candidate, or the best verified NLP answer when the best
+    is not an NLP's and that answer scores within :data:`NLP_POLISH_START_RATIO` of it (a
+    projected-Newton polish can rank first while the NLP's polish lands closer still)."""
+    best = col.best()
+    if best is None or "nlp" in best.source:
+        return best
+    nlps = [c for c in col.items if c.verified and "nlp" in c.source]
+    if not nlps:
+        return best
+    close = min(nlps, key=lambda c: c.score)
+    return close if close.score <= NLP_POLISH_START_RATIO * best.score else best
 
 
 def _polish_each(problem, col, log, starts, stats):
