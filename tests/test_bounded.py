@@ -432,11 +432,13 @@ def test_nlp_polish_moves_along_the_stability_limit():
     move (its trials leave the stable branch). ``nlp-angles`` with the stability constraint
     from the best of them at the polish's node-angle weight moves along the limit: 1.2 times
     closer to the sketch than ``nlp-angles`` by name (rms 0.348 against 0.416 L), verified
-    independently, still on the limit."""
+    independently, still on the limit. (Random starts off: since all of them are polished,
+    one lands 1.05 times closer still (rms 0.332 L), off the limit.)"""
     from rodopt.bench import battery, battery_run
 
     p = battery.problem(416)
-    res = rodopt.inverse_statics(p.spline, p.material, **p.kwargs)
+    res = rodopt.inverse_statics(p.spline, p.material, **p.kwargs,
+                                 options=rodopt.SolverOptions(random_starts=0))
     by_name = rodopt.inverse_statics(p.spline, p.material, **dict(p.kwargs, method="nlp-angles"))
     assert res.stats["answer_source"] == "nlp-polish"
     assert res.stats["polished_from"] != "nlp-polish"
@@ -498,3 +500,25 @@ def test_nlp_polish_starts_from_a_close_nlp_answer(monkeypatch):
               for r in (res, before)]
     assert all(c.ok for c in checks)
     assert checks[0].rms < checks[1].rms / 1.05
+
+
+@pytest.mark.parametrize("index, gain", [(479, 1.2), (247, 1.05)])
+def test_random_starts_all_polished_and_up_to_100_arcs(monkeypatch, index, gain):
+    """Every distinct random start is polished, up to 100 arcs where the NLPs ran: ``0479``
+    (a stroke, N = 8) 1.22 times closer to the sketch than with the best three polished
+    (the earlier rule), ``0247`` (an arch, N = 41) 1.07 times closer than without random
+    starts (the earlier limit, 30 arcs); verified independently."""
+    from rodopt.bench import battery, battery_run
+    from rodopt.statics import bounded
+
+    p = battery.problem(index)
+    res = rodopt.inverse_statics(p.spline, p.material, **p.kwargs)
+    monkeypatch.setattr(bounded, "RANDOM_STARTS_MAX_N", 30)
+    monkeypatch.setattr(bounded, "RANDOM_POLISHES", 3)
+    before = rodopt.inverse_statics(p.spline, p.material, **p.kwargs)
+    assert res.stats["polished_from"] == "random start"
+    assert ("random starts" in before.stats["strategy"]) == (p.n <= 30)
+    checks = [battery_run.check_answer(p, r.equilibrium, r.rest_curvatures)
+              for r in (res, before)]
+    assert all(c.ok for c in checks)
+    assert checks[0].rms < checks[1].rms / gain

@@ -86,11 +86,12 @@ class SolverOptions:
         Options of CasADi's ``nlpsol`` itself (``{"jit": True}``).
     random_starts : int, optional
         Random admissible rest-curvature starts of bounded ``method="auto"``, each settled
-        twice, the best three polished (rest bounds only, N <= 300): they find stable
-        optima the other starts do not reach. None (default):
-        :data:`rodopt.statics.bounded.RANDOM_STARTS` of them where projected Newton's
-        fast path did not answer, up to 30 arcs with rest bounds only; an integer: that
-        many on every bounded problem (0: none). docs/statics.md, "Random starts".
+        twice, up to :data:`rodopt.statics.bounded.RANDOM_POLISHES` distinct ones polished
+        (rest bounds only, N <= 300): they find stable optima the other starts do not
+        reach. None (default): :data:`rodopt.statics.bounded.RANDOM_STARTS` of them where
+        projected Newton's fast path did not answer, up to 100 arcs with rest bounds only;
+        an integer: that many on every bounded problem (0: none). docs/statics.md,
+        "Random starts".
     """
 
     ipopt: dict = field(default_factory=dict)

@@ -52,8 +52,9 @@ passes the project's own verification:
 7. **random starts** (rest bounds only, N <= :data:`RANDOM_STARTS_MAX_N`; by default
    only where step 2's fast path did not answer): :data:`RANDOM_STARTS` admissible
    rest curvatures drawn in the box from a fixed seed, each settled from the clipped
-   sketch and from its own rest shape, the best :data:`RANDOM_POLISHES` polished as in
-   step 6 (on the battery: 16 answers > 0.1 % closer, none farther; asked for with
+   sketch and from its own rest shape, up to :data:`RANDOM_POLISHES` distinct verified
+   ones polished as in step 6 (on the battery: 26 of 260 answers > 0.1 % closer than with
+   three polished up to N = 30, 1 farther; asked for with
    ``SolverOptions(random_starts=8)``, on every bounded problem, the fast path's too, at
    3.3 times the median time at N <= 30; polished with rest bounds only, N <=
    :data:`POLISH_MAX_N`);
@@ -152,16 +153,19 @@ CURVATURE_START_MAX_N = 200
 POLISH_MAX_N = 300
 #: Random admissible starts (rest bounds only, N <= :data:`RANDOM_STARTS_MAX_N`): this many
 #: rest-curvature vectors drawn in the box (:func:`random_rest_curvatures`), each settled
-#: from the clipped sketch and from its own rest shape; the best :data:`RANDOM_POLISHES`
-#: distinct verified ones are polished (step 6). Inverse elastica problems have many
-#: stable optima and the NLPs and projected Newton all start near the sketch's closed form;
-#: a start in another basin finds those they cannot reach. On the battery (where the fast
-#: path did not answer) 16 answers moved > 0.1 % closer (up to 1.55 times), none farther,
-#: for 12 s more at N <= 30 (46 -> 58 s; median unchanged); also on the fast path: 24
-#: closer, the median at N <= 30 3.3 times higher (docs/statics.md, "Random starts").
+#: from the clipped sketch and from its own rest shape; up to :data:`RANDOM_POLISHES`
+#: distinct verified ones are polished (step 6), best first. Inverse elastica problems have
+#: many stable optima and the NLPs and projected Newton all start near the sketch's closed
+#: form; a start in another basin finds those they cannot reach, and which start's polish
+#: lands closest is not told by the starts' own ranking (0153, N = 35: the fourth of eight
+#: polishes 4.4 times closer than the best three). On the battery (2026-12-21, where the fast
+#: path did not answer, N <= 100 against N <= 30 with three polished): 26 of 260 answers
+#: > 0.1 % closer (up to 1.60 times), 1 farther (1.07 times), medians unchanged, the sum of
+#: times at N <= 100 339 -> 507 s; also on the fast path (``random_starts=8``): 48 closer,
+#: the median at N <= 100 10 times higher (docs/statics.md, "Random starts").
 RANDOM_STARTS = 8
-RANDOM_STARTS_MAX_N = 30
-RANDOM_POLISHES = 3
+RANDOM_STARTS_MAX_N = 100
+RANDOM_POLISHES = 2 * RANDOM_STARTS
 #: The draws are the same in every call (no state across calls): a fixed seed.
 RANDOM_SEED = 20101215
 #: Largest N of step 8, the NLP's polish (:func:`_nlp_polish`). On the battery (2026-12-21)
