@@ -38,6 +38,16 @@ def assert_verified(res, sketch, mat, bounds):
     # an independent stability test: the dense curvature Hessian is positive definite
     np.linalg.cholesky(rodopt.energy.hessian(res.equilibrium, mat))
 
+def assert_closer_verified(problem, res, other, factor):
+    """Both answers pass the battery's independent check, ``res`` ``factor`` times closer."""
+    from rodopt.bench import battery_run
+
+    checks = [battery_run.check_answer(problem, r.equilibrium, r.rest_curvatures)
+              for r in (res, other)]
+    assert all(c.ok for c in checks)
+    assert checks[0].rms < checks[1].rms / factor
+
+
 
 def test_feasible_but_unstable_closed_form_gives_a_stable_answer(wave):
     """Bounds that the closed form meets, EI below the sketch's EI_c: the exact answer falls
@@ -487,7 +497,7 @@ def test_nlp_polish_starts_from_a_close_nlp_answer(monkeypatch):
     sketch ranks first, the NLP's answer scores within 1.25 times of it; step 8 from that
     NLP answer ends 1.08 times closer to the sketch than from nothing (the ratio at 1: the
     earlier rule), verified independently."""
-    from rodopt.bench import battery, battery_run
+    from rodopt.bench import battery
     from rodopt.statics import bounded
 
     p = battery.problem(332)
@@ -496,10 +506,7 @@ def test_nlp_polish_starts_from_a_close_nlp_answer(monkeypatch):
     before = rodopt.inverse_statics(p.spline, p.material, **p.kwargs)
     assert res.stats["answer_source"] == "nlp-polish"
     assert before.stats["answer_source"] != "nlp-polish"
-    checks = [battery_run.check_answer(p, r.equilibrium, r.rest_curvatures)
-              for r in (res, before)]
-    assert all(c.ok for c in checks)
-    assert checks[0].rms < checks[1].rms / 1.05
+    assert_closer_verified(p, res, before, 1.05)
 
 
 @pytest.mark.parametrize("index, gain", [(479, 1.2), (247, 1.05)])
@@ -508,7 +515,7 @@ def test_random_starts_all_polished_and_up_to_100_arcs(monkeypatch, index, gain)
     (a stroke, N = 8) 1.22 times closer to the sketch than with the best three polished
     (the earlier rule), ``0247`` (an arch, N = 41) 1.07 times closer than without random
     starts (the earlier limit, 30 arcs); verified independently."""
-    from rodopt.bench import battery, battery_run
+    from rodopt.bench import battery
     from rodopt.statics import bounded
 
     p = battery.problem(index)
@@ -518,7 +525,4 @@ def test_random_starts_all_polished_and_up_to_100_arcs(monkeypatch, index, gain)
     before = rodopt.inverse_statics(p.spline, p.material, **p.kwargs)
     assert res.stats["polished_from"] == "random start"
     assert ("random starts" in before.stats["strategy"]) == (p.n <= 30)
-    checks = [battery_run.check_answer(p, r.equilibrium, r.rest_curvatures)
-              for r in (res, before)]
-    assert all(c.ok for c in checks)
-    assert checks[0].rms < checks[1].rms / gain
+    assert_closer_verified(p, res, before, gain)
