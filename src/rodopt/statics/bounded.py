@@ -55,8 +55,8 @@ passes the project's own verification:
    sketch and from its own rest shape, up to :data:`RANDOM_POLISHES` distinct verified
    ones polished as in step 6 (on the battery: 26 of 260 answers > 0.1 % closer than with
    three polished up to N = 30, 1 farther; asked for with
-   ``SolverOptions(random_starts=8)``, on every bounded problem, the fast path's too, at
-   3.3 times the median time at N <= 30; polished with rest bounds only, N <=
+   ``SolverOptions(random_starts=8)``, on every bounded problem, the fast path's too: 48
+   closer at 10 times the median time up to N = 100; polished with rest bounds only, N <=
    :data:`POLISH_MAX_N`);
 8. **nlp-polish**: when the best candidate is still an NLP's answer (projected Newton
    could not move it: it sits on the stability limit, where its trials leave the stable
@@ -447,11 +447,11 @@ def _polish_each(problem, col, log, starts, stats):
 
 
 def _random_starts(problem, col, log, kc, sketch_angles):
-    """Step 7's random starts: settled, verified, the best :data:`RANDOM_POLISHES` polished
-    where projected Newton polishes (rest bounds only, N <= :data:`POLISH_MAX_N`); the
-    statistics of a polish that became the best candidate (else None). By default
-    :data:`RANDOM_STARTS` of them up to :data:`RANDOM_STARTS_MAX_N` arcs; the count the
-    caller asks for (``SolverOptions.random_starts``) on any problem."""
+    """Step 7's random starts: settled, verified, up to :data:`RANDOM_POLISHES` distinct
+    ones polished (best first) where projected Newton polishes (rest bounds only, N <=
+    :data:`POLISH_MAX_N`); the statistics of a polish that became the best candidate (else
+    None). By default :data:`RANDOM_STARTS` of them up to :data:`RANDOM_STARTS_MAX_N`
+    arcs; the count the caller asks for (``SolverOptions.random_starts``) on any problem."""
     count = problem.options.random_starts
     if count is None:
         count = RANDOM_STARTS if problem.n <= RANDOM_STARTS_MAX_N else 0

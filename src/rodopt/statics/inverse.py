@@ -15,9 +15,8 @@ Stability margin ``m`` (keyword ``stability_margin``): an equilibrium is
 stiffness; equivalently ``min_eigenvalue >= m/(1+m) EI``.
 """
 
-import dataclasses
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -378,8 +377,7 @@ def _accept_stall(problem, form, data, equilibrium, k0, material, stats):
     """
     if not form.stalled_near_optimum(stats):
         raise form.failure(stats, data)
-    judged = problem if problem.stability == "enforce" else dataclasses.replace(
-        problem, stability="any")
+    judged = problem if problem.stability == "enforce" else replace(problem, stability="any")
     ok, reason, _ = verify(judged, equilibrium, k0, material)
     if not ok:
         raise form.failure(stats, data, detail=f"its last iterate does not verify: {reason}")
