@@ -465,7 +465,7 @@ def test_nlp_curvature_start_beyond_projected_newton(monkeypatch):
     NLPs' start too (the battery's ``0238``: a hanging rod, N = 145, bounds that exclude
     zero): another IPOPT path in curvature coordinates, to an optimum 1.05 times closer to
     the sketch than without it, verified independently."""
-    from rodopt.bench import battery, battery_run
+    from rodopt.bench import battery
     from rodopt.statics import bounded
 
     p = battery.problem(238)
@@ -474,10 +474,7 @@ def test_nlp_curvature_start_beyond_projected_newton(monkeypatch):
     monkeypatch.setattr(bounded, "CURVATURE_START_MAX_N", 100)
     without = rodopt.inverse_statics(p.spline, p.material, **p.kwargs)
     assert "nlp-curvature" not in without.stats["strategy"]
-    checks = [battery_run.check_answer(p, r.equilibrium, r.rest_curvatures)
-              for r in (res, without)]
-    assert all(c.ok for c in checks)
-    assert checks[0].rms < checks[1].rms / 1.04
+    assert_closer_verified(p, res, without, 1.04)
 
 
 def test_nlp_polish_stops_at_its_largest_n(monkeypatch):

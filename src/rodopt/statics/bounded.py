@@ -365,7 +365,7 @@ def solve_bounded(problem, start, tic):
         # (after those polishes: a polished random start ranked best would have skipped them)
         nlp_stats = _random_starts(problem, col, log, kc, sketch_angles) or nlp_stats
     else:
-        if not problem.curvature_bounded and problem.n <= POLISH_MAX_N:
+        if _polishable(problem):
             # (above projected Newton's own range, the best candidate alone: O(N^3) iterations)
             nlp_stats = _polish(problem, col, log, nlp_stats, count=1 + int(curved))
         if problem.options.random_starts is not None:       # (asked for: here too)
@@ -464,9 +464,14 @@ def _random_starts(problem, col, log, kc, sketch_angles):
             col.settle_and_add("random start", angles, k0)
     drawn = [c for c in col.items[first:] if c.verified]
     log.append(f"random starts: {len(drawn)} of {2 * count} settled and verified")
-    if problem.curvature_bounded or problem.n > POLISH_MAX_N:
+    if not _polishable(problem):
         return None
     return _polish_each(problem, col, log, distinct(drawn)[:RANDOM_POLISHES], None)
+
+
+def _polishable(problem):
+    """Whether projected Newton polishes candidates: rest bounds only, N <= :data:`POLISH_MAX_N`."""
+    return not problem.curvature_bounded and problem.n <= POLISH_MAX_N
 
 
 def _polish_weight(problem):

@@ -365,23 +365,19 @@ def _softest(problem):
     return None, (flags, start, guess)
 
 
-def _accept_stall(problem, form, data, equilibrium, k0, material, stats):
-    """Accept a solve that stopped short of the solver's tolerance, or raise its failure.
-
-    Accepted when the solver stalled next to an optimum
-    (:meth:`~rodopt.statics.formulations.base.Formulation.stalled_near_optimum`) and the
-    polished iterate passes the project's verification: inside the bounds, equilibrium
-    residual, and with ``stability="enforce"`` the margin (with ``"check"`` stability is
-    reported, as for a converged solve). ``stats`` then say so (``stalled``); otherwise the
-    error a strict solve raises, with the reason.
+def _verify_stall(problem, form, data, equilibrium, k0, material, stats):
+    """A solve returned as a stall next to an optimum
+    (:meth:`~rodopt.statics.formulations.base.Formulation.stalled_near_optimum`) is an
+    answer when its polished iterate passes the project's verification: inside the bounds,
+    equilibrium residual, and with ``stability="enforce"`` the margin (with ``"check"``
+    stability is reported, as for a converged solve); ``stats["success"]`` then True.
+    Otherwise the error a strict solve raises, with the reason.
     """
-    if not form.stalled_near_optimum(stats):
-        raise form.failure(stats, data)
     judged = problem if problem.stability == "enforce" else replace(problem, stability="any")
     ok, reason, _ = verify(judged, equilibrium, k0, material)
     if not ok:
         raise form.failure(stats, data, detail=f"its last iterate does not verify: {reason}")
-    stats.update(success=True, stalled=True)
+    stats["success"] = True
 
 
 def _solve_nlp(problem, flags, start, data_EI, tic):
@@ -404,12 +400,15 @@ def _solve_nlp(problem, flags, start, data_EI, tic):
     # (given EI, CasADi's solvers: a stall at rounding level is judged by the project's
     # verification below; the softest problem's EI is a variable the verification does
     # not cover, and scipy's statuses carry no such stall)
-    sol = form.solve(data, start, strict=flags.softest or not isinstance(form, Formulation))
+    if flags.softest or not isinstance(form, Formulation):
+        sol = form.solve(data, start)
+    else:
+        sol = form.solve(data, start, accept_stall=True)
     mat = problem.material.with_EI(sol.EI)
     equilibrium, k0, stats = polish(problem, sol, form.build_time if built else 0.0)
     stats["bound_violation"] = max(violation(k0, *rest), violation(equilibrium.curvatures, *curv))
-    if not sol.stats["success"]:
-        _accept_stall(problem, form, data, equilibrium, k0, mat, stats)
+    if sol.stats.get("stalled"):
+        _verify_stall(problem, form, data, equilibrium, k0, mat, stats)
     result = _finish(problem, equilibrium, k0, mat, stats, tic)
     if flags.softest and problem.stiffness_bounds[0] == 0.0 and result.critical_stiffness == 0.0:
         # the NLP only drove EI towards 0: no least EI exists (as with shape_tolerance = 0)

@@ -413,7 +413,7 @@ class Formulation:
         """``(nx, ng, np)``: numbers of variables, constraints and parameters."""
         return self.nx, self.ng, int(self._p.numel())
 
-    def solve(self, data, start, *, strict=True):
+    def solve(self, data, start, *, strict=True, accept_stall=False):
         """Solve for ``data`` from the starting point ``start``.
 
         Parameters
@@ -426,6 +426,11 @@ class Formulation:
             With ``strict=False`` a finite last iterate is returned instead,
             with ``stats["success"] = False`` and the solver's status, for the
             caller to verify on its own terms (:mod:`rodopt.statics.bounded`).
+        accept_stall : bool
+            With ``strict``, return a stall next to an optimum
+            (:meth:`stalled_near_optimum`) instead of raising, with
+            ``stats["stalled"] = True`` and ``stats["success"] = False``, for the
+            caller to verify (:mod:`rodopt.statics.inverse`).
 
         Returns
         -------
@@ -468,7 +473,9 @@ class Formulation:
             stats["final_dual_infeasibility"] = float(last["inf_du"][-1])
             stats["final_primal_infeasibility"] = float(last["inf_pr"][-1])
         if not converged and strict:
-            raise self.failure(stats, data)
+            if not (accept_stall and self.stalled_near_optimum(stats)):
+                raise self.failure(stats, data)
+            stats["stalled"] = True
         xopt = np.asarray(out["x"]).ravel()
         gopt = np.asarray(out["g"]).ravel()
         viol = np.maximum(np.maximum(lbg - gopt, 0.0), np.maximum(gopt - ubg, 0.0))

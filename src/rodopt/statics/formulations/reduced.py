@@ -152,7 +152,7 @@ class ReducedNLP(Formulation):
 
     _stale = False
 
-    def solve(self, data, start, *, strict=True):
+    def solve(self, data, start, *, strict=True, accept_stall=False):
         """As :meth:`Formulation.solve`; after a failure the solver is rebuilt first.
 
         qpOASES hot-starts every QP from the previous one, across NLP solves too:
@@ -169,7 +169,7 @@ class ReducedNLP(Formulation):
         try:
             # qpOASES reports each failed QP on stdout even at printLevel "none"
             with LineFilter("stdout", _QPOASES_ERRORS, drop_blank=True):
-                sol = super().solve(data, start, strict=strict)
+                sol = super().solve(data, start, strict=strict, accept_stall=accept_stall)
         except (SolverError, InfeasibleError):
             self._stale = True
             raise
