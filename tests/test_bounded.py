@@ -1,6 +1,8 @@
 """Bounded inverse statics that always answers (rodopt.statics.bounded): stable answers,
 verification independent of the solver's status, alternatives, determinism, soft rods."""
 
+import hashlib
+
 import numpy as np
 import pytest
 
@@ -433,6 +435,28 @@ def test_battery_command_passes_random_starts(capsys, tmp_path):
     with pytest.raises(SystemExit):
         battery_run.main(["--count", "1", "--random-starts", "-1"])
     assert "--random-starts: expected an integer >= 0, got -1" in capsys.readouterr().err
+
+
+def test_battery_wide_variant_is_auto_with_random_starts(tmp_path):
+    """The battery's ``auto-wide`` is ``auto`` with ``SolverOptions(random_starts=8)``: on
+    ``0326`` the same answer, bitwise, as ``--random-starts 8``, closer than ``auto``'s (rms
+    0.227 against 0.305 L), and ``auto``'s is counted in the gap against it."""
+    from rodopt.bench import battery, battery_run
+
+    path = tmp_path / "rows.csv"
+    assert battery_run.main(["--first", "326", "--count", "1", "--methods", "auto,auto-wide",
+                             "--csv", str(path)]) == 0
+    auto, wide = battery_run.load_rows(path)
+    assert (auto["method"], wide["method"]) == ("auto", "auto-wide")
+    assert auto["status"] == wide["status"] == "ok"
+    assert float(wide["rms"]) < 0.8 * float(auto["rms"])
+    p = battery.problem(326)
+    asked = rodopt.inverse_statics(p.spline, p.material, options=rodopt.SolverOptions(
+        random_starts=8), **p.kwargs)
+    assert wide["k0_digest"] == hashlib.sha1(np.ascontiguousarray(
+        asked.rest_curvatures).tobytes()).hexdigest()
+    (rec_auto, rec_wide) = battery_run.summarize([auto, wide])
+    assert (rec_auto["gap_over_1pct"], rec_wide["gap_over_1pct"]) == (1, 0)
 
 
 def test_nlp_polish_moves_along_the_stability_limit():

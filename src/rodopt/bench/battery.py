@@ -34,8 +34,8 @@ import numpy as np
 
 import rodopt
 
-__all__ = ["FAMILIES", "BOUND_KINDS", "METHODS", "N_BUCKETS", "MAX_N", "Problem", "problem",
-           "generate", "load_rows", "write_csv"]
+__all__ = ["FAMILIES", "BOUND_KINDS", "METHODS", "VARIANTS", "N_BUCKETS", "MAX_N", "Problem",
+           "problem", "generate", "load_rows", "write_csv"]
 
 #: Shape families, assigned round-robin (problem ``i`` is ``FAMILIES[i % 6]``).
 FAMILIES = ("wave", "arch", "curl", "rising", "hanging", "stroke")
@@ -63,6 +63,14 @@ BOUND_KINDS = {
 
 #: Methods measured by default.
 METHODS = ("auto", "nlp-angles", "nlp-reduced", "nlp-curvature")
+
+#: Battery methods that are ``method="auto"`` with :class:`rodopt.SolverOptions` fields set:
+#: ``auto-wide`` asks for the wide search (eight random starts on every bounded problem,
+#: the fast path's too; docs/statics.md, "Random starts"). Run beside ``auto`` it is the
+#: reference the default's gap should be measured against: the best answer of the
+#: formulations by name alone misses the basins that only starts far from the sketch's
+#: closed form reach.
+VARIANTS = {"auto-wide": ("auto", {"random_starts": 8})}
 
 #: Largest N each method is run at (beyond: status ``skipped``).
 MAX_N = {"nlp-curvature": 200, "nlp-reduced": 300}

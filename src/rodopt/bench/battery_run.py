@@ -17,6 +17,7 @@ Only the public API of :mod:`rodopt` is used. From the command line:
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import hashlib
 import math
 import sys
@@ -28,7 +29,8 @@ import numpy as np
 import rodopt
 
 from .battery import (BASELINE_RTOL, BOUND_RTOL, GAP_RTOL, MARGIN_TOL, MAX_N, METHODS,
-                      N_BUCKETS, RESIDUAL_TOL, RMS_FLOOR, load_rows, problem, write_csv)
+                      N_BUCKETS, RESIDUAL_TOL, RMS_FLOOR, VARIANTS, load_rows, problem,
+                      write_csv)
 
 __all__ = ["Verdict", "check_answer", "verify", "shape_rms", "baseline", "run", "summarize",
            "format_summary", "bench_battery", "main"]
@@ -266,8 +268,18 @@ def _skip_reason(problem, method):
     return ""
 
 
+def _method_and_options(method, options):
+    """The ``method`` and ``options`` of :func:`rodopt.inverse_statics` for a battery
+    method: a :data:`VARIANTS` name is ``auto`` with its fields set on ``options``."""
+    if method not in VARIANTS:
+        return method, options
+    name, fields = VARIANTS[method]
+    return name, dataclasses.replace(options or rodopt.SolverOptions(), **fields)
+
+
 def _call(problem, method, options=None):
     """``(result or None, status, reason, seconds)`` of one inverse_statics call."""
+    method, options = _method_and_options(method, options)
     tic = time.perf_counter()
     try:
         res = rodopt.inverse_statics(problem.spline, problem.material, method=method,
@@ -514,7 +526,8 @@ def main(argv=None):
     parser.add_argument("--count", type=int, default=500, help="number of problems (500)")
     parser.add_argument("--seed", type=int, default=0, help="battery seed (0)")
     parser.add_argument("--methods", default=",".join(METHODS),
-                        help=f"comma-separated methods ({','.join(METHODS)})")
+                        help=f"comma-separated methods ({','.join(METHODS)}; also "
+                             f"{', '.join(VARIANTS)}: auto with the wide search)")
     parser.add_argument("--csv", metavar="PATH", help="write one row per problem and method")
     parser.add_argument("--first", type=int, default=0, help="index of the first problem (0)")
     parser.add_argument("--repeat-limit", type=float, default=None, metavar="S",

@@ -48,9 +48,11 @@ __all__ = ["register", "run", "Timer", "limit_blas_threads", "PROBLEM_NAMES"]
 PROBLEM_NAMES = ("fit", "inverse", "bounded", "forward", "critical", "ipopt", "stress",
                  "battery")
 
-#: The bounded battery per mode: problem count and methods (the default and the
-#: formulations it could use).
-_BATTERY = {"quick": (40, ("auto",)), "full": (500, ("auto", "nlp-angles", "nlp-reduced"))}
+#: The bounded battery per mode: problem count and methods (the default, the default with
+#: the wide search, whose answers the gap is measured against too, and the formulations it
+#: could use).
+_BATTERY = {"quick": (40, ("auto",)),
+            "full": (500, ("auto", "auto-wide", "nlp-angles", "nlp-reduced"))}
 
 #: Methods allowed to N = 10^5 (O(N) closed forms); the others stop at 10^4.
 _LINEAR = {"closed-form", "closed-form-fast", "newton", "fast", "bisection", "nlp"}
