@@ -346,24 +346,30 @@ def test_random_rest_curvatures_are_admissible_and_repeatable(wave, material):
 
 def test_random_starts_find_a_closer_stable_optimum():
     """A stiff curl (the battery's ``0326``: N = 15, EI = 1.3 q L^3, one-sided rest bounds):
-    projected Newton from the sketch's baseline converges to a local optimum, the fast path
-    (no random starts by default); eight random starts asked for reach another basin, 25 %
-    closer to the sketch (rms node distance 0.227 against 0.305 L), verified independently
-    and the same in a second call."""
+    projected Newton from the sketch's baseline converges to a local optimum (the fast path;
+    rms node distance 0.305 L with ``random_starts=0``); the fast path's two random starts
+    reach another basin, 25 % closer (0.227 L), and eight asked for one closer still (0.208
+    L), each verified independently and the same in a second call."""
     from rodopt.bench import battery, battery_run
 
     p = battery.problem(326)
     default = rodopt.inverse_statics(p.spline, p.material, **p.kwargs)
+    off = rodopt.inverse_statics(p.spline, p.material, **p.kwargs,
+                                 options=rodopt.SolverOptions(random_starts=0))
     asked = rodopt.SolverOptions(random_starts=8)
     res = rodopt.inverse_statics(p.spline, p.material, **p.kwargs, options=asked)
-    assert "random starts" not in default.stats["strategy"]
+    assert "random starts" not in off.stats["strategy"]
+    assert "random starts: 4 of 4" in default.stats["strategy"]
     assert "random starts: 16 of 16" in res.stats["strategy"]
+    assert default.stats["polished_from"] == res.stats["polished_from"] == "random start"
     checks = [battery_run.check_answer(p, r.equilibrium, r.rest_curvatures)
-              for r in (res, default)]
+              for r in (res, default, off)]
     assert all(c.ok for c in checks)
-    assert checks[0].rms < 0.8 * checks[1].rms
-    again = rodopt.inverse_statics(p.spline, p.material, **p.kwargs, options=asked)
-    np.testing.assert_array_equal(again.rest_curvatures, res.rest_curvatures)
+    assert checks[1].rms < 0.8 * checks[2].rms
+    assert checks[0].rms < 0.95 * checks[1].rms
+    for r, options in ((res, asked), (default, None)):
+        again = rodopt.inverse_statics(p.spline, p.material, **p.kwargs, options=options)
+        np.testing.assert_array_equal(again.rest_curvatures, r.rest_curvatures)
 
 
 def test_random_starts_run_by_default_where_the_nlps_ran():
@@ -389,25 +395,31 @@ def test_random_starts_run_by_default_where_the_nlps_ran():
 @pytest.mark.parametrize("index", [153, 163])
 def test_random_starts_asked_for_run_on_any_problem(index):
     """``random_starts`` asked for is honoured beyond the default's range: ``0153`` (N = 35,
-    rest bounds, the fast path's answer) 4.4 times closer with four starts (rms 0.040
-    against 0.177 L), polished; ``0163`` (N = 14, curvature bounds) settled and verified
-    against the curvature bounds (none passes there; the answer stays the NLP's)."""
+    rest bounds, the fast path's answer at rms 0.177 L without starts, 0.056 L with its
+    default two) 4.4 times closer with four (0.040 L), polished; ``0163`` (N = 14,
+    curvature bounds: no starts by default) settled and verified against the curvature
+    bounds (none passes there; the answer stays the NLP's)."""
     from rodopt.bench import battery, battery_run
 
     p = battery.problem(index)
     default = rodopt.inverse_statics(p.spline, p.material, **p.kwargs)
+    off = rodopt.inverse_statics(p.spline, p.material, **p.kwargs,
+                                 options=rodopt.SolverOptions(random_starts=0))
     res = rodopt.inverse_statics(p.spline, p.material, **p.kwargs,
                                  options=rodopt.SolverOptions(random_starts=4))
-    assert "random starts" not in default.stats["strategy"]
+    assert "random starts" not in off.stats["strategy"]
     assert "random starts: " in res.stats["strategy"] and " of 8 settled" in res.stats["strategy"]
     checks = [battery_run.check_answer(p, r.equilibrium, r.rest_curvatures)
-              for r in (res, default)]
+              for r in (res, default, off)]
     assert all(c.ok for c in checks)
     if index == 153:
+        assert "random starts: 4 of 4" in default.stats["strategy"]
         assert res.stats["polished_from"] == "random start"
-        assert checks[0].rms < 0.3 * checks[1].rms
+        assert checks[0].rms < 0.3 * checks[2].rms
+        assert checks[0].rms < 0.8 * checks[1].rms < 0.4 * checks[2].rms
     else:
-        assert checks[0].rms == checks[1].rms
+        assert "random starts" not in default.stats["strategy"]
+        assert checks[0].rms == checks[1].rms == checks[2].rms
 
 
 def test_random_starts_option_is_checked():
@@ -440,7 +452,7 @@ def test_battery_command_passes_random_starts(capsys, tmp_path):
 def test_battery_wide_variant_is_auto_with_random_starts(tmp_path):
     """The battery's ``auto-wide`` is ``auto`` with ``SolverOptions(random_starts=8)``: on
     ``0326`` the same answer, bitwise, as ``--random-starts 8``, closer than ``auto``'s (rms
-    0.227 against 0.305 L), and ``auto``'s is counted in the gap against it."""
+    0.208 against 0.227 L), and ``auto``'s is counted in the gap against it."""
     from rodopt.bench import battery, battery_run
 
     path = tmp_path / "rows.csv"
@@ -449,7 +461,7 @@ def test_battery_wide_variant_is_auto_with_random_starts(tmp_path):
     auto, wide = battery_run.load_rows(path)
     assert (auto["method"], wide["method"]) == ("auto", "auto-wide")
     assert auto["status"] == wide["status"] == "ok"
-    assert float(wide["rms"]) < 0.8 * float(auto["rms"])
+    assert float(wide["rms"]) < 0.95 * float(auto["rms"])
     p = battery.problem(326)
     asked = rodopt.inverse_statics(p.spline, p.material, options=rodopt.SolverOptions(
         random_starts=8), **p.kwargs)
@@ -488,10 +500,12 @@ def test_nlp_curvature_start_beyond_projected_newton(monkeypatch):
     """Above projected Newton's 100 arcs, with rest bounds only, ``nlp-curvature`` from the
     NLPs' start too (the battery's ``0238``: a hanging rod, N = 145, bounds that exclude
     zero): another IPOPT path in curvature coordinates, to an optimum 1.05 times closer to
-    the sketch than without it, verified independently."""
+    the sketch than without it, verified independently (both without random starts, whose
+    polish is 2.7 times closer still)."""
     from rodopt.bench import battery
     from rodopt.statics import bounded
 
+    monkeypatch.setattr(bounded, "HIGH_RANDOM_STARTS", 0)
     p = battery.problem(238)
     res = rodopt.inverse_statics(p.spline, p.material, **p.kwargs)
     assert "nlp-curvature: verified" in res.stats["strategy"]
@@ -542,6 +556,7 @@ def test_random_starts_all_polished_and_up_to_100_arcs(monkeypatch, index, gain)
     p = battery.problem(index)
     res = rodopt.inverse_statics(p.spline, p.material, **p.kwargs)
     monkeypatch.setattr(bounded, "RANDOM_STARTS_MAX_N", 30)
+    monkeypatch.setattr(bounded, "HIGH_RANDOM_STARTS", 0)
     monkeypatch.setattr(bounded, "RANDOM_POLISHES", 3)
     before = rodopt.inverse_statics(p.spline, p.material, **p.kwargs)
     assert res.stats["polished_from"] == "random start"

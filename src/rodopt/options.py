@@ -88,10 +88,13 @@ class SolverOptions:
         Random admissible rest-curvature starts of bounded ``method="auto"``, each settled
         twice, up to :data:`rodopt.statics.bounded.RANDOM_POLISHES` distinct ones polished
         (rest bounds only, N <= 300): they find stable optima the other starts do not
-        reach. None (default): :data:`rodopt.statics.bounded.RANDOM_STARTS` of them where
-        projected Newton's fast path did not answer, up to 100 arcs with rest bounds only;
-        an integer: that many on every bounded problem (0: none). docs/statics.md,
-        "Random starts".
+        reach. None (default), with rest bounds only and up to 300 arcs
+        (:func:`rodopt.statics.bounded.random_start_count`):
+        :data:`rodopt.statics.bounded.FAST_RANDOM_STARTS` after projected Newton's fast
+        path, :data:`rodopt.statics.bounded.RANDOM_STARTS` where the NLPs ran up to 100
+        arcs, :data:`rodopt.statics.bounded.HIGH_RANDOM_STARTS` above; an integer: that
+        many on every bounded problem (0: none, the fastest; 8: the wide search).
+        docs/statics.md, "Random starts".
     """
 
     ipopt: dict = field(default_factory=dict)

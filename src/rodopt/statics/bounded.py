@@ -49,15 +49,15 @@ passes the project's own verification:
    closer to the sketch and none farther); above projected Newton's range, up to
    :data:`POLISH_MAX_N` arcs (rest bounds only), the best candidate alone (one more
    in either case when ``nlp-curvature`` ran);
-7. **random starts** (rest bounds only, N <= :data:`RANDOM_STARTS_MAX_N`; by default
-   only where step 2's fast path did not answer): :data:`RANDOM_STARTS` admissible
-   rest curvatures drawn in the box from a fixed seed, each settled from the clipped
-   sketch and from its own rest shape, up to :data:`RANDOM_POLISHES` distinct verified
-   ones polished as in step 6 (on the battery: 26 of 260 answers > 0.1 % closer than with
-   three polished up to N = 30, 1 farther; asked for with
-   ``SolverOptions(random_starts=8)``, on every bounded problem, the fast path's too: 48
-   closer at 10 times the median time up to N = 100; polished with rest bounds only, N <=
-   :data:`POLISH_MAX_N`);
+7. **random starts** (by default rest bounds only, N <= :data:`POLISH_MAX_N`;
+   :func:`random_start_count`): :data:`RANDOM_STARTS` admissible rest curvatures drawn in
+   the box from a fixed seed where the NLPs ran up to :data:`RANDOM_STARTS_MAX_N` arcs,
+   :data:`HIGH_RANDOM_STARTS` above, :data:`FAST_RANDOM_STARTS` after step 2's fast path;
+   each settled from the clipped sketch and from its own rest shape, up to
+   :data:`RANDOM_POLISHES` distinct verified ones polished as in step 6 (on the battery,
+   2026-12-25: the two after the fast path and above 100 arcs moved 29 answers > 1 % closer,
+   up to 3.8 times, the sum of times +19 %; asked for with ``SolverOptions(random_starts=8)``
+   on every bounded problem: the wide search, about twice the default's median time);
 8. **nlp-polish**: when the best candidate is still an NLP's answer (projected Newton
    could not move it: it sits on the stability limit, where its trials leave the stable
    branch, or projected Newton does not run: curvature bounds, N > :data:`POLISH_MAX_N`),
@@ -166,6 +166,16 @@ POLISH_MAX_N = 300
 RANDOM_STARTS = 8
 RANDOM_STARTS_MAX_N = 100
 RANDOM_POLISHES = 2 * RANDOM_STARTS
+#: Random starts after the fast path's answer (step 2 converged), and where the NLPs ran
+#: above :data:`RANDOM_STARTS_MAX_N` arcs (up to :data:`POLISH_MAX_N`, rest bounds only). On
+#: the battery (2026-12-25, against none there): two after the fast path moved 16 answers
+#: > 1 % closer (0001 3.8 times, 0153 3.1, 0139 2.1), none farther, the sum of times +1 %
+#: and the medians up to 100 arcs about 1.5 times; four, 9 more closer at about 2.5 times
+#: the medians; two at 101 to 300 arcs, 13 more > 1 % closer (0369 3.0 times, 0238 2.7),
+#: 1 farther (0411 1.24 times: a random start's polish ranks first, so step 8 does not
+#: polish the NLP's answer), +30 % time there (docs/statics.md, "Random starts").
+FAST_RANDOM_STARTS = 2
+HIGH_RANDOM_STARTS = 2
 #: The draws are the same in every call (no state across calls): a fixed seed.
 RANDOM_SEED = 20101215
 #: Largest N of step 8, the NLP's polish (:func:`_nlp_polish`). On the battery (2026-12-21)
@@ -301,8 +311,10 @@ def solve_bounded(problem, start, tic):
                 # a baseline is closer than the optimum at w_t (the angle term pulled it
                 # away) or than its polish: polish the closest candidate too
                 polished = _polish(problem, col, log, {}, skip_polished=False) or None
-            if problem.options.random_starts is not None:     # (asked for: here too)
-                polished = _random_starts(problem, col, log, kc, sketch_angles) or polished
+            # (fewer random starts than where the NLPs ran: the fast path's answer is a
+            # converged local optimum, and most of them are the best found anyway)
+            polished = _random_starts(problem, col, log, kc, sketch_angles,
+                                      fast=True) or polished
             # (the statistics of the run that produced the answer; none for a baseline)
             best = col.best()
             stats = (polished if polished is not None else
@@ -368,8 +380,7 @@ def solve_bounded(problem, start, tic):
         if _polishable(problem):
             # (above projected Newton's own range, the best candidate alone: O(N^3) iterations)
             nlp_stats = _polish(problem, col, log, nlp_stats, count=1 + int(curved))
-        if problem.options.random_starts is not None:       # (asked for: here too)
-            nlp_stats = _random_starts(problem, col, log, kc, sketch_angles) or nlp_stats
+        nlp_stats = _random_starts(problem, col, log, kc, sketch_angles) or nlp_stats
     # 8. the NLP's polish of an NLP's answer (on the stability limit, or beyond projected
     #    Newton's reach)
     nlp_stats = _nlp_polish(problem, col, log, nlp_stats)
@@ -446,15 +457,28 @@ def _polish_each(problem, col, log, starts, stats):
     return stats
 
 
-def _random_starts(problem, col, log, kc, sketch_angles):
-    """Step 7's random starts: settled, verified, up to :data:`RANDOM_POLISHES` distinct
-    ones polished (best first) where projected Newton polishes (rest bounds only, N <=
+def random_start_count(problem, fast=False):
+    """How many random starts step 7 draws: the caller's ``SolverOptions.random_starts``
+    (on any bounded problem); by default, where projected Newton polishes them (rest bounds
+    only, N <= :data:`POLISH_MAX_N`; else none), :data:`FAST_RANDOM_STARTS` after the fast
+    path's answer (``fast``), :data:`RANDOM_STARTS` where the NLPs ran up to
+    :data:`RANDOM_STARTS_MAX_N` arcs, :data:`HIGH_RANDOM_STARTS` above."""
+    if problem.options.random_starts is not None:
+        return problem.options.random_starts
+    if not _polishable(problem):
+        return 0
+    if fast:
+        return FAST_RANDOM_STARTS
+    return RANDOM_STARTS if problem.n <= RANDOM_STARTS_MAX_N else HIGH_RANDOM_STARTS
+
+
+def _random_starts(problem, col, log, kc, sketch_angles, fast=False):
+    """Step 7's random starts (:func:`random_start_count` of them; ``fast``: after the fast
+    path's answer): settled, verified, up to :data:`RANDOM_POLISHES` distinct ones polished
+    (best first) where projected Newton polishes (rest bounds only, N <=
     :data:`POLISH_MAX_N`); the statistics of a polish that became the best candidate (else
-    None). By default :data:`RANDOM_STARTS` of them up to :data:`RANDOM_STARTS_MAX_N`
-    arcs; the count the caller asks for (``SolverOptions.random_starts``) on any problem."""
-    count = problem.options.random_starts
-    if count is None:
-        count = RANDOM_STARTS if problem.n <= RANDOM_STARTS_MAX_N else 0
+    None)."""
+    count = random_start_count(problem, fast)
     if count <= 0:
         return None
     first = len(col.items)
