@@ -375,9 +375,10 @@ def test_random_starts_find_a_closer_stable_optimum():
 def test_random_starts_run_by_default_where_the_nlps_ran():
     """A soft stroke with a stability margin (the battery's ``0017``: N = 8, EI = 9.7e-5
     q L^3, one-sided rest bounds, ``stability="enforce"`` at 0.1): projected Newton stops
-    at the stability limit, the NLPs run, the random starts follow by default and the
-    polish of one of them is the answer, 15 % closer than without them (rms 0.0761 against
-    0.0898 L, ``random_starts=0``)."""
+    at the stability limit, the NLPs run, the random starts follow by default; the polish
+    of one of them stops on the stability limit, ranks first, and step 8's NLP polish of
+    it is the answer, 26 % closer than without the starts (rms 0.0725 against 0.0976 L,
+    ``random_starts=0``)."""
     from rodopt.bench import battery, battery_run
 
     p = battery.problem(17)
@@ -386,10 +387,11 @@ def test_random_starts_run_by_default_where_the_nlps_ran():
                                  options=rodopt.SolverOptions(random_starts=0))
     assert "random starts" in res.stats["strategy"] and "nlp-stable" in res.stats["strategy"]
     assert "random starts" not in off.stats["strategy"]
-    assert res.stats["polished_from"] == "random start"
+    assert res.stats["answer_source"] == "nlp-polish"
+    assert res.stats["polished_from"] == "polished"
     checks = [battery_run.check_answer(p, r.equilibrium, r.rest_curvatures) for r in (res, off)]
     assert all(c.ok for c in checks)
-    assert checks[0].rms < 0.9 * checks[1].rms
+    assert checks[0].rms < 0.8 * checks[1].rms
 
 
 @pytest.mark.parametrize("index", [153, 163])
@@ -513,6 +515,26 @@ def test_nlp_curvature_start_beyond_projected_newton(monkeypatch):
     without = rodopt.inverse_statics(p.spline, p.material, **p.kwargs)
     assert "nlp-curvature" not in without.stats["strategy"]
     assert_closer_verified(p, res, without, 1.04)
+
+
+def test_nlp_polish_starts_from_a_polish_that_stopped(monkeypatch):
+    """The battery's ``0411`` (a rising rod, N = 141, ``stability="enforce"``): a random
+    start's polish stops on the stability limit at its iteration limit and ranks first
+    (score 4.21 against the NLP's 7.76, beyond ``NLP_POLISH_START_RATIO``); step 8 starts
+    from that polish and its answer is 1.24 times closer to the sketch than the polish
+    itself, verified independently."""
+    from rodopt.bench import battery
+    from rodopt.statics import bounded
+
+    p = battery.problem(411)
+    res = rodopt.inverse_statics(p.spline, p.material, **p.kwargs)
+    assert res.stats["answer_source"] == "nlp-polish"
+    assert res.stats["polished_from"] == "polished"
+    monkeypatch.setattr(bounded, "_stopped_polish", lambda cand: False)
+    before = rodopt.inverse_statics(p.spline, p.material, **p.kwargs)
+    assert before.stats["answer_source"] == "polished"
+    assert "nlp-polish" not in before.stats["strategy"]
+    assert_closer_verified(p, res, before, 1.2)
 
 
 def test_nlp_polish_stops_at_its_largest_n(monkeypatch):

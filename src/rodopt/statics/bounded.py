@@ -55,12 +55,14 @@ passes the project's own verification:
    :data:`HIGH_RANDOM_STARTS` above, :data:`FAST_RANDOM_STARTS` after step 2's fast path;
    each settled from the clipped sketch and from its own rest shape, up to
    :data:`RANDOM_POLISHES` distinct verified ones polished as in step 6 (on the battery,
-   2026-12-25: the two after the fast path and above 100 arcs moved 29 answers > 1 % closer,
-   up to 3.8 times, the sum of times +19 %; asked for with ``SolverOptions(random_starts=8)``
-   on every bounded problem: the wide search, about twice the default's median time);
+   2026-12-25, with step 8 below: 34 answers > 1 % closer than with eight where the NLPs
+   ran alone, up to 3.8 times, none farther, the sum of times +14 %; asked for with
+   ``SolverOptions(random_starts=8)`` on every bounded problem: the wide search, about 1.6
+   times the default's median time);
 8. **nlp-polish**: when the best candidate is still an NLP's answer (projected Newton
    could not move it: it sits on the stability limit, where its trials leave the stable
    branch, or projected Newton does not run: curvature bounds, N > :data:`POLISH_MAX_N`),
+   or a polish that stopped on that limit or at its iteration limit,
    ``nlp-angles`` from it at the polish's node-angle weight, stability constrained with
    ``"enforce"``, at most half of :func:`auto_max_iter` iterations, N <=
    :data:`NLP_POLISH_MAX_N` (:func:`_nlp_polish`); also from the best NLP answer when
@@ -172,8 +174,8 @@ RANDOM_POLISHES = 2 * RANDOM_STARTS
 #: > 1 % closer (0001 3.8 times, 0153 3.1, 0139 2.1), none farther, the sum of times +1 %
 #: and the medians up to 100 arcs about 1.5 times; four, 9 more closer at about 2.5 times
 #: the medians; two at 101 to 300 arcs, 13 more > 1 % closer (0369 3.0 times, 0238 2.7),
-#: 1 farther (0411 1.24 times: a random start's polish ranks first, so step 8 does not
-#: polish the NLP's answer), +30 % time there (docs/statics.md, "Random starts").
+#: 1 farther (0411 1.24 times, mended by step 8 from a polish on the stability limit), +30 %
+#: time there (docs/statics.md, "Random starts").
 FAST_RANDOM_STARTS = 2
 HIGH_RANDOM_STARTS = 2
 #: The draws are the same in every call (no state across calls): a fixed seed.
@@ -382,7 +384,7 @@ def solve_bounded(problem, start, tic):
             nlp_stats = _polish(problem, col, log, nlp_stats, count=1 + int(curved))
         nlp_stats = _random_starts(problem, col, log, kc, sketch_angles) or nlp_stats
     # 8. the NLP's polish of an NLP's answer (on the stability limit, or beyond projected
-    #    Newton's reach)
+    #    Newton's reach), or of a polish that stopped on the limit
     nlp_stats = _nlp_polish(problem, col, log, nlp_stats)
     return _answer(problem, col, log, nlp_stats, tic)
 
@@ -403,7 +405,9 @@ def _polish(problem, col, log, stats, count=1, skip_polished=True):
 
 def _nlp_polish(problem, col, log, stats):
     """Step 8: when the best candidate (or :func:`_nlp_polish_start`'s) is an NLP's
-    answer, ``nlp-angles`` from it at the polish's node-angle weight
+    answer, or a polish that stopped short of converging (on the stability limit, or at
+    its iteration limit: :func:`_stopped_polish`), ``nlp-angles`` from it at the polish's
+    node-angle weight
     (:func:`_polish_weight`; its term from the answer's turns), stability constrained
     with ``stability="enforce"``, at most half of
     :func:`auto_max_iter` iterations: the NLP's own polish, which moves along the stability
@@ -412,8 +416,9 @@ def _nlp_polish(problem, col, log, stats):
     :data:`NLP_POLISH_MAX_N`). ``stats`` of the solve that produced the answer."""
     best = _nlp_polish_start(col)
     weight = _polish_weight(problem)
-    if (best is None or "nlp" not in best.source or problem.stability == "any"
-            or not weight < problem.tangent_weight or problem.n > NLP_POLISH_MAX_N):
+    if (best is None or not ("nlp" in best.source or _stopped_polish(best))
+            or problem.stability == "any" or not weight < problem.tangent_weight
+            or problem.n > NLP_POLISH_MAX_N):
         return stats
     light = dataclasses.replace(problem, tangent_weight=weight)
     s_start = {"angles": best.angles, "rest_curvatures": best.rest_curvatures,
@@ -429,6 +434,15 @@ def _nlp_polish(problem, col, log, stats):
     if cand is not None and col.best() is cand:
         stats = dict(st, polished_from=best.source)
     return stats
+
+
+def _stopped_polish(cand):
+    """Whether ``cand`` is a polish (step 6 or 7) that did not converge: stopped on the
+    stability limit, where projected Newton's trials leave the stable branch and the NLP
+    moves along it, or at its iteration limit. (``0411``, a rising rod, N = 141, margin
+    enforced: a random start's polish stopped so ranks first, 1.24 times farther from the
+    sketch than the NLP's polish of it.)"""
+    return cand.source == "polished" and cand.stats.get("status") != "converged"
 
 
 def _nlp_polish_start(col):
