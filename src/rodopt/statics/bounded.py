@@ -168,14 +168,11 @@ POLISH_MAX_N = 300
 RANDOM_STARTS = 8
 RANDOM_STARTS_MAX_N = 100
 RANDOM_POLISHES = 2 * RANDOM_STARTS
-#: Random starts after the fast path's answer (step 2 converged), and where the NLPs ran
-#: above :data:`RANDOM_STARTS_MAX_N` arcs (up to :data:`POLISH_MAX_N`, rest bounds only). On
-#: the battery (2026-12-25, against none there): two after the fast path moved 16 answers
-#: > 1 % closer (0001 3.8 times, 0153 3.1, 0139 2.1), none farther, the sum of times +1 %
-#: and the medians up to 100 arcs about 1.5 times; four, 9 more closer at about 2.5 times
-#: the medians; two at 101 to 300 arcs, 13 more > 1 % closer (0369 3.0 times, 0238 2.7),
-#: 1 farther (0411 1.24 times, mended by step 8 from a polish on the stability limit), +30 %
-#: time there (docs/statics.md, "Random starts").
+#: Random starts after the fast path's answer, and where the NLPs ran above
+#: :data:`RANDOM_STARTS_MAX_N` arcs (up to :data:`POLISH_MAX_N`). On the battery (2026-12-25,
+#: against none there): two after the fast path, 16 answers > 1 % closer (0001 3.8 times),
+#: none farther, the sum of times +1 %, the medians up to 100 arcs 1.5 times; four, 9 more
+#: at 2.5 times; two at 101 to 300 arcs, 13 more (0369 3.0 times), +30 % time there.
 FAST_RANDOM_STARTS = 2
 HIGH_RANDOM_STARTS = 2
 #: The draws are the same in every call (no state across calls): a fixed seed.
