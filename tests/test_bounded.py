@@ -344,6 +344,26 @@ def test_random_rest_curvatures_are_admissible_and_repeatable(wave, material):
     assert np.ptp(draws[1::2], axis=0).min() > 0.5 * (kc + 10.0 / sketch.length - lo).min()
 
 
+@pytest.mark.parametrize("n, curvature, fast, asked, count", [
+    (12, False, True, None, 2), (12, False, False, None, 8), (100, False, False, None, 8),
+    (101, False, False, None, 2), (300, False, False, None, 2), (301, False, False, None, 0),
+    (12, True, False, None, 0), (301, False, False, 5, 5), (12, True, True, 0, 0)])
+def test_random_start_count_by_path(wave, material, n, curvature, fast, asked, count):
+    """Step 7's count: two after the fast path, eight where the NLPs ran up to 100 arcs, two
+    above up to 300 (rest bounds only: none with curvature bounds or above 300 arcs), and
+    what the caller asks for on any problem."""
+    from rodopt.statics import bounded
+    from rodopt.statics.problem import InverseProblem
+
+    problem = InverseProblem.from_arguments(
+        wave(n), material, rest_curvature_bounds=(-1.0, 1.0),
+        curvature_bounds=(-50.0, 50.0) if curvature else None, stability="check",
+        stiffness="given", method="auto", stiffness_bounds=None, smoothness=0.0,
+        tangent_weight=1.0, stability_margin=0.01, shape_tolerance=0.0,
+        options=None if asked is None else rodopt.SolverOptions(random_starts=asked))
+    assert bounded.random_start_count(problem, fast) == count
+
+
 def test_random_starts_find_a_closer_stable_optimum():
     """A stiff curl (the battery's ``0326``: N = 15, EI = 1.3 q L^3, one-sided rest bounds):
     projected Newton from the sketch's baseline converges to a local optimum (the fast path;
