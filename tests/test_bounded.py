@@ -352,14 +352,13 @@ def test_random_start_count_by_path(wave, material, n, curvature, fast, asked, c
     """Step 7's count: two after the fast path, eight where the NLPs ran up to 100 arcs, two
     above up to 300 (rest bounds only: none with curvature bounds or above 300 arcs), and
     what the caller asks for on any problem."""
-    from rodopt.statics import bounded
-    from rodopt.statics.problem import InverseProblem
+    from test_projected import make_problem
 
-    problem = InverseProblem.from_arguments(
+    from rodopt.statics import bounded
+
+    problem = make_problem(
         wave(n), material, rest_curvature_bounds=(-1.0, 1.0),
-        curvature_bounds=(-50.0, 50.0) if curvature else None, stability="check",
-        stiffness="given", method="auto", stiffness_bounds=None, smoothness=0.0,
-        tangent_weight=1.0, stability_margin=0.01, shape_tolerance=0.0,
+        curvature_bounds=(-50.0, 50.0) if curvature else None,
         options=None if asked is None else rodopt.SolverOptions(random_starts=asked))
     assert bounded.random_start_count(problem, fast) == count
 

@@ -99,7 +99,7 @@ from .projected import DECREASE_RTOL, POLISH_RTOL, solve_projected
 
 __all__ = ["Candidate", "solve_bounded", "settle", "equilibrium_start", "clipped_angles",
            "auto_max_iter", "projected_max_iter", "polish", "POLISH_MAX_N",
-           "random_rest_curvatures"]
+           "random_rest_curvatures", "random_start_count"]
 
 #: IPOPT iterations of each NLP candidate unless the caller's options say otherwise:
 #: ``clip(60000 / N, 200, 500)``, so that a stalled solve costs about the same at any
