@@ -232,12 +232,11 @@ def test_curvature_bounds_the_sketch_meets_are_not_refused(wave, material):
 
 
 def test_verify_rejects_what_is_not_an_answer(wave, material, clipped_bounds):
+    from test_projected import make_problem
+
     sketch = wave(10)
-    problem = rodopt.statics.problem.InverseProblem.from_arguments(
-        sketch, material, rest_curvature_bounds=clipped_bounds(sketch, material)["rest"],
-        curvature_bounds=None, stability="check", stiffness="given", method="auto",
-        stiffness_bounds=None, smoothness=0.0, tangent_weight=1.0, stability_margin=0.01,
-        shape_tolerance=0.0, options=None)
+    problem = make_problem(sketch, material,
+                           rest_curvature_bounds=clipped_bounds(sketch, material)["rest"])
     k0 = equilibrium_rest_curvatures(sketch, material.EI, material.q)
     ok, reason, _ = acceptance.verify(problem, sketch, k0, material)
     assert not ok and "rest curvatures leave their bounds" in reason
@@ -310,10 +309,10 @@ def test_answers_above_the_projected_range_are_polished():
     twice as close to the sketch as every candidate before the polish (measured 2.7 times:
     rms node distance 4.3e-5 against 1.2e-4 L, the NLP's answer)."""
     from rodopt.bench import battery, battery_run
-    from rodopt.statics import bounded
+    from rodopt.statics import refine
 
     p = battery.problem(95)
-    assert p.n == 128 and bounded.POLISH_MAX_N >= p.n
+    assert p.n == 128 and refine.POLISH_MAX_N >= p.n
     res = rodopt.inverse_statics(p.spline, p.material, **p.kwargs)
     assert res.stats["answer_source"] == "polished" and "polished" in res.stats["strategy"]
     check = battery_run.check_answer(p, res.equilibrium, res.rest_curvatures)
@@ -325,22 +324,20 @@ def test_answers_above_the_projected_range_are_polished():
 def test_random_rest_curvatures_are_admissible_and_repeatable(wave, material):
     """The random starts' draws: inside the box (one-sided, per-arc), the uniform ones up
     to 10 / L beyond the closed form on the infinite side, and the same in every call."""
-    from rodopt.statics import bounded
-    from rodopt.statics.problem import InverseProblem
+    from test_projected import make_problem
+
+    from rodopt.statics.candidates import random_rest_curvatures
+    from rodopt.statics.refine import RANDOM_SEED
 
     sketch = wave(12)
     kc = equilibrium_rest_curvatures(sketch, material.EI, material.q)
     lo = np.linspace(-2.0, -1.0, 12)
-    problem = InverseProblem.from_arguments(
-        sketch, material, rest_curvature_bounds=(lo, None), curvature_bounds=None,
-        stability="check", stiffness="given", method="auto", stiffness_bounds=None,
-        smoothness=0.0, tangent_weight=1.0, stability_margin=0.01, shape_tolerance=0.0,
-        options=None)
+    problem = make_problem(sketch, material, rest_curvature_bounds=(lo, None))
     kc = np.clip(kc, *problem.rest)
-    draws = bounded.random_rest_curvatures(problem, kc, 40, bounded.RANDOM_SEED)
+    draws = random_rest_curvatures(problem, kc, 40, RANDOM_SEED)
     assert draws.shape == (40, 12) and np.all(draws >= lo)
     assert np.all(draws[1::2] <= kc + 10.0 / sketch.length)      # (the uniform draws)
-    np.testing.assert_array_equal(draws, bounded.random_rest_curvatures(problem, kc, 40, bounded.RANDOM_SEED))
+    np.testing.assert_array_equal(draws, random_rest_curvatures(problem, kc, 40, RANDOM_SEED))
     assert np.ptp(draws[1::2], axis=0).min() > 0.5 * (kc + 10.0 / sketch.length - lo).min()
 
 
@@ -354,13 +351,13 @@ def test_random_start_count_by_path(wave, material, n, curvature, fast, asked, c
     what the caller asks for on any problem."""
     from test_projected import make_problem
 
-    from rodopt.statics import bounded
+    from rodopt.statics import refine
 
     problem = make_problem(
         wave(n), material, rest_curvature_bounds=(-1.0, 1.0),
         curvature_bounds=(-50.0, 50.0) if curvature else None,
         options=None if asked is None else rodopt.SolverOptions(random_starts=asked))
-    assert bounded.random_start_count(problem, fast) == count
+    assert refine.random_start_count(problem, fast) == count
 
 
 def test_random_starts_find_a_closer_stable_optimum():
@@ -524,9 +521,9 @@ def test_nlp_curvature_start_beyond_projected_newton(monkeypatch):
     the sketch than without it, verified independently (both without random starts, whose
     polish is 2.7 times closer still)."""
     from rodopt.bench import battery
-    from rodopt.statics import bounded
+    from rodopt.statics import bounded, refine
 
-    monkeypatch.setattr(bounded, "HIGH_RANDOM_STARTS", 0)
+    monkeypatch.setattr(refine, "HIGH_RANDOM_STARTS", 0)
     p = battery.problem(238)
     res = rodopt.inverse_statics(p.spline, p.material, **p.kwargs)
     assert "nlp-curvature: verified" in res.stats["strategy"]
@@ -543,13 +540,13 @@ def test_nlp_polish_starts_from_a_polish_that_stopped(monkeypatch):
     from that polish and its answer is 1.24 times closer to the sketch than the polish
     itself, verified independently."""
     from rodopt.bench import battery
-    from rodopt.statics import bounded
+    from rodopt.statics import refine
 
     p = battery.problem(411)
     res = rodopt.inverse_statics(p.spline, p.material, **p.kwargs)
     assert res.stats["answer_source"] == "nlp-polish"
     assert res.stats["polished_from"] == "polished"
-    monkeypatch.setattr(bounded, "_stopped_polish", lambda cand: False)
+    monkeypatch.setattr(refine, "stopped_polish", lambda cand: False)
     before = rodopt.inverse_statics(p.spline, p.material, **p.kwargs)
     assert before.stats["answer_source"] == "polished"
     assert "nlp-polish" not in before.stats["strategy"]
@@ -559,9 +556,9 @@ def test_nlp_polish_starts_from_a_polish_that_stopped(monkeypatch):
 def test_nlp_polish_stops_at_its_largest_n(monkeypatch):
     """Step 8 runs only up to ``NLP_POLISH_MAX_N`` arcs: above, the NLP's answer stands."""
     from rodopt.bench import battery
-    from rodopt.statics import bounded
+    from rodopt.statics import refine
 
-    monkeypatch.setattr(bounded, "NLP_POLISH_MAX_N", 3)
+    monkeypatch.setattr(refine, "NLP_POLISH_MAX_N", 3)
     p = battery.problem(416)                          # N = 4
     res = rodopt.inverse_statics(p.spline, p.material, **p.kwargs)
     assert "nlp-polish" not in res.stats["strategy"]
@@ -574,11 +571,11 @@ def test_nlp_polish_starts_from_a_close_nlp_answer(monkeypatch):
     NLP answer ends 1.08 times closer to the sketch than from nothing (the ratio at 1: the
     earlier rule), verified independently."""
     from rodopt.bench import battery
-    from rodopt.statics import bounded
+    from rodopt.statics import refine
 
     p = battery.problem(332)
     res = rodopt.inverse_statics(p.spline, p.material, **p.kwargs)
-    monkeypatch.setattr(bounded, "NLP_POLISH_START_RATIO", 1.0)
+    monkeypatch.setattr(refine, "NLP_POLISH_START_RATIO", 1.0)
     before = rodopt.inverse_statics(p.spline, p.material, **p.kwargs)
     assert res.stats["answer_source"] == "nlp-polish"
     assert before.stats["answer_source"] != "nlp-polish"
@@ -592,13 +589,13 @@ def test_random_starts_all_polished_and_up_to_100_arcs(monkeypatch, index, gain)
     (the earlier rule), ``0247`` (an arch, N = 41) 1.07 times closer than without random
     starts (the earlier limit, 30 arcs); verified independently."""
     from rodopt.bench import battery
-    from rodopt.statics import bounded
+    from rodopt.statics import refine
 
     p = battery.problem(index)
     res = rodopt.inverse_statics(p.spline, p.material, **p.kwargs)
-    monkeypatch.setattr(bounded, "RANDOM_STARTS_MAX_N", 30)
-    monkeypatch.setattr(bounded, "HIGH_RANDOM_STARTS", 0)
-    monkeypatch.setattr(bounded, "RANDOM_POLISHES", 3)
+    monkeypatch.setattr(refine, "RANDOM_STARTS_MAX_N", 30)
+    monkeypatch.setattr(refine, "HIGH_RANDOM_STARTS", 0)
+    monkeypatch.setattr(refine, "RANDOM_POLISHES", 3)
     before = rodopt.inverse_statics(p.spline, p.material, **p.kwargs)
     assert res.stats["polished_from"] == "random start"
     assert ("random starts" in before.stats["strategy"]) == (p.n <= 30)

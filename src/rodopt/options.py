@@ -86,13 +86,13 @@ class SolverOptions:
         Options of CasADi's ``nlpsol`` itself (``{"jit": True}``).
     random_starts : int, optional
         Random admissible rest-curvature starts of bounded ``method="auto"``, each settled
-        twice, up to :data:`rodopt.statics.bounded.RANDOM_POLISHES` distinct ones polished
+        twice, up to :data:`rodopt.statics.refine.RANDOM_POLISHES` distinct ones polished
         (rest bounds only, N <= 300): they find stable optima the other starts do not
         reach. None (default), with rest bounds only and up to 300 arcs
-        (:func:`rodopt.statics.bounded.random_start_count`):
-        :data:`rodopt.statics.bounded.FAST_RANDOM_STARTS` after projected Newton's fast
-        path, :data:`rodopt.statics.bounded.RANDOM_STARTS` where the NLPs ran up to 100
-        arcs, :data:`rodopt.statics.bounded.HIGH_RANDOM_STARTS` above; an integer: that
+        (:func:`rodopt.statics.refine.random_start_count`):
+        :data:`rodopt.statics.refine.FAST_RANDOM_STARTS` after projected Newton's fast
+        path, :data:`rodopt.statics.refine.RANDOM_STARTS` where the NLPs ran up to 100
+        arcs, :data:`rodopt.statics.refine.HIGH_RANDOM_STARTS` above; an integer: that
         many on every bounded problem (0: none, the fastest; 8: the wide search).
         docs/statics.md, "Random starts".
     """

@@ -4,7 +4,8 @@ With rest-curvature bounds only, a stable equilibrium inside the bounds always
 exists: the *baseline*, the rod with the closed-form rest curvatures clipped to
 the bounds, settled by forward statics. So ``method="auto"`` never stops at a
 solver's failure; it collects candidate answers and returns the best one that
-passes the project's own verification:
+passes the project's own verification (the steps' code, constants and helpers named
+below are those of :mod:`rodopt.statics.refine`, unless defined here):
 
 1. **baseline**: clipped closed form, settled from the (clipped) sketch and from
    its own rest shape (with curvature bounds the latter only when the first NLP's
@@ -65,9 +66,9 @@ passes the project's own verification:
    or a polish that stopped on that limit or at its iteration limit,
    ``nlp-angles`` from it at the polish's node-angle weight, stability constrained with
    ``"enforce"``, at most half of :func:`auto_max_iter` iterations, N <=
-   :data:`NLP_POLISH_MAX_N` (:func:`_nlp_polish`); also from the best NLP answer when
+   :data:`NLP_POLISH_MAX_N` (:func:`nlp_polish`); also from the best NLP answer when
    a better-ranked polish or baseline scores within :data:`NLP_POLISH_START_RATIO` of it
-   (:func:`_nlp_polish_start`).
+   (:func:`nlp_polish_start`).
 
 Verification (:func:`rodopt.statics.acceptance.verify`) is independent of the
 solvers: rest curvatures inside their bounds, equilibrium curvatures inside theirs,
@@ -80,7 +81,6 @@ evaluated here for every one. Nothing depends on earlier calls: IPOPT starts
 afresh every solve, and the projected iteration is plain numpy.
 """
 
-import dataclasses
 import time
 
 import numpy as np
@@ -92,44 +92,16 @@ from .acceptance import CURVATURE_RTOL, excess_by_entry
 from .candidates import (Candidate, Collector, clipped_angles, distinct, equilibrium_start,
                          polish, random_rest_curvatures, settle)
 from .formulations.base import Flags, Method
-from .objective import unwound
 from .problem import violation
 from .projected import MAX_N as PROJECTED_MAX_N
-from .projected import DECREASE_RTOL, POLISH_RTOL, solve_projected
+from .refine import (POLISH_MAX_N, auto_max_iter, nlp_polish, polish_best, polishable,
+                     projected_max_iter, random_start_count, random_starts, run_nlp,
+                     run_projected)
 
 __all__ = ["Candidate", "solve_bounded", "settle", "equilibrium_start", "clipped_angles",
            "auto_max_iter", "projected_max_iter", "polish", "POLISH_MAX_N",
            "random_rest_curvatures", "random_start_count"]
 
-#: IPOPT iterations of each NLP candidate unless the caller's options say otherwise:
-#: ``clip(60000 / N, 200, 500)``, so that a stalled solve costs about the same at any
-#: N; its last iterate is verified (or settled) anyway. On the battery the scaled
-#: ``nlp-angles`` by name converged in 15 iterations (median), 128 (95th percentile); above
-#: N = 300 one of 17 took more than 150 (168: with the floor at 150 ``auto`` answered that
-#: wave 2.2 times farther from the sketch, and a curl that stalled there 1.65 times).
-def auto_max_iter(n):
-    """IPOPT's iteration limit for an ``auto`` NLP candidate of ``n`` arcs."""
-    return int(min(500, max(200, 60000 // max(n, 1))))
-
-
-def projected_max_iter(n):
-    """Iterations of the projected-Newton candidate of ``n`` arcs: ``clip(1500 / N, 15,
-    40)``. On the battery the median converged solve took 5 to 12 iterations and 95 %
-    fewer than 36; those that do not converge (soft rods crawling towards far optima)
-    cost O(N^3) an iteration, and the NLPs follow them anyway."""
-    return int(min(40, max(15, 1500 // max(n, 1))))
-
-
-#: Weight of the node-angle term in the polish (at most the caller's ``tangent_weight``):
-#: it minimises the ranking score itself, with just enough of the term to hold the mode
-#: node positions cannot see. With the NLPs' weight 1 the answers trade node distance
-#: for angle error: on the battery's 250 rest-bounded problems up to N = 100, projected
-#: Newton at 1e-3 from the answer at weight 1 moved 110 of them > 1 % closer to the
-#: sketch (4 farther), the rest curvatures' total variation unchanged in the median
-#: (1e-2: 104 closer, 12 farther; 1e-4: 113 and 2). Projected Newton at that weight
-#: from the baseline instead (no weight-1 run first) lost the global pull of the angle
-#: term: one problem ended 3.3 times farther.
-PROJECTED_TANGENT_WEIGHT = 1e-3
 #: Below this ``EI / (q L^3)`` the baseline from the rest shape is settled even when
 #: projected Newton from the sketch's baseline converged: a soft rod has several stable
 #: equilibria, and the one its rest shape falls into can be closer to the sketch. On the
@@ -147,76 +119,6 @@ SOFT_STIFFNESS = 1e-2
 #: median time at 101 to 200 arcs from 0.49 to 1.61 s (that machine; 150: 16 and 1.14 s):
 #: docs/statics.md, "nlp-curvature up to 200 arcs".
 CURVATURE_START_MAX_N = 200
-#: Largest N at which the best candidate is polished (step 6) when projected Newton does
-#: not run (N > :data:`rodopt.statics.projected.MAX_N`, rest bounds only). On the battery's
-#: 104 answers at 101 to 300 arcs it moved 11 > 1 % closer to the sketch (four tornado
-#: strokes 2.1 to 7.5 times, a wave 1.6 times) and none > 0.1 % farther, for 48.5 s instead
-#: of 39.2 s; above 300 arcs its O(N^3) iterations took 0.3 to 71 s (2 of 19 > 1 % closer).
-POLISH_MAX_N = 300
-#: Random admissible starts (rest bounds only, N <= :data:`RANDOM_STARTS_MAX_N`): this many
-#: rest-curvature vectors drawn in the box (:func:`random_rest_curvatures`), each settled
-#: from the clipped sketch and from its own rest shape; up to :data:`RANDOM_POLISHES`
-#: distinct verified ones are polished (step 6), best first. Inverse elastica problems have
-#: many stable optima and the NLPs and projected Newton all start near the sketch's closed
-#: form; a start in another basin finds those they cannot reach, and which start's polish
-#: lands closest is not told by the starts' own ranking (0153, N = 35: the fourth of eight
-#: polishes 4.4 times closer than the best three). On the battery (2026-12-21, where the fast
-#: path did not answer, N <= 100 against N <= 30 with three polished): 26 of 260 answers
-#: > 0.1 % closer (up to 1.60 times), 1 farther (1.07 times), medians unchanged, the sum of
-#: times at N <= 100 339 -> 507 s; also on the fast path (``random_starts=8``): 48 closer,
-#: the median at N <= 100 10 times higher (docs/statics.md, "Random starts").
-RANDOM_STARTS = 8
-RANDOM_STARTS_MAX_N = 100
-RANDOM_POLISHES = 2 * RANDOM_STARTS
-#: Random starts after the fast path's answer, and where the NLPs ran above
-#: :data:`RANDOM_STARTS_MAX_N` arcs (up to :data:`POLISH_MAX_N`). On the battery (2026-12-25,
-#: against none there): two after the fast path, 16 answers > 1 % closer (0001 3.8 times),
-#: none farther, the sum of times +1 %, the medians up to 100 arcs 1.5 times; four, 9 more
-#: at 2.5 times; two at 101 to 300 arcs, 13 more (0369 3.0 times), +30 % time there.
-FAST_RANDOM_STARTS = 2
-HIGH_RANDOM_STARTS = 2
-#: The draws are the same in every call (no state across calls): a fixed seed.
-RANDOM_SEED = 20101215
-#: Largest N of step 8, the NLP's polish (:func:`_nlp_polish`). On the battery (2026-12-21)
-#: it moved 43 answers up to N = 500 > 0.1 % closer to the sketch and none farther at no
-#: visible cost; above, on the 19 problems of 501 to 2000 arcs, 5 > 0.1 % closer (2 > 1 %:
-#: 1.03 and 1.07 times) for 25 % more time, their median 2.96 -> 6.67 s.
-NLP_POLISH_MAX_N = 500
-#: Step 8 starts from the best NLP answer instead of a better-scoring non-NLP best when the
-#: NLP's score is at most this many times the best's (:func:`_nlp_polish_start`). On the
-#: battery (2026-12-21) 15 answers > 0.1 % closer (up to 1.19 times), none farther.
-NLP_POLISH_START_RATIO = 1.25
-
-
-def _run_nlp(problem, flags, start, collector, source, method=Method.NLP_ANGLES.value,
-             unwind=False, max_iter=None):
-    """One NLP solve (``method``, by default ``nlp-angles``) from ``start``; its polished
-    answer, or its settled one. ``unwind``: the node-angle term from the turns of the start's
-    nodes (:func:`rodopt.statics.objective.unwound`). ``max_iter``: IPOPT's limit unless the
-    caller's options set one (default :func:`auto_max_iter`)."""
-    from .formulations import get_formulation
-
-    options = problem.options
-    if "max_iter" not in options.ipopt:
-        limit = auto_max_iter(problem.n) if max_iter is None else max_iter
-        options = dataclasses.replace(options, ipopt={**options.ipopt, "max_iter": limit})
-    form, built = get_formulation(method, problem.n, flags, options)
-    data = problem.data(problem.material.EI)
-    if unwind:
-        data = unwound(data, start["angles"])
-    try:
-        sol = form.solve(data, start, strict=False)
-    except SolverError as exc:
-        stats = dict(exc.stats or {}, build_time=form.build_time if built else 0.0)
-        return None, stats, str(exc)
-    _, k0, stats = polish(problem, sol, form.build_time if built else 0.0)
-    cand = collector.add(source, sol.angles, k0, stats)
-    if not cand.verified:
-        settled = collector.settle_and_add(f"settled {source}", sol.angles, sol.rest_curvatures,
-                                           stats)
-        if settled is not None and settled.verified:
-            return settled, stats, ""
-    return cand, stats, cand.reason
 
 
 def solve_bounded(problem, start, tic):
@@ -286,7 +188,7 @@ def solve_bounded(problem, start, tic):
     limit = None          # projected Newton's last iterate at the stability limit
     if projectable:
         seed = col.best()
-        status, cand = _projected(problem, col, seed, log, polish=True)
+        status, cand = run_projected(problem, col, seed, log, polish=True)
         runs = [(seed, status, cand)]
         soft = EI < SOFT_STIFFNESS * q * problem.spline.length ** 3
         if soft or not (status == "converged" and cand.verified):
@@ -295,7 +197,7 @@ def solve_bounded(problem, start, tic):
             other = add_baseline("baseline from rest", rest_angles)
             if (other is not None and other.verified
                     and (seed is None or other.score < seed.score)):
-                again = _projected(problem, col, other, log, polish=True)
+                again = run_projected(problem, col, other, log, polish=True)
                 if again[1] is not None:       # (else the first run's status stands)
                     status, cand = again
                     runs.append((other, status, cand))
@@ -309,10 +211,10 @@ def solve_bounded(problem, start, tic):
                    for s, c in done):
                 # a baseline is closer than the optimum at w_t (the angle term pulled it
                 # away) or than its polish: polish the closest candidate too
-                polished = _polish(problem, col, log, {}, skip_polished=False) or None
+                polished = polish_best(problem, col, log, {}, skip_polished=False) or None
             # (fewer random starts than where the NLPs ran: the fast path's answer is a
             # converged local optimum, and most of them are the best found anyway)
-            polished = _random_starts(problem, col, log, kc, sketch_angles,
+            polished = random_starts(problem, col, log, kc, sketch_angles,
                                       fast=True) or polished
             # (the statistics of the run that produced the answer; none for a baseline)
             best = col.best()
@@ -334,14 +236,14 @@ def solve_bounded(problem, start, tic):
     # found a closer answer than nlp-stable from that limit on 9 of the battery's 23
     # problems where another formulation beat auto; nlp-stable from the limit then runs
     # too: it was the closer one on 9 others)
-    cand, nlp_stats, why = _run_nlp(problem, flags, start, col, "nlp")
+    cand, nlp_stats, why = run_nlp(problem, flags, start, col, "nlp")
     log.append(f"nlp: {'verified' if cand is not None and cand.verified else why}")
     curved = not problem.curvature_bounded and problem.n <= CURVATURE_START_MAX_N
     if curved:
         # (most of these stopped on the stability limit, whose optima are many:
         # nlp-curvature from the same start takes another path, in curvature coordinates,
         # and often ends in another one)
-        other, _, why_c = _run_nlp(problem, flags, start, col, "nlp-curvature",
+        other, _, why_c = run_nlp(problem, flags, start, col, "nlp-curvature",
                                    method=Method.NLP_CURVATURE.value)
         log.append("nlp-curvature: "
                    f"{'verified' if other is not None and other.verified else why_c}")
@@ -362,7 +264,7 @@ def solve_bounded(problem, start, tic):
         # sketch, often a soft rod settled from its coiled rest shape, kept IPOPT unwinding
         # it for its 500 iterations; the first NLPs keep the term's pull across whole turns,
         # which found closer answers as often as not: objective.unwound)
-        cand2, stats2, why2 = _run_nlp(problem, Flags(stability=True,
+        cand2, stats2, why2 = run_nlp(problem, Flags(stability=True,
                                                       curvature_bounds=problem.curvature_bounded),
                                        s_start, col, "nlp-stable", unwind=True)
         log.append(f"nlp-stable: {'verified' if cand2 is not None and cand2.verified else why2}")
@@ -372,173 +274,18 @@ def solve_bounded(problem, start, tic):
         # (from the four best: the closest candidate is not always the one whose polish is)
         # (one more with nlp-curvature's candidate: it took the place of a start whose
         # polish was the answer without it)
-        nlp_stats = _polish(problem, col, log, nlp_stats, count=4 + int(curved))
+        nlp_stats = polish_best(problem, col, log, nlp_stats, count=4 + int(curved))
         # (after those polishes: a polished random start ranked best would have skipped them)
-        nlp_stats = _random_starts(problem, col, log, kc, sketch_angles) or nlp_stats
+        nlp_stats = random_starts(problem, col, log, kc, sketch_angles) or nlp_stats
     else:
-        if _polishable(problem):
+        if polishable(problem):
             # (above projected Newton's own range, the best candidate alone: O(N^3) iterations)
-            nlp_stats = _polish(problem, col, log, nlp_stats, count=1 + int(curved))
-        nlp_stats = _random_starts(problem, col, log, kc, sketch_angles) or nlp_stats
+            nlp_stats = polish_best(problem, col, log, nlp_stats, count=1 + int(curved))
+        nlp_stats = random_starts(problem, col, log, kc, sketch_angles) or nlp_stats
     # 8. the NLP's polish of an NLP's answer (on the stability limit, or beyond projected
     #    Newton's reach), or of a polish that stopped on the limit
-    nlp_stats = _nlp_polish(problem, col, log, nlp_stats)
+    nlp_stats = nlp_polish(problem, col, log, nlp_stats)
     return _answer(problem, col, log, nlp_stats, tic)
-
-
-def _polish(problem, col, log, stats, count=1, skip_polished=True):
-    """The ``count`` best distinct verified candidates so far that are no polish
-    themselves, each polished by projected Newton on the ranking score (node-angle
-    weight :data:`PROJECTED_TANGENT_WEIGHT`; none when the best candidate is a polish
-    already and ``skip_polished``); ``stats`` of the solve that produced the answer,
-    with ``polished_from`` when a polish is the answer."""
-    best = col.best()
-    if best is None or (skip_polished and best.source == "polished"):
-        return stats
-    starts = [c for c in distinct([c for c in col.items if c.verified])
-              if c.source != "polished"][:count]
-    return _polish_each(problem, col, log, starts, stats)
-
-
-def _nlp_polish(problem, col, log, stats):
-    """Step 8: when the best candidate (or :func:`_nlp_polish_start`'s) is an NLP's
-    answer, or a polish that stopped short of converging (on the stability limit, or at
-    its iteration limit: :func:`_stopped_polish`), ``nlp-angles`` from it at the polish's
-    node-angle weight
-    (:func:`_polish_weight`; its term from the answer's turns), stability constrained
-    with ``stability="enforce"``, at most half of
-    :func:`auto_max_iter` iterations: the NLP's own polish, which moves along the stability
-    limit where projected Newton's trials leave the stable branch, and polishes where
-    projected Newton does not run (curvature bounds, :data:`POLISH_MAX_N` < N <=
-    :data:`NLP_POLISH_MAX_N`). ``stats`` of the solve that produced the answer."""
-    best = _nlp_polish_start(col)
-    weight = _polish_weight(problem)
-    if (best is None or not ("nlp" in best.source or _stopped_polish(best))
-            or problem.stability == "any" or not weight < problem.tangent_weight
-            or problem.n > NLP_POLISH_MAX_N):
-        return stats
-    light = dataclasses.replace(problem, tangent_weight=weight)
-    s_start = {"angles": best.angles, "rest_curvatures": best.rest_curvatures,
-               "EI": problem.material.EI}
-    # (the stability constraint only with "enforce", as in step 3: with "check" the
-    # answer's stability is verified, and the constrained NLP costs about twice as much an
-    # iteration: the issue's wave at N = 500 took 1.01 s with it against 0.24 s without step 8)
-    flags = Flags(stability=problem.stability == "enforce",
-                  curvature_bounds=problem.curvature_bounded)
-    cand, st, why = _run_nlp(light, flags, s_start, col, "nlp-polish", unwind=True,
-                             max_iter=auto_max_iter(problem.n) // 2)
-    log.append(f"nlp-polish: {'verified' if cand is not None and cand.verified else why}")
-    if cand is not None and col.best() is cand:
-        stats = dict(st, polished_from=best.source)
-    return stats
-
-
-def _stopped_polish(cand):
-    """Whether ``cand`` is a polish (step 6 or 7) that did not converge: stopped on the
-    stability limit, where projected Newton's trials leave the stable branch and the NLP
-    moves along it, or at its iteration limit. (``0411``, a rising rod, N = 141, margin
-    enforced: a random start's polish stopped so ranks first, 1.24 times farther from the
-    sketch than the NLP's polish of it.)"""
-    return cand.source == "polished" and cand.stats.get("status") != "converged"
-
-
-def _nlp_polish_start(col):
-    """Step 8's start: the best candidate, or the best verified NLP answer when the best
-    is not an NLP's and that answer scores within :data:`NLP_POLISH_START_RATIO` of it (a
-    projected-Newton polish can rank first while the NLP's polish lands closer still)."""
-    best = col.best()
-    if best is None or "nlp" in best.source:
-        return best
-    nlps = [c for c in col.items if c.verified and "nlp" in c.source]
-    if not nlps:
-        return best
-    close = min(nlps, key=lambda c: c.score)
-    return close if close.score <= NLP_POLISH_START_RATIO * best.score else best
-
-
-def _polish_each(problem, col, log, starts, stats):
-    """Polish each candidate of ``starts`` (projected Newton at :func:`_polish_weight`);
-    ``stats`` of the polish that became the best candidate, with ``polished_from`` (else
-    ``stats`` as given)."""
-    weight = _polish_weight(problem)
-    for start in starts:
-        _, cand = _projected(problem, col, start, log, source="polished", weight=weight)
-        if cand is not None and col.best() is cand:
-            stats = dict(cand.stats, polished_from=start.source)
-    return stats
-
-
-def random_start_count(problem, fast=False):
-    """How many random starts step 7 draws: the caller's ``SolverOptions.random_starts``
-    (on any bounded problem); by default, where projected Newton polishes them (rest bounds
-    only, N <= :data:`POLISH_MAX_N`; else none), :data:`FAST_RANDOM_STARTS` after the fast
-    path's answer (``fast``), :data:`RANDOM_STARTS` where the NLPs ran up to
-    :data:`RANDOM_STARTS_MAX_N` arcs, :data:`HIGH_RANDOM_STARTS` above."""
-    if problem.options.random_starts is not None:
-        return problem.options.random_starts
-    if not _polishable(problem):
-        return 0
-    if fast:
-        return FAST_RANDOM_STARTS
-    return RANDOM_STARTS if problem.n <= RANDOM_STARTS_MAX_N else HIGH_RANDOM_STARTS
-
-
-def _random_starts(problem, col, log, kc, sketch_angles, fast=False):
-    """Step 7's random starts (:func:`random_start_count` of them; ``fast``: after the fast
-    path's answer): settled, verified, up to :data:`RANDOM_POLISHES` distinct ones polished
-    (best first) where projected Newton polishes (rest bounds only, N <=
-    :data:`POLISH_MAX_N`); the statistics of a polish that became the best candidate (else
-    None)."""
-    count = random_start_count(problem, fast)
-    if count <= 0:
-        return None
-    first = len(col.items)
-    for k0 in random_rest_curvatures(problem, kc, count, RANDOM_SEED):
-        for angles in (sketch_angles, node_angles(problem.spline.lengths, k0,
-                                                  problem.spline.theta0)):
-            col.settle_and_add("random start", angles, k0)
-    drawn = [c for c in col.items[first:] if c.verified]
-    log.append(f"random starts: {len(drawn)} of {2 * count} settled and verified")
-    if not _polishable(problem):
-        return None
-    return _polish_each(problem, col, log, distinct(drawn)[:RANDOM_POLISHES], None)
-
-
-def _polishable(problem):
-    """Whether projected Newton polishes candidates: rest bounds only, N <= :data:`POLISH_MAX_N`."""
-    return not problem.curvature_bounded and problem.n <= POLISH_MAX_N
-
-
-def _polish_weight(problem):
-    """The polish's node-angle weight: :data:`PROJECTED_TANGENT_WEIGHT`, at most the caller's."""
-    return min(problem.tangent_weight, PROJECTED_TANGENT_WEIGHT)
-
-
-def _projected(problem, col, seed, log, source="projected", weight=None, polish=False):
-    """Projected Newton from the candidate ``seed`` (node-angle weight ``weight``, default
-    the problem's; with ``polish``, continued by the polish once converged: the candidate
-    is then ``"polished"``), its answer added to ``col``: ``(status, candidate)``,
-    ``(None, None)`` without a seed or a stable start."""
-    if seed is None:
-        return None, None
-    if weight is not None:
-        problem = dataclasses.replace(problem, tangent_weight=weight)
-    res = solve_projected(problem, seed.rest_curvatures, seed.angles,
-                          max_iter=projected_max_iter(problem.n),
-                          polish_weight=_polish_weight(problem) if polish else None,
-                          rtol=POLISH_RTOL if weight is not None else DECREASE_RTOL,
-                          unwind=weight is not None)
-    if res is None:
-        return None, None
-    if res.stats["polished"]:
-        source = "polished"
-    cand = col.add(source, res.angles, res.rest_curvatures,
-                   dict(res.stats, solver="projected-newton", build_time=0.0))
-    ratio = res.stats["limit_ratio"]      # (least pencil eigenvalue / least margin)
-    where = "" if ratio is None else f" (stability cut, nu = {ratio:.3g} nu_f)"
-    log.append(f"{source}: {res.stats['status']}{where}, "
-               f"{'verified' if cand.verified else cand.reason}")
-    return res.stats["status"], cand
 
 
 def _answer(problem, col, log, solver_stats, tic):

@@ -72,7 +72,7 @@ __all__ = ["ProjectedResult", "solve_projected", "MAX_N"]
 #: Largest N at which ``auto`` starts this method from its baselines: on the battery, at 101
 #: to 150 arcs its answers were only 15 % faster than the NLPs' and its unconverged attempts
 #: doubled the time of the other problems (O(N^3) iterations). (The polish of ``auto``'s best
-#: candidate runs it up to :data:`rodopt.statics.bounded.POLISH_MAX_N`.)
+#: candidate runs it up to :data:`rodopt.statics.refine.POLISH_MAX_N`.)
 MAX_N = 100
 #: Converged when the predicted decrease of a full step is below this fraction of F.
 DECREASE_RTOL = 1e-12
