@@ -363,9 +363,10 @@ def test_random_start_count_by_path(wave, material, n, curvature, fast, asked, c
 def test_random_starts_find_a_closer_stable_optimum():
     """A stiff curl (the battery's ``0326``: N = 15, EI = 1.3 q L^3, one-sided rest bounds):
     projected Newton from the sketch's baseline converges to a local optimum (the fast path;
-    rms node distance 0.305 L with ``random_starts=0``); the fast path's two random starts
-    reach another basin, 25 % closer (0.227 L), and eight asked for one closer still (0.208
-    L), each verified independently and the same in a second call."""
+    rms node distance 0.305 L with ``random_starts=0``); two random starts asked for reach
+    another basin, 25 % closer (0.227 L); the default's first two do so too, and because
+    they paid it draws on to eight, one closer still (0.208 L, as eight asked for), each
+    verified independently and the same in a second call."""
     from rodopt.bench import battery, battery_run
 
     p = battery.problem(326)
@@ -374,15 +375,20 @@ def test_random_starts_find_a_closer_stable_optimum():
                                  options=rodopt.SolverOptions(random_starts=0))
     asked = rodopt.SolverOptions(random_starts=8)
     res = rodopt.inverse_statics(p.spline, p.material, **p.kwargs, options=asked)
+    two = rodopt.inverse_statics(p.spline, p.material, **p.kwargs,
+                                 options=rodopt.SolverOptions(random_starts=2))
     assert "random starts" not in off.stats["strategy"]
     assert "random starts: 4 of 4" in default.stats["strategy"]
+    assert "random starts paid: 6 more" in default.stats["strategy"]
+    assert "paid" not in two.stats["strategy"] and "paid" not in res.stats["strategy"]
     assert "random starts: 16 of 16" in res.stats["strategy"]
     assert default.stats["polished_from"] == res.stats["polished_from"] == "random start"
     checks = [battery_run.check_answer(p, r.equilibrium, r.rest_curvatures)
-              for r in (res, default, off)]
+              for r in (res, default, two, off)]
     assert all(c.ok for c in checks)
-    assert checks[1].rms < 0.8 * checks[2].rms
-    assert checks[0].rms < 0.95 * checks[1].rms
+    assert checks[2].rms < 0.8 * checks[3].rms
+    assert checks[0].rms < 0.95 * checks[2].rms
+    assert abs(checks[1].rms / checks[0].rms - 1.0) < 1e-6
     for r, options in ((res, asked), (default, None)):
         again = rodopt.inverse_statics(p.spline, p.material, **p.kwargs, options=options)
         np.testing.assert_array_equal(again.rest_curvatures, r.rest_curvatures)
@@ -410,11 +416,39 @@ def test_random_starts_run_by_default_where_the_nlps_ran():
     assert checks[0].rms < 0.8 * checks[1].rms
 
 
+def test_random_starts_draw_on_when_the_first_paid(monkeypatch):
+    """A soft hanging rod (the battery's ``0286``: N = 29, EI = 7.1e-3 q L^3, one-sided rest
+    bounds): the fast path's first two random starts polish to a closer optimum, so the
+    default draws the next six of the same sequence too, and one of those lands 1.3 times
+    closer still (rms 0.0035 against 0.0046 L without the rule, ``PAID_RTOL`` infinite);
+    both verified independently. Where the first two do not pay (the bench's wave, N = 30)
+    no more are drawn."""
+    from rodopt.bench import battery
+    from rodopt.bench.problems import MAT, bounded_case
+    from rodopt.statics import refine
+
+    p = battery.problem(286)
+    res = rodopt.inverse_statics(p.spline, p.material, **p.kwargs)
+    assert "random starts: 4 of 4" in res.stats["strategy"]
+    assert "random starts paid: 6 more" in res.stats["strategy"]
+    assert res.stats["polished_from"] == "random start"
+    monkeypatch.setattr(refine, "PAID_RTOL", np.inf)
+    before = rodopt.inverse_statics(p.spline, p.material, **p.kwargs)
+    assert "paid" not in before.stats["strategy"]
+    assert_closer_verified(p, res, before, 1.25)
+    monkeypatch.undo()
+    spline, bounds = bounded_case(30)
+    wave = rodopt.inverse_statics(spline, MAT, rest_curvature_bounds=bounds)
+    assert "random starts: 4 of 4" in wave.stats["strategy"]
+    assert "paid" not in wave.stats["strategy"]
+
+
 @pytest.mark.parametrize("index", [153, 163])
 def test_random_starts_asked_for_run_on_any_problem(index):
     """``random_starts`` asked for is honoured beyond the default's range: ``0153`` (N = 35,
-    rest bounds, the fast path's answer at rms 0.177 L without starts, 0.056 L with its
-    default two) 4.4 times closer with four (0.040 L), polished; ``0163`` (N = 14,
+    rest bounds, the fast path's answer at rms 0.177 L without starts, 0.056 L with two
+    asked for) 4.4 times closer with four (0.040 L), polished, as the default (whose first
+    two paid, so it drew eight); ``0163`` (N = 14,
     curvature bounds: no starts by default) settled and verified against the curvature
     bounds (none passes there; the answer stays the NLP's)."""
     from rodopt.bench import battery, battery_run
@@ -432,9 +466,10 @@ def test_random_starts_asked_for_run_on_any_problem(index):
     assert all(c.ok for c in checks)
     if index == 153:
         assert "random starts: 4 of 4" in default.stats["strategy"]
+        assert "random starts paid" in default.stats["strategy"]
         assert res.stats["polished_from"] == "random start"
         assert checks[0].rms < 0.3 * checks[2].rms
-        assert checks[0].rms < 0.8 * checks[1].rms < 0.4 * checks[2].rms
+        assert checks[1].rms <= checks[0].rms * (1.0 + 1e-6)
     else:
         assert "random starts" not in default.stats["strategy"]
         assert checks[0].rms == checks[1].rms == checks[2].rms
@@ -469,18 +504,20 @@ def test_battery_command_passes_random_starts(capsys, tmp_path):
 
 def test_battery_wide_variant_is_auto_with_random_starts(tmp_path):
     """The battery's ``auto-wide`` is ``auto`` with ``SolverOptions(random_starts=8)``: on
-    ``0326`` the same answer, bitwise, as ``--random-starts 8``, closer than ``auto``'s (rms
-    0.208 against 0.227 L), and ``auto``'s is counted in the gap against it."""
+    ``0428`` (a curl, N = 26, whose first two random starts polish back to the fast path's
+    answer, so the default draws no more) the same answer, bitwise, as ``--random-starts 8``,
+    closer than ``auto``'s (rms 0.0497 against 0.0660 L), and ``auto``'s is counted in the gap
+    against it."""
     from rodopt.bench import battery, battery_run
 
     path = tmp_path / "rows.csv"
-    assert battery_run.main(["--first", "326", "--count", "1", "--methods", "auto,auto-wide",
+    assert battery_run.main(["--first", "428", "--count", "1", "--methods", "auto,auto-wide",
                              "--csv", str(path)]) == 0
     auto, wide = battery_run.load_rows(path)
     assert (auto["method"], wide["method"]) == ("auto", "auto-wide")
     assert auto["status"] == wide["status"] == "ok"
-    assert float(wide["rms"]) < 0.95 * float(auto["rms"])
-    p = battery.problem(326)
+    assert float(wide["rms"]) < 0.8 * float(auto["rms"])
+    p = battery.problem(428)
     asked = rodopt.inverse_statics(p.spline, p.material, options=rodopt.SolverOptions(
         random_starts=8), **p.kwargs)
     assert wide["k0_digest"] == hashlib.sha1(np.ascontiguousarray(

@@ -55,11 +55,13 @@ below are those of :mod:`rodopt.statics.refine`, unless defined here):
    the box from a fixed seed where the NLPs ran up to :data:`RANDOM_STARTS_MAX_N` arcs,
    :data:`HIGH_RANDOM_STARTS` above, :data:`FAST_RANDOM_STARTS` after step 2's fast path;
    each settled from the clipped sketch and from its own rest shape, up to
-   :data:`RANDOM_POLISHES` distinct verified ones polished as in step 6 (on the battery,
-   2026-12-25, with step 8 below: 34 answers > 1 % closer than with eight where the NLPs
-   ran alone, up to 3.8 times, none farther, the sum of times +14 %; asked for with
-   ``SolverOptions(random_starts=8)`` on every bounded problem: the wide search, about 1.6
-   times the default's median time);
+   :data:`RANDOM_POLISHES` distinct verified ones polished as in step 6; where the
+   default drew fewer than :data:`RANDOM_STARTS` and their polishes paid (the best
+   score down by more than :data:`PAID_RTOL`), the next draws up to
+   :data:`RANDOM_STARTS` too (on the battery, 2026-12-25: within 1 % of the best
+   answer of seven runs on 446 of 450 problems, against 410 with eight where the NLPs
+   ran alone; the sum of times +32 %; ``SolverOptions(random_starts=8)`` on every
+   bounded problem, the wide search, 444 at +48 %);
 8. **nlp-polish**: when the best candidate is still an NLP's answer (projected Newton
    could not move it: it sits on the stability limit, where its trials leave the stable
    branch, or projected Newton does not run: curvature bounds, N > :data:`POLISH_MAX_N`),
@@ -251,11 +253,11 @@ def solve_bounded(problem, start, tic):
     #    solver gave a verified answer better than the candidates it started among; from
     #    projected Newton's stop at the stability limit, when there was one
     best = col.best()
-    solved = best is not None and "nlp" in best.source
+    solved = best is not None and best.from_nlp
     if defer_rest and not solved:
         add_baseline("baseline from rest", rest_angles)
         best = col.best()
-        solved = best is not None and "nlp" in best.source
+        solved = best is not None and best.from_nlp
     if problem.stability != "any" and (not solved or limit is not None):
         seed = best if not solved and best is not None else limit if solved else first
         s_start = dict(start) if seed is None else {
@@ -303,7 +305,7 @@ def _answer(problem, col, log, solver_stats, tic):
     stats.update(best.stats)      # the statistics of the solve that produced the answer
     method = ("projected" if best.source in ("projected", "polished") else
               Method.NLP_CURVATURE.value if "nlp-curvature" in best.source else
-              Method.NLP_ANGLES.value if "nlp" in best.source else "baseline")
+              Method.NLP_ANGLES.value if best.from_nlp else "baseline")
     stats.update(method=method, answer_source=best.source, candidates=len(col.items),
                  verified_candidates=sum(c.verified for c in col.items),
                  strategy="; ".join(log), objective=best.objective,
@@ -311,7 +313,7 @@ def _answer(problem, col, log, solver_stats, tic):
                                      violation(best.equilibrium.curvatures, *problem.curvature)),
                  strategy_time=time.perf_counter() - tic)
     # (a baseline answered without any solve when the statistics of none are given)
-    stats.setdefault("solver", "ipopt" if "nlp" in best.source or solver_stats else
+    stats.setdefault("solver", "ipopt" if best.from_nlp or solver_stats else
                      "newton-tridiagonal")
     stats.setdefault("status", "verified")
     stats["success"] = True

@@ -17,7 +17,7 @@ from .forward import newton_statics
 from .objective import objective_and_score
 
 __all__ = ["Candidate", "Collector", "clipped_angles", "settle", "equilibrium_start", "polish",
-           "distinct", "random_rest_curvatures", "DISTINCT_RTOL"]
+           "distinct", "same_shape", "random_rest_curvatures", "DISTINCT_RTOL"]
 
 #: Two verified candidates are the same answer when their nodes agree to this (in L).
 DISTINCT_RTOL = 1e-6
@@ -59,6 +59,12 @@ class Candidate:
     report: object = None
     stats: dict = field(default_factory=dict)
     angles: np.ndarray = None
+
+    @property
+    def from_nlp(self):
+        """Whether an NLP produced it (``"nlp"``, ``"settled nlp"``, ``"nlp-stable"``,
+        ``"nlp-curvature"``, ``"nlp-polish"``, ...)."""
+        return "nlp" in self.source
 
     def summary(self, sketch):
         """Plain-Python summary: source, shape errors, objective, stability margin."""
@@ -152,14 +158,17 @@ def polish(problem, sol, build_time):
 
 def distinct(verified):
     """Verified candidates with different shapes, best objective first."""
-    out, kept = [], []
+    out = []
     for c in sorted(verified, key=lambda c: c.score):
-        nodes = c.equilibrium.nodes()
-        tol = DISTINCT_RTOL * c.equilibrium.length
-        if all(np.max(np.abs(nodes - other)) > tol for other in kept):
+        if not any(same_shape(c, other) for other in out):
             out.append(c)
-            kept.append(nodes)
     return out
+
+
+def same_shape(a, b):
+    """Whether two candidates are the same answer: nodes within :data:`DISTINCT_RTOL` L."""
+    tol = DISTINCT_RTOL * a.equilibrium.length
+    return not np.max(np.abs(a.equilibrium.nodes() - b.equilibrium.nodes())) > tol
 
 
 def random_rest_curvatures(problem, kc, count, seed):

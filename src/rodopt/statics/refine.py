@@ -14,7 +14,7 @@ import dataclasses
 
 from ..errors import SolverError
 from ..geometry import node_angles
-from .candidates import distinct, polish, random_rest_curvatures
+from .candidates import distinct, polish, random_rest_curvatures, same_shape
 from .formulations.base import Flags, Method
 from .objective import unwound
 from .projected import DECREASE_RTOL, POLISH_RTOL, solve_projected
@@ -23,7 +23,8 @@ __all__ = ["auto_max_iter", "projected_max_iter", "run_nlp", "run_projected", "p
            "polish_each", "random_start_count", "random_starts", "nlp_polish", "polishable",
            "polish_weight", "PROJECTED_TANGENT_WEIGHT", "POLISH_MAX_N", "RANDOM_STARTS",
            "RANDOM_STARTS_MAX_N", "RANDOM_POLISHES", "FAST_RANDOM_STARTS",
-           "HIGH_RANDOM_STARTS", "RANDOM_SEED", "NLP_POLISH_MAX_N", "NLP_POLISH_START_RATIO"]
+           "HIGH_RANDOM_STARTS", "PAID_RTOL", "RANDOM_SEED", "NLP_POLISH_MAX_N",
+           "NLP_POLISH_START_RATIO"]
 
 #: IPOPT iterations of each NLP candidate unless the caller's options say otherwise:
 #: ``clip(60000 / N, 200, 500)``, so that a stalled solve costs about the same at any
@@ -83,6 +84,13 @@ RANDOM_POLISHES = 2 * RANDOM_STARTS
 #: at 2.5 times; two at 101 to 300 arcs, 13 more (0369 3.0 times), +30 % time there.
 FAST_RANDOM_STARTS = 2
 HIGH_RANDOM_STARTS = 2
+#: Relative decrease of the best candidate's score by the first random starts' polishes
+#: above which the default draws on up to :data:`RANDOM_STARTS` (where it drew fewer): a
+#: problem whose first starts found a closer optimum than every other step has more of them.
+#: On the battery's traces (2026-12-25: all eight draws of every rest-bounded problem up to
+#: 300 arcs, replayed without step 8) the rule reached 15 of the 19 answers > 1 % closer that
+#: eight draws everywhere reach, for a fifth of their time.
+PAID_RTOL = 1e-3
 #: The draws are the same in every call (no state across calls): a fixed seed.
 RANDOM_SEED = 20101215
 #: Largest N of step 8, the NLP's polish (:func:`nlp_polish`). On the battery (2026-12-21)
@@ -154,7 +162,7 @@ def nlp_polish(problem, col, log, stats):
     :data:`NLP_POLISH_MAX_N`). ``stats`` of the solve that produced the answer."""
     best = nlp_polish_start(col)
     weight = polish_weight(problem)
-    if (best is None or not ("nlp" in best.source or stopped_polish(best))
+    if (best is None or not (best.from_nlp or stopped_polish(best))
             or problem.stability == "any" or not weight < problem.tangent_weight
             or problem.n > NLP_POLISH_MAX_N):
         return stats
@@ -188,9 +196,9 @@ def nlp_polish_start(col):
     is not an NLP's and that answer scores within :data:`NLP_POLISH_START_RATIO` of it (a
     projected-Newton polish can rank first while the NLP's polish lands closer still)."""
     best = col.best()
-    if best is None or "nlp" in best.source:
+    if best is None or best.from_nlp:
         return best
-    nlps = [c for c in col.items if c.verified and "nlp" in c.source]
+    nlps = [c for c in col.items if c.verified and c.from_nlp]
     if not nlps:
         return best
     close = min(nlps, key=lambda c: c.score)
@@ -228,21 +236,46 @@ def random_starts(problem, col, log, kc, sketch_angles, fast=False):
     """Step 7's random starts (:func:`random_start_count` of them; ``fast``: after the fast
     path's answer): settled, verified, up to :data:`RANDOM_POLISHES` distinct ones polished
     (best first) where projected Newton polishes (rest bounds only, N <=
-    :data:`POLISH_MAX_N`); the statistics of a polish that became the best candidate (else
-    None)."""
+    :data:`POLISH_MAX_N`); when fewer than :data:`RANDOM_STARTS` were drawn by default and
+    their polishes moved the best candidate's score down by more than :data:`PAID_RTOL`,
+    the next draws of the same sequence up to :data:`RANDOM_STARTS` too. The statistics of
+    a polish that became the best candidate (else None)."""
     count = random_start_count(problem, fast)
     if count <= 0:
         return None
+    extend = problem.options.random_starts is None and polishable(problem)
+    total = max(count, RANDOM_STARTS) if extend else count
+    draws = random_rest_curvatures(problem, kc, total, RANDOM_SEED)
+    before = col.best()
+    stats, polished = _draw_and_polish(problem, col, log, draws[:count], sketch_angles, [], None)
+    best = col.best()
+    if (total > count and before is not None and best is not before
+            and best.score < (1.0 - PAID_RTOL) * before.score):
+        log.append(f"random starts paid: {total - count} more")
+        stats, _ = _draw_and_polish(problem, col, log, draws[count:], sketch_angles, polished,
+                                    stats)
+    return stats
+
+
+def _draw_and_polish(problem, col, log, draws, sketch_angles, polished, stats):
+    """Settle each rest-curvature vector of ``draws`` from the clipped sketch and from its
+    own rest shape, verify, polish the distinct verified ones (best first, at most
+    :data:`RANDOM_POLISHES` in all, none like one of ``polished``, the settled starts
+    polished before): ``(stats, polished)``, ``stats`` those of a polish that became the best
+    candidate (else as given), ``polished`` the settled starts polished so far."""
     first = len(col.items)
-    for k0 in random_rest_curvatures(problem, kc, count, RANDOM_SEED):
+    for k0 in draws:
         for angles in (sketch_angles, node_angles(problem.spline.lengths, k0,
                                                   problem.spline.theta0)):
             col.settle_and_add("random start", angles, k0)
     drawn = [c for c in col.items[first:] if c.verified]
-    log.append(f"random starts: {len(drawn)} of {2 * count} settled and verified")
+    log.append(f"random starts: {len(drawn)} of {2 * len(draws)} settled and verified")
     if not polishable(problem):
-        return None
-    return polish_each(problem, col, log, distinct(drawn)[:RANDOM_POLISHES], None)
+        return stats, polished
+    # (a settled start like one polished before polishes to the same answer)
+    fresh = [c for c in distinct(drawn) if not any(same_shape(c, p) for p in polished)]
+    fresh = fresh[:max(RANDOM_POLISHES - len(polished), 0)]
+    return polish_each(problem, col, log, fresh, stats), polished + fresh
 
 
 def polishable(problem):
