@@ -443,6 +443,24 @@ def test_random_starts_draw_on_when_the_first_paid(monkeypatch):
     assert "paid" not in wave.stats["strategy"]
 
 
+def test_more_random_starts_asked_for_land_no_farther():
+    """Every distinct settled start is polished (no cap), so sixteen starts asked for are a
+    superset of eight: on the seed-2 battery's ``0108`` (a wave, N = 9, symmetric bounds)
+    sixteen with the earlier cap of 16 polishes answered 1.18 times farther than eight (rms
+    0.0533 against 0.0452 L: the best start was left out); now as close, verified."""
+    from rodopt.bench import battery, battery_run
+
+    p = battery.problem(108, 2)
+    res = {k: rodopt.inverse_statics(p.spline, p.material, **p.kwargs,
+                                     options=rodopt.SolverOptions(random_starts=k))
+           for k in (8, 16)}
+    checks = {k: battery_run.check_answer(p, r.equilibrium, r.rest_curvatures)
+              for k, r in res.items()}
+    assert all(c.ok for c in checks.values())
+    assert " of 32 settled and verified" in res[16].stats["strategy"]
+    assert checks[16].rms <= checks[8].rms * (1.0 + 1e-9)
+
+
 @pytest.mark.parametrize("index", [153, 163])
 def test_random_starts_asked_for_run_on_any_problem(index):
     """``random_starts`` asked for is honoured beyond the default's range: ``0153`` (N = 35,

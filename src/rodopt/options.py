@@ -86,14 +86,16 @@ class SolverOptions:
         Options of CasADi's ``nlpsol`` itself (``{"jit": True}``).
     random_starts : int, optional
         Random admissible rest-curvature starts of bounded ``method="auto"``, each settled
-        twice, up to :data:`rodopt.statics.refine.RANDOM_POLISHES` distinct ones polished
-        (rest bounds only, N <= 300): they find stable optima the other starts do not
-        reach. None (default), with rest bounds only and up to 300 arcs
+        twice, the distinct ones polished (rest bounds only, N <= 300;
+        :data:`rodopt.statics.refine.RANDOM_POLISHES`): they find stable optima the other
+        starts do not reach. None (default), with rest bounds only and up to 300 arcs
         (:func:`rodopt.statics.refine.random_start_count`):
         :data:`rodopt.statics.refine.FAST_RANDOM_STARTS` after projected Newton's fast
         path, :data:`rodopt.statics.refine.RANDOM_STARTS` where the NLPs ran up to 100
-        arcs, :data:`rodopt.statics.refine.HIGH_RANDOM_STARTS` above; an integer: that
-        many on every bounded problem (0: none, the fastest; 8: the wide search).
+        arcs, :data:`rodopt.statics.refine.HIGH_RANDOM_STARTS` above, and where fewer than
+        :data:`rodopt.statics.refine.RANDOM_STARTS` were drawn and their polishes paid
+        (:data:`rodopt.statics.refine.PAID_RTOL`), the next up to that many; an integer:
+        that many on every bounded problem (0: none, the fastest; 8: the wide search).
         docs/statics.md, "Random starts".
     """
 

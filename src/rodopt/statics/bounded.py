@@ -54,13 +54,13 @@ below are those of :mod:`rodopt.statics.refine`, unless defined here):
    :func:`random_start_count`): :data:`RANDOM_STARTS` admissible rest curvatures drawn in
    the box from a fixed seed where the NLPs ran up to :data:`RANDOM_STARTS_MAX_N` arcs,
    :data:`HIGH_RANDOM_STARTS` above, :data:`FAST_RANDOM_STARTS` after step 2's fast path;
-   each settled from the clipped sketch and from its own rest shape, up to
-   :data:`RANDOM_POLISHES` distinct verified ones polished as in step 6; where the
+   each settled from the clipped sketch and from its own rest shape, the distinct
+   verified ones polished as in step 6 (:data:`RANDOM_POLISHES`); where the
    default drew fewer than :data:`RANDOM_STARTS` and their polishes paid (the best
    score down by more than :data:`PAID_RTOL`), the next draws up to
-   :data:`RANDOM_STARTS` too (on the battery, 2026-12-25: within 1 % of the best
-   answer of seven runs on 446 of 450 problems, against 410 with eight where the NLPs
-   ran alone; the sum of times +32 %; ``SolverOptions(random_starts=8)`` on every
+   :data:`RANDOM_STARTS` too (on the battery, 2026-12-25, against the best answer of
+   seven runs: within 1 % on 446 of 450 problems, against 410 with eight where the
+   NLPs ran alone, the sum of times +32 %; ``SolverOptions(random_starts=8)`` on every
    bounded problem, the wide search, 444 at +48 %);
 8. **nlp-polish**: when the best candidate is still an NLP's answer (projected Newton
    could not move it: it sits on the stability limit, where its trials leave the stable
@@ -96,13 +96,11 @@ from .candidates import (Candidate, Collector, clipped_angles, distinct, equilib
 from .formulations.base import Flags, Method
 from .problem import violation
 from .projected import MAX_N as PROJECTED_MAX_N
-from .refine import (POLISH_MAX_N, auto_max_iter, nlp_polish, polish_best, polishable,
-                     projected_max_iter, random_start_count, random_starts, run_nlp,
+from .refine import (nlp_polish, polish_best, polishable, random_starts, run_nlp,
                      run_projected)
 
 __all__ = ["Candidate", "solve_bounded", "settle", "equilibrium_start", "clipped_angles",
-           "auto_max_iter", "projected_max_iter", "polish", "POLISH_MAX_N",
-           "random_rest_curvatures", "random_start_count"]
+           "polish", "random_rest_curvatures"]
 
 #: Below this ``EI / (q L^3)`` the baseline from the rest shape is settled even when
 #: projected Newton from the sketch's baseline converged: a soft rod has several stable

@@ -20,7 +20,8 @@ from .objective import unwound
 from .projected import DECREASE_RTOL, POLISH_RTOL, solve_projected
 
 __all__ = ["auto_max_iter", "projected_max_iter", "run_nlp", "run_projected", "polish_best",
-           "polish_each", "random_start_count", "random_starts", "nlp_polish", "polishable",
+           "polish_each", "random_start_count", "random_starts", "nlp_polish",
+           "nlp_polish_start", "stopped_polish", "polishable",
            "polish_weight", "PROJECTED_TANGENT_WEIGHT", "POLISH_MAX_N", "RANDOM_STARTS",
            "RANDOM_STARTS_MAX_N", "RANDOM_POLISHES", "FAST_RANDOM_STARTS",
            "HIGH_RANDOM_STARTS", "PAID_RTOL", "RANDOM_SEED", "NLP_POLISH_MAX_N",
@@ -63,10 +64,11 @@ PROJECTED_TANGENT_WEIGHT = 1e-3
 #: of 39.2 s; above 300 arcs its O(N^3) iterations took 0.3 to 71 s (2 of 19 > 1 % closer).
 POLISH_MAX_N = 300
 #: Random admissible starts (rest bounds only, N <= :data:`RANDOM_STARTS_MAX_N`): this many
-#: rest-curvature vectors drawn in the box (:func:`random_rest_curvatures`), each settled
-#: from the clipped sketch and from its own rest shape; up to :data:`RANDOM_POLISHES`
-#: distinct verified ones are polished (step 6), best first. Inverse elastica problems have
-#: many stable optima and the NLPs and projected Newton all start near the sketch's closed
+#: rest-curvature vectors drawn in the box
+#: (:func:`rodopt.statics.candidates.random_rest_curvatures`), each settled
+#: from the clipped sketch and from its own rest shape; the distinct verified ones are
+#: polished (step 6), best first (all: :data:`RANDOM_POLISHES`). Inverse elastica problems
+#: have many stable optima and the NLPs and projected Newton all start near the sketch's closed
 #: form; a start in another basin finds those they cannot reach, and which start's polish
 #: lands closest is not told by the starts' own ranking (0153, N = 35: the fourth of eight
 #: polishes 4.4 times closer than the best three). On the battery (2026-12-21, where the fast
@@ -76,7 +78,12 @@ POLISH_MAX_N = 300
 #: the median at N <= 100 10 times higher (docs/statics.md, "Random starts").
 RANDOM_STARTS = 8
 RANDOM_STARTS_MAX_N = 100
-RANDOM_POLISHES = 2 * RANDOM_STARTS
+#: At most this many random starts' polishes in one solve; None: every distinct verified
+#: start (the default draws at most 16 settled starts). With a cap of 16, sixteen starts
+#: asked for (32 settled) answered two small problems of the seed-2 battery (2026-12-25)
+#: farther than eight: the start whose polish was best was left out. Polishing all makes
+#: more starts asked for a superset of fewer.
+RANDOM_POLISHES = None
 #: Random starts after the fast path's answer, and where the NLPs ran above
 #: :data:`RANDOM_STARTS_MAX_N` arcs (up to :data:`POLISH_MAX_N`). On the battery (2026-12-25,
 #: against none there): two after the fast path, 16 answers > 1 % closer (0001 3.8 times),
@@ -218,7 +225,8 @@ def polish_each(problem, col, log, starts, stats):
 
 
 def random_start_count(problem, fast=False):
-    """How many random starts step 7 draws: the caller's ``SolverOptions.random_starts``
+    """How many random starts step 7 draws first (by default up to :data:`RANDOM_STARTS`
+    more when they paid, :func:`random_starts`): the caller's ``SolverOptions.random_starts``
     (on any bounded problem); by default, where projected Newton polishes them (rest bounds
     only, N <= :data:`POLISH_MAX_N`; else none), :data:`FAST_RANDOM_STARTS` after the fast
     path's answer (``fast``), :data:`RANDOM_STARTS` where the NLPs ran up to
@@ -234,11 +242,11 @@ def random_start_count(problem, fast=False):
 
 def random_starts(problem, col, log, kc, sketch_angles, fast=False):
     """Step 7's random starts (:func:`random_start_count` of them; ``fast``: after the fast
-    path's answer): settled, verified, up to :data:`RANDOM_POLISHES` distinct ones polished
+    path's answer): settled, verified, the distinct ones polished (:data:`RANDOM_POLISHES`)
     (best first) where projected Newton polishes (rest bounds only, N <=
     :data:`POLISH_MAX_N`); when fewer than :data:`RANDOM_STARTS` were drawn by default and
-    their polishes moved the best candidate's score down by more than :data:`PAID_RTOL`,
-    the next draws of the same sequence up to :data:`RANDOM_STARTS` too. The statistics of
+    their polishes moved the best candidate's score down by more than :data:`PAID_RTOL`
+    (or gave the first verified candidate), the next draws of the same sequence up to :data:`RANDOM_STARTS` too. The statistics of
     a polish that became the best candidate (else None)."""
     count = random_start_count(problem, fast)
     if count <= 0:
@@ -249,8 +257,9 @@ def random_starts(problem, col, log, kc, sketch_angles, fast=False):
     before = col.best()
     stats, polished = _draw_and_polish(problem, col, log, draws[:count], sketch_angles, [], None)
     best = col.best()
-    if (total > count and before is not None and best is not before
-            and best.score < (1.0 - PAID_RTOL) * before.score):
+    # (paid: the best score down by more than PAID_RTOL, or a first verified candidate)
+    if total > count and best is not None and (
+            before is None or best is not before and best.score < (1.0 - PAID_RTOL) * before.score):
         log.append(f"random starts paid: {total - count} more")
         stats, _ = _draw_and_polish(problem, col, log, draws[count:], sketch_angles, polished,
                                     stats)
@@ -260,7 +269,7 @@ def random_starts(problem, col, log, kc, sketch_angles, fast=False):
 def _draw_and_polish(problem, col, log, draws, sketch_angles, polished, stats):
     """Settle each rest-curvature vector of ``draws`` from the clipped sketch and from its
     own rest shape, verify, polish the distinct verified ones (best first, at most
-    :data:`RANDOM_POLISHES` in all, none like one of ``polished``, the settled starts
+    :data:`RANDOM_POLISHES` in all when set, none like one of ``polished``, the settled starts
     polished before): ``(stats, polished)``, ``stats`` those of a polish that became the best
     candidate (else as given), ``polished`` the settled starts polished so far."""
     first = len(col.items)
@@ -274,7 +283,8 @@ def _draw_and_polish(problem, col, log, draws, sketch_angles, polished, stats):
         return stats, polished
     # (a settled start like one polished before polishes to the same answer)
     fresh = [c for c in distinct(drawn) if not any(same_shape(c, p) for p in polished)]
-    fresh = fresh[:max(RANDOM_POLISHES - len(polished), 0)]
+    if RANDOM_POLISHES is not None:
+        fresh = fresh[:max(RANDOM_POLISHES - len(polished), 0)]
     return polish_each(problem, col, log, fresh, stats), polished + fresh
 
 
