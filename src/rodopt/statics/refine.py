@@ -245,9 +245,9 @@ def random_starts(problem, col, log, kc, sketch_angles, fast=False):
     path's answer): settled, verified, the distinct ones polished (:data:`RANDOM_POLISHES`)
     (best first) where projected Newton polishes (rest bounds only, N <=
     :data:`POLISH_MAX_N`); when fewer than :data:`RANDOM_STARTS` were drawn by default and
-    their polishes moved the best candidate's score down by more than :data:`PAID_RTOL`
-    (or gave the first verified candidate), the next draws of the same sequence up to :data:`RANDOM_STARTS` too. The statistics of
-    a polish that became the best candidate (else None)."""
+    their polishes paid (:func:`_paid`), the next draws of the same sequence up to
+    :data:`RANDOM_STARTS` too. The statistics of a polish that became the best candidate
+    (else None)."""
     count = random_start_count(problem, fast)
     if count <= 0:
         return None
@@ -256,14 +256,20 @@ def random_starts(problem, col, log, kc, sketch_angles, fast=False):
     draws = random_rest_curvatures(problem, kc, total, RANDOM_SEED)
     before = col.best()
     stats, polished = _draw_and_polish(problem, col, log, draws[:count], sketch_angles, [], None)
-    best = col.best()
-    # (paid: the best score down by more than PAID_RTOL, or a first verified candidate)
-    if total > count and best is not None and (
-            before is None or best is not before and best.score < (1.0 - PAID_RTOL) * before.score):
+    if total > count and _paid(before, col.best()):
         log.append(f"random starts paid: {total - count} more")
         stats, _ = _draw_and_polish(problem, col, log, draws[count:], sketch_angles, polished,
                                     stats)
     return stats
+
+
+def _paid(before, best):
+    """Whether the first random starts paid: ``best`` (the best candidate after them) scores
+    more than :data:`PAID_RTOL` below ``before`` (the best before them), or is the first
+    verified candidate."""
+    if best is None:
+        return False
+    return before is None or best is not before and best.score < (1.0 - PAID_RTOL) * before.score
 
 
 def _draw_and_polish(problem, col, log, draws, sketch_angles, polished, stats):
