@@ -2,6 +2,8 @@
 it needs: derivatives against finite differences, the box QP against its optimality
 conditions, answers against nlp-angles and the project's verification."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -269,3 +271,30 @@ def test_gradient_and_gravity_hessian_are_the_separate_functions(n):
     diag, off = energy.hessian_angles(lengths, angles, 0.0, 9.81)
     np.testing.assert_array_equal(g_diag, diag)
     np.testing.assert_array_equal(g_off, off)
+
+
+def test_a_run_that_reaches_an_earlier_end_stops_there():
+    """``joins``: a polish from near the end of an earlier one (the end's rest curvatures
+    moved by 0.5 % of the box, settled) stops as ``"joined"`` with that end's index, not
+    converged; without ``joins`` it converges to that end (what joining takes for granted),
+    and an end at other node-angle targets is not joined."""
+    p, problem = battery_problem(36)
+    light = dataclasses.replace(problem, tangent_weight=1e-3)
+    first = projected.solve_projected(light, *start_of(light), rtol=projected.POLISH_RTOL)
+    assert first.converged
+    lo, hi = light.rest
+    k0 = np.clip(first.rest_curvatures + 0.005 * (hi - lo) * np.sin(np.arange(lo.size)), lo, hi)
+    theta = rodopt.statics.bounded.settle(light.spline.lengths, k0, light.material.EI,
+                                          light.q, first.angles)
+    assert 0.0 < np.max(np.abs(theta - first.angles)) < projected.JOIN_ATOL
+    alone = projected.solve_projected(light, k0, theta, rtol=projected.POLISH_RTOL)
+    assert alone.converged
+    assert np.max(np.abs(alone.angles - first.angles)) < 1e-6
+    other = (first.angles, first.objective, first.target_angles + 2.0 * np.pi)
+    joined = projected.solve_projected(light, k0, theta, rtol=projected.POLISH_RTOL,
+                                       joins=[other, first.end()])
+    assert joined.stats["status"] == "joined" and joined.stats["joined"] == 1
+    assert not joined.converged and joined.objective >= first.objective
+    apart = projected.solve_projected(light, k0, theta, rtol=projected.POLISH_RTOL,
+                                      joins=[other])
+    np.testing.assert_array_equal(apart.angles, alone.angles)

@@ -49,13 +49,14 @@ below are those of :mod:`rodopt.statics.refine`, unless defined here):
    for angle error; on the battery the polish moved 172 of 500 answers > 0.1 %
    closer to the sketch and none farther); above projected Newton's range, up to
    :data:`POLISH_MAX_N` arcs (rest bounds only), the best candidate alone (one more
-   in either case when ``nlp-curvature`` ran);
+   in either case when ``nlp-curvature`` ran); a polish that reaches where an earlier
+   one ended stops there, no new candidate (:data:`rodopt.statics.projected.JOIN_ATOL`);
 7. **random starts** (by default rest bounds only, N <= :data:`POLISH_MAX_N`;
    :func:`random_start_count`): :data:`RANDOM_STARTS` admissible rest curvatures drawn in
    the box from a fixed seed where the NLPs ran up to :data:`RANDOM_STARTS_MAX_N` arcs,
    :data:`HIGH_RANDOM_STARTS` above, :data:`FAST_RANDOM_STARTS` after step 2's fast path;
-   each settled from the clipped sketch and from its own rest shape, the distinct
-   verified ones polished as in step 6 (:data:`RANDOM_POLISHES`); where the
+   each settled from the clipped sketch and from its own rest shape (verified once where
+   both settle alike), the distinct verified ones polished as in step 6 (:data:`RANDOM_POLISHES`); where the
    default drew fewer than :data:`RANDOM_STARTS` and their polishes paid (the best
    score down by more than :data:`PAID_RTOL`), the next draws up to
    :data:`RANDOM_STARTS` too (on the battery, 2026-12-25, against the best answer of

@@ -101,6 +101,10 @@ GAUSS_NEWTON_FLOOR = 1e-10
 HALVINGS = 12
 #: Iterations of forward statics' globalised Newton for a trial the fast settle misses.
 FALLBACK_ITERATIONS = 20
+#: A run given the ends of earlier runs on the same objective (``joins``) stops as
+#: ``"joined"`` at an iterate whose node angles are within this (rad) of one of them, its
+#: objective not below that end's: it is on its way there.
+JOIN_ATOL = 1e-2
 
 
 @dataclass(frozen=True)
@@ -125,7 +129,8 @@ class ProjectedResult:
         bounds), ``status``: ``"converged"``, ``"stability limit"`` (the iterates
         stopped next to a fold: the longer trials left the stable branch, the cut held
         the last step, or trials kept leaving despite it),
-        ``"stalled"`` or ``"max_iter"``; ``polished`` (whether a polish ran), and when
+        ``"stalled"``, ``"max_iter"`` or ``"joined"`` (an iterate reached one of the
+        ``joins`` given, ``stats["joined"]`` its index); ``polished`` (whether a polish ran), and when
         it did ``polish_status``, ``polish_iterations``, ``polish_decrease``,
         ``first_stage_kkt`` (whether the projected gradient agreed at the hand-over) and
         ``first_stage_score`` (the ranking score there); ``limit_iterations`` (those with
@@ -133,6 +138,9 @@ class ProjectedResult:
         multiplier at the last one: > 0 when the cut held the last step) and
         ``limit_ratio`` (the last iterate's least pencil eigenvalue over the least margin
         ``nu_f``; None before the limit was a constraint).
+    target_angles : ndarray, shape (N+1,)
+        The node-angle targets of the objective ``F`` of the last stage (the sketch's,
+        or those of :func:`rodopt.statics.objective.unwound`).
     """
 
     angles: np.ndarray
@@ -140,6 +148,12 @@ class ProjectedResult:
     objective: float
     converged: bool
     stats: dict = field(default_factory=dict)
+    target_angles: np.ndarray = None
+
+    def end(self):
+        """This run's end as one of the ``joins`` of a later run on the same objective:
+        ``(angles, objective, target_angles)``."""
+        return self.angles, self.objective, self.target_angles
 
 
 class _Point:
@@ -301,7 +315,7 @@ def _cauchy_agrees(cur, lo, hi, rtol, shift=0.0):
 
 
 def solve_projected(problem, rest_curvatures, angles, *, max_iter=60, polish_weight=None,
-                    rtol=DECREASE_RTOL, unwind=False):
+                    rtol=DECREASE_RTOL, unwind=False, joins=()):
     """Minimise ``F`` over the rest-curvature box from a stable equilibrium.
 
     Each iteration solves the box QP of Newton's model (:func:`box_qp`; the
@@ -335,6 +349,12 @@ def solve_projected(problem, rest_curvatures, angles, *, max_iter=60, polish_wei
         Measure the node-angle term from the turns of the start's nodes
         (:func:`rodopt.statics.objective.unwound`: the polish of a candidate that winds
         otherwise than the sketch).
+    joins : sequence of tuple
+        Ends of earlier runs on the same objective (:meth:`ProjectedResult.end`; without
+        ``polish_weight``): the run stops as ``"joined"`` (not converged) at its first
+        iterate, the start included, within :data:`JOIN_ATOL` of one of them in every node
+        angle, at the same targets, its ``F`` not below that end's (it is on its way to
+        that end, which a caller has already).
 
     Returns
     -------
@@ -353,6 +373,10 @@ def solve_projected(problem, rest_curvatures, angles, *, max_iter=60, polish_wei
     if cur is None:
         return None
     status, decrease, converged, it, limit = "max_iter", np.inf, False, 0, max_iter
+    joins = () if polish is not None else joins
+    joined = _joined(cur, joins, ctx.data.target_angles)
+    if joined is not None:
+        status, limit = "joined", 0
     cap, fenced = STEP_CAP, 0
     # at_limit: the stability limit is a constraint of the model (once trials left the
     # stable branch; :mod:`rodopt.statics.limit`), eta its multiplier
@@ -417,6 +441,10 @@ def solve_projected(problem, rest_curvatures, angles, *, max_iter=60, polish_wei
             converged = status == "converged"
             break
         cur = nxt
+        joined = _joined(cur, joins, ctx.data.target_angles)
+        if joined is not None:
+            status = "joined"
+            break
         cap = 4.0 * cap if alpha == first else max(alpha * reach, STEP_CAP / 8.0)
         fenced = fenced + 1 if left else 0
         if left and not at_limit:
@@ -437,6 +465,8 @@ def solve_projected(problem, rest_curvatures, angles, *, max_iter=60, polish_wei
              "status": status, "polished": first_stage is not None,
              "limit_iterations": limit_iterations, "limit_multiplier": float(eta),
              "limit_ratio": cur.cut(ctx)[0] / ctx.floor if at_limit else None}
+    if joined is not None:
+        stats["joined"] = joined
     if first_stage is not None:
         # converged: the polish converged (its projected gradient agreeing) or stopped at
         # the stability limit; one that stalled or ran out of iterations is not
@@ -446,4 +476,15 @@ def solve_projected(problem, rest_curvatures, angles, *, max_iter=60, polish_wei
                      decrease=first_stage["decrease"], polish_decrease=decrease,
                      first_stage_kkt=first_stage["kkt"], first_stage_score=first_stage["score"])
     return ProjectedResult(angles=cur.theta, rest_curvatures=cur.k0, objective=cur.value,
-                           converged=converged, stats=stats)
+                           converged=converged, stats=stats,
+                           target_angles=ctx.data.target_angles)
+
+
+def _joined(cur, joins, target):
+    """Index of the first of ``joins`` that the iterate ``cur`` has reached (node angles
+    within :data:`JOIN_ATOL`, the same targets, ``F`` not below the end's), else None."""
+    for index, (angles, value, end_target, *_) in enumerate(joins):
+        if (cur.value >= value and np.array_equal(end_target, target)
+                and np.max(np.abs(cur.theta - angles)) <= JOIN_ATOL):
+            return index
+    return None

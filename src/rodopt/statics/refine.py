@@ -12,9 +12,12 @@ state across calls.
 
 import dataclasses
 
+import numpy as np
+
 from ..errors import SolverError
 from ..geometry import node_angles
-from .candidates import distinct, polish, random_rest_curvatures, same_shape
+from .candidates import (DISTINCT_RTOL, distinct, polish, random_rest_curvatures, same_shape,
+                         settle)
 from .formulations.base import Flags, Method
 from .objective import unwound
 from .projected import DECREASE_RTOL, POLISH_RTOL, solve_projected
@@ -274,17 +277,28 @@ def _paid(before, best):
 
 def _draw_and_polish(problem, col, log, draws, sketch_angles, polished, stats):
     """Settle each rest-curvature vector of ``draws`` from the clipped sketch and from its
-    own rest shape, verify, polish the distinct verified ones (best first, at most
+    own rest shape, verify (once where both settle to the same equilibrium, within
+    :data:`rodopt.statics.candidates.DISTINCT_RTOL` rad), polish the distinct verified ones (best first, at most
     :data:`RANDOM_POLISHES` in all when set, none like one of ``polished``, the settled starts
     polished before): ``(stats, polished)``, ``stats`` those of a polish that became the best
     candidate (else as given), ``polished`` the settled starts polished so far."""
-    first = len(col.items)
+    first, alike = len(col.items), 0
+    lengths, EI, q = problem.spline.lengths, problem.material.EI, problem.q
     for k0 in draws:
-        for angles in (sketch_angles, node_angles(problem.spline.lengths, k0,
-                                                  problem.spline.theta0)):
-            col.settle_and_add("random start", angles, k0)
+        k0 = np.clip(k0, *problem.rest)
+        before = None
+        for angles in (sketch_angles, node_angles(lengths, k0, problem.spline.theta0)):
+            settled = settle(lengths, k0, EI, q, angles)
+            if settled is None:
+                continue
+            if before is not None and np.max(np.abs(settled - before.angles)) <= DISTINCT_RTOL:
+                # the same equilibrium from both starts (most draws): verified once
+                alike += int(before.verified)
+                continue
+            before = col.add("random start", settled, k0)
     drawn = [c for c in col.items[first:] if c.verified]
-    log.append(f"random starts: {len(drawn)} of {2 * len(draws)} settled and verified")
+    log.append(f"random starts: {len(drawn) + alike} of {2 * len(draws)} settled and verified"
+               + (f" ({alike} alike)" if alike else ""))
     if not polishable(problem):
         return stats, polished
     # (a settled start like one polished before polishes to the same answer)
@@ -308,18 +322,29 @@ def run_projected(problem, col, seed, log, source="projected", weight=None, poli
     """Projected Newton from the candidate ``seed`` (node-angle weight ``weight``, default
     the problem's; with ``polish``, continued by the polish once converged: the candidate
     is then ``"polished"``), its answer added to ``col``: ``(status, candidate)``,
-    ``(None, None)`` without a seed or a stable start."""
+    ``(None, None)`` without a seed or a stable start. A run at ``weight`` (a polish of step
+    6 or 7) stops where it reaches the end of an earlier run at the polish weight
+    (``col.ends``, :func:`rodopt.statics.projected.solve_projected`'s ``joins``): then
+    ``("joined", None)``, no new candidate (the end it reached is one already); the end of
+    every other run at that weight is added to ``col.ends``."""
     if seed is None:
         return None, None
     if weight is not None:
         problem = dataclasses.replace(problem, tangent_weight=weight)
+    # a polish stops where it reaches the end of an earlier one (col.ends): no new answer
+    joins = col.ends if weight is not None and not polish else ()
     res = solve_projected(problem, seed.rest_curvatures, seed.angles,
                           max_iter=projected_max_iter(problem.n),
                           polish_weight=polish_weight(problem) if polish else None,
                           rtol=POLISH_RTOL if weight is not None else DECREASE_RTOL,
-                          unwind=weight is not None)
+                          unwind=weight is not None, joins=joins)
     if res is None:
         return None, None
+    if res.stats["status"] == "joined":
+        log.append(f"{source}: joined {col.ends[res.stats['joined']][3]}'s end")
+        return "joined", None
+    if weight is not None or res.stats["polished"]:
+        col.ends.append(res.end() + (seed.source,))
     if res.stats["polished"]:
         source = "polished"
     cand = col.add(source, res.angles, res.rest_curvatures,
