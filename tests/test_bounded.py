@@ -443,6 +443,33 @@ def test_random_starts_draw_on_when_the_first_paid(monkeypatch):
     assert "paid" not in wave.stats["strategy"]
 
 
+def test_polishes_that_reach_an_earlier_end_stop_with_the_same_answer(monkeypatch):
+    """The bench's wave (N = 30): both random draws settle alike from the sketch and from
+    their rest shapes (verified once each) and their polishes reach the fast path's end
+    (``"joined"``); the answer is the one without joins (``JOIN_ATOL`` negative: every
+    polish runs to its end) to 1e-9 L, and verified independently. ``0219`` (a rising rod,
+    N = 81): its random starts' polishes end apart, none joins."""
+    from rodopt.bench import battery, battery_run
+    from rodopt.bench.problems import MAT, bounded_case
+    from rodopt.statics import projected
+
+    spline, bounds = bounded_case(30)
+    res = rodopt.inverse_statics(spline, MAT, rest_curvature_bounds=bounds)
+    log = res.stats["strategy"]
+    assert "random starts: 4 of 4 settled and verified (2 alike)" in log
+    assert log.count("polished: joined baseline's end") == 2
+    assert_verified(res, spline, MAT, bounds)
+    monkeypatch.setattr(projected, "JOIN_ATOL", -1.0)
+    alone = rodopt.inverse_statics(spline, MAT, rest_curvature_bounds=bounds)
+    assert "joined" not in alone.stats["strategy"]
+    assert np.max(np.abs(res.equilibrium.nodes() - alone.equilibrium.nodes())) < 1e-9 * spline.length
+    monkeypatch.undo()
+    p = battery.problem(219)
+    rising = rodopt.inverse_statics(p.spline, p.material, **p.kwargs)
+    assert "joined" not in rising.stats["strategy"]
+    assert battery_run.check_answer(p, rising.equilibrium, rising.rest_curvatures).ok
+
+
 def test_more_random_starts_asked_for_land_no_farther():
     """Every distinct settled start is polished (no cap), so sixteen starts asked for are a
     superset of eight: on the seed-2 battery's ``0108`` (a wave, N = 9, symmetric bounds)
