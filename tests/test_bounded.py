@@ -457,12 +457,13 @@ def test_polishes_that_reach_an_earlier_end_stop_with_the_same_answer(monkeypatc
     res = rodopt.inverse_statics(spline, MAT, rest_curvature_bounds=bounds)
     log = res.stats["strategy"]
     assert "random starts: 4 of 4 settled and verified (2 alike)" in log
-    assert log.count("polished: joined baseline's end") == 2
+    assert log.count("polished: joined the end of the polish from baseline") == 2
     assert_verified(res, spline, MAT, bounds)
     monkeypatch.setattr(projected, "JOIN_ATOL", -1.0)
     alone = rodopt.inverse_statics(spline, MAT, rest_curvature_bounds=bounds)
     assert "joined" not in alone.stats["strategy"]
-    assert np.max(np.abs(res.equilibrium.nodes() - alone.equilibrium.nodes())) < 1e-9 * spline.length
+    moved = np.max(np.abs(res.equilibrium.nodes() - alone.equilibrium.nodes()))
+    assert moved < 1e-9 * spline.length
     monkeypatch.undo()
     p = battery.problem(219)
     rising = rodopt.inverse_statics(p.spline, p.material, **p.kwargs)
@@ -682,3 +683,36 @@ def test_random_starts_all_polished_and_up_to_100_arcs(monkeypatch, index, gain)
     assert res.stats["polished_from"] == "random start"
     assert ("random starts" in before.stats["strategy"]) == (p.n <= 30)
     assert_closer_verified(p, res, before, gain)
+
+
+def test_polishes_join_only_ends_that_converged(monkeypatch):
+    """``refine.run_projected`` keeps a polish's end for later polishes to join only when it
+    converged and verified (a run passing by an end that stopped short could still go
+    lower): the battery's ``0036`` (a wave, N = 32), a polish cut at two iterations leaves no
+    end; the full polish from the same start converges and leaves one; a third from that
+    start stops on reaching it, with no new candidate."""
+    from rodopt.bench import battery
+    from rodopt.statics import candidates, refine
+    from rodopt.statics.problem import InverseProblem
+
+    p = battery.problem(36)
+    defaults = dict(rest_curvature_bounds=None, curvature_bounds=None, stability="check",
+                    stiffness="given", method="auto", stiffness_bounds=None, smoothness=0.0,
+                    tangent_weight=1.0, stability_margin=0.01, shape_tolerance=0.0,
+                    options=None)
+    problem = InverseProblem.from_arguments(p.spline, p.material, **{**defaults, **p.kwargs})
+    col, log = candidates.Collector(problem), []
+    k0 = equilibrium_rest_curvatures(problem.spline, problem.material.EI, problem.q)
+    seed = col.settle_and_add("baseline", problem.spline.angles(), k0)
+    weight = refine.polish_weight(problem)
+    monkeypatch.setattr(refine, "projected_max_iter", lambda n: 2)
+    status, cut = refine.run_projected(problem, col, seed, log, "polished", weight=weight)
+    assert status == "max_iter" and cut.verified and col.ends == []
+    monkeypatch.undo()
+    status, full = refine.run_projected(problem, col, seed, log, "polished", weight=weight)
+    assert status == "converged" and full.verified and len(col.ends) == 1
+    assert full.score < cut.score
+    count = len(col.items)
+    status, none = refine.run_projected(problem, col, seed, log, "polished", weight=weight)
+    assert (status, none) == ("joined", None) and len(col.items) == count
+    assert log[-1] == "polished: joined the end of the polish from baseline"

@@ -112,8 +112,9 @@ class Collector:
         self.problem = problem
         self.data = problem.data(problem.material.EI)
         self.items = []
-        # ends of the projected runs at the polish's weight: (angles, objective, targets,
-        # source of their start), which a later polish stops at (projected.solve_projected)
+        # ends of the projected runs at the polish's weight that converged and verified:
+        # (angles, objective, targets, source of their start), which a later polish stops
+        # at (projected.solve_projected's joins, refine.run_projected)
         self.ends = []
 
     def add(self, source, angles, k0, stats=None):

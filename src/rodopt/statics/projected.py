@@ -103,7 +103,8 @@ HALVINGS = 12
 FALLBACK_ITERATIONS = 20
 #: A run given the ends of earlier runs on the same objective (``joins``) stops as
 #: ``"joined"`` at an iterate whose node angles are within this (rad) of one of them, its
-#: objective not below that end's: it is on its way there.
+#: objective not below that end's: it is on its way there. (Not swept: on the battery no
+#: answer moved by more than 0.1 % with it, 2026-12-25.)
 JOIN_ATOL = 1e-2
 
 
@@ -130,8 +131,8 @@ class ProjectedResult:
         stopped next to a fold: the longer trials left the stable branch, the cut held
         the last step, or trials kept leaving despite it),
         ``"stalled"``, ``"max_iter"`` or ``"joined"`` (an iterate reached one of the
-        ``joins`` given, ``stats["joined"]`` its index); ``polished`` (whether a polish ran), and when
-        it did ``polish_status``, ``polish_iterations``, ``polish_decrease``,
+        ``joins`` given, ``stats["joined"]`` its index); ``polished`` (whether a polish
+        ran), and when it did ``polish_status``, ``polish_iterations``, ``polish_decrease``,
         ``first_stage_kkt`` (whether the projected gradient agreed at the hand-over) and
         ``first_stage_score`` (the ranking score there); ``limit_iterations`` (those with
         the stability limit a constraint of the model), ``limit_multiplier`` (its
@@ -354,7 +355,8 @@ def solve_projected(problem, rest_curvatures, angles, *, max_iter=60, polish_wei
         ``polish_weight``): the run stops as ``"joined"`` (not converged) at its first
         iterate, the start included, within :data:`JOIN_ATOL` of one of them in every node
         angle, at the same targets, its ``F`` not below that end's (it is on its way to
-        that end, which a caller has already).
+        that end, which a caller has already: a caller passes ends that are local minima,
+        since a run passing by one that stopped short could still go lower).
 
     Returns
     -------

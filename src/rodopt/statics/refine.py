@@ -278,10 +278,11 @@ def _paid(before, best):
 def _draw_and_polish(problem, col, log, draws, sketch_angles, polished, stats):
     """Settle each rest-curvature vector of ``draws`` from the clipped sketch and from its
     own rest shape, verify (once where both settle to the same equilibrium, within
-    :data:`rodopt.statics.candidates.DISTINCT_RTOL` rad), polish the distinct verified ones (best first, at most
-    :data:`RANDOM_POLISHES` in all when set, none like one of ``polished``, the settled starts
-    polished before): ``(stats, polished)``, ``stats`` those of a polish that became the best
-    candidate (else as given), ``polished`` the settled starts polished so far."""
+    :data:`rodopt.statics.candidates.DISTINCT_RTOL` rad), polish the distinct verified ones
+    (best first, at most :data:`RANDOM_POLISHES` in all when set, none like one of
+    ``polished``, the settled starts polished before): ``(stats, polished)``, ``stats``
+    those of a polish that became the best candidate (else as given), ``polished`` the
+    settled starts polished so far."""
     first, alike = len(col.items), 0
     lengths, EI, q = problem.spline.lengths, problem.material.EI, problem.q
     for k0 in draws:
@@ -326,7 +327,10 @@ def run_projected(problem, col, seed, log, source="projected", weight=None, poli
     6 or 7) stops where it reaches the end of an earlier run at the polish weight
     (``col.ends``, :func:`rodopt.statics.projected.solve_projected`'s ``joins``): then
     ``("joined", None)``, no new candidate (the end it reached is one already); the end of
-    every other run at that weight is added to ``col.ends``."""
+    every other run at that weight that converged (a local minimum: not one stopped on the
+    stability limit, stalled or out of iterations, where a run passing by may still go
+    lower) and verified is added to ``col.ends``. (Every run given ``col.ends`` is at the
+    polish weight, :func:`polish_weight`: the ends' objectives compare.)"""
     if seed is None:
         return None, None
     if weight is not None:
@@ -341,14 +345,16 @@ def run_projected(problem, col, seed, log, source="projected", weight=None, poli
     if res is None:
         return None, None
     if res.stats["status"] == "joined":
-        log.append(f"{source}: joined {col.ends[res.stats['joined']][3]}'s end")
+        start_of_end = col.ends[res.stats["joined"]][3]
+        log.append(f"{source}: joined the end of the polish from {start_of_end}")
         return "joined", None
-    if weight is not None or res.stats["polished"]:
-        col.ends.append(res.end() + (seed.source,))
     if res.stats["polished"]:
         source = "polished"
     cand = col.add(source, res.angles, res.rest_curvatures,
                    dict(res.stats, solver="projected-newton", build_time=0.0))
+    minimum = res.stats.get("polish_status", res.stats["status"]) == "converged"
+    if (weight is not None or res.stats["polished"]) and minimum and cand.verified:
+        col.ends.append(res.end() + (seed.source,))
     ratio = res.stats["limit_ratio"]      # (least pencil eigenvalue / least margin)
     where = "" if ratio is None else f" (stability cut, nu = {ratio:.3g} nu_f)"
     log.append(f"{source}: {res.stats['status']}{where}, "
