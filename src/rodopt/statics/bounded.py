@@ -56,10 +56,10 @@ below are those of :mod:`rodopt.statics.refine`, unless defined here):
    the box from a fixed seed where the NLPs ran up to :data:`RANDOM_STARTS_MAX_N` arcs,
    :data:`HIGH_RANDOM_STARTS` above, :data:`FAST_RANDOM_STARTS` after step 2's fast path;
    each settled from the clipped sketch and from its own rest shape (verified once where
-   both settle alike), the distinct verified ones polished as in step 6 (:data:`RANDOM_POLISHES`); where the
-   default drew fewer than :data:`RANDOM_STARTS` and their polishes paid (the best
-   score down by more than :data:`PAID_RTOL`), the next draws up to
-   :data:`RANDOM_STARTS` too (on the battery, 2026-12-25, against the best answer of
+   both settle alike), the distinct verified ones polished as in step 6
+   (:data:`RANDOM_POLISHES`); where the default drew fewer than :data:`RANDOM_STARTS`
+   and their polishes paid (the best score down by more than :data:`PAID_RTOL`), the next
+   draws up to :data:`RANDOM_STARTS` too (on the battery, 2026-12-25, against the best answer of
    seven runs: within 1 % on 446 of 450 problems, against 410 with eight where the
    NLPs ran alone, the sum of times +32 %; ``SolverOptions(random_starts=8)`` on every
    bounded problem, the wide search, 444 at +48 %);

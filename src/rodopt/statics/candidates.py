@@ -129,13 +129,17 @@ class Collector:
         self.items.append(cand)
         return cand
 
-    def settle_and_add(self, source, angles, k0, stats=None):
-        """Clip ``k0`` to the rest bounds and settle from ``angles``."""
+    def settle_and_add(self, source, angles, k0, stats=None, like=None):
+        """Clip ``k0`` to the rest bounds and settle from ``angles``; None when that fails.
+        Where the equilibrium is the candidate ``like``'s (node angles within
+        :data:`DISTINCT_RTOL` rad), ``like`` itself, not verified or added again."""
         p = self.problem
         k0 = np.clip(k0, *p.rest)
         settled = settle(p.spline.lengths, k0, p.material.EI, p.q, angles)
         if settled is None:
             return None
+        if like is not None and np.max(np.abs(settled - like.angles)) <= DISTINCT_RTOL:
+            return like
         return self.add(source, settled, k0, stats)
 
     def best(self):

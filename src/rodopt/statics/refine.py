@@ -16,8 +16,7 @@ import numpy as np
 
 from ..errors import SolverError
 from ..geometry import node_angles
-from .candidates import (DISTINCT_RTOL, distinct, polish, random_rest_curvatures, same_shape,
-                         settle)
+from .candidates import distinct, polish, random_rest_curvatures, same_shape
 from .formulations.base import Flags, Method
 from .objective import unwound
 from .projected import DECREASE_RTOL, POLISH_RTOL, solve_projected
@@ -284,19 +283,17 @@ def _draw_and_polish(problem, col, log, draws, sketch_angles, polished, stats):
     those of a polish that became the best candidate (else as given), ``polished`` the
     settled starts polished so far."""
     first, alike = len(col.items), 0
-    lengths, EI, q = problem.spline.lengths, problem.material.EI, problem.q
     for k0 in draws:
         k0 = np.clip(k0, *problem.rest)
-        before = None
-        for angles in (sketch_angles, node_angles(lengths, k0, problem.spline.theta0)):
-            settled = settle(lengths, k0, EI, q, angles)
-            if settled is None:
-                continue
-            if before is not None and np.max(np.abs(settled - before.angles)) <= DISTINCT_RTOL:
-                # the same equilibrium from both starts (most draws): verified once
-                alike += int(before.verified)
-                continue
-            before = col.add("random start", settled, k0)
+        kept = None
+        for angles in (sketch_angles, node_angles(problem.spline.lengths, k0,
+                                                  problem.spline.theta0)):
+            # the same equilibrium from both starts (most draws) is verified once
+            cand = col.settle_and_add("random start", angles, k0, like=kept)
+            if cand is not None and cand is kept:
+                alike += int(cand.verified)
+            elif kept is None:
+                kept = cand
     drawn = [c for c in col.items[first:] if c.verified]
     log.append(f"random starts: {len(drawn) + alike} of {2 * len(draws)} settled and verified"
                + (f" ({alike} alike)" if alike else ""))
