@@ -367,6 +367,76 @@ def test_curvature_derivatives_equal_automatic_differentiation(wave, material, n
             assert np.max(np.abs(a - b)) <= 1e-12 * max(np.max(np.abs(b)), 1e-300)
 
 
+@pytest.mark.parametrize("n", [1, 2, 3, 9, 31])
+@pytest.mark.parametrize("stability", [False, True])
+@pytest.mark.parametrize("curvature_bounds", [False, True])
+@pytest.mark.parametrize("ratio", [0.3, 1e-4])
+def test_angle_derivatives_equal_automatic_differentiation(wave, material, n, stability,
+                                                           curvature_bounds, ratio):
+    """nlp-angles' Jacobian and Hessian, assembled from the arcs' moments, against CasADi's
+    AD of its own graph; with the pivot rows, the curvature rows, soft rods (k0 scaled), and
+    at straight arcs (turning exactly 0: the moments' series)."""
+    import casadi as ca
+
+    spline = wave(n, nonuniform=n > 3)
+    mat = material.with_EI(ratio * material.q * spline.length**3)
+    k0 = equilibrium_rest_curvatures(spline, mat.EI, mat.q)
+    data = nlp.ProblemData(lengths=spline.lengths, target=spline.nodes(),
+                           target_angles=spline.angles(), theta0=spline.theta0, EI=mat.EI,
+                           q=mat.q, rest_bounds=(np.full(n, k0.min()), np.full(n, k0.max())),
+                           curvature_bounds=(np.full(n, -50.0), np.full(n, 50.0)),
+                           smoothness=0.37, tangent_weight=0.6, margin=0.2)
+    form = nlp.AngleNLP(n, nlp.Flags(stability=stability, curvature_bounds=curvature_bounds))
+    x, p_sym, f, g = (form._recipe[1][key] for key in ("x", "p", "f", "g"))
+    lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", g.numel())
+    auto_hess = ca.Function("h", [x, p_sym, lam_f, lam_g],
+                            [ca.hessian(lam_f * f + ca.dot(lam_g, g), x)[0]])
+    auto_jac = ca.Function("j", [x, p_sym], [g, ca.jacobian(g, x)])
+    jac_g, hess_lag = form._derivatives()
+    rng = np.random.default_rng(n)
+    p = form._parameters(data)
+    start = {"angles": spline.angles(), "rest_curvatures": k0, "EI": mat.EI}
+    x_sketch = form._start(data, start)
+    nb = form._nb
+    for trial in range(3):
+        x0 = x_sketch + 0.3 * rng.standard_normal(x_sketch.size)
+        if trial == 2:
+            x0[1::nb] = spline.theta0                # every arc straight
+        if stability:
+            x0[4::nb] = np.abs(x0[4::nb]) + 0.1      # pivots away from 0 (they divide)
+        lf, lg = rng.uniform(0.5, 2.0), rng.standard_normal(g.numel())
+        upper = np.array(ca.densify(hess_lag(x0, p, lf, lg)))
+        assert np.all(np.tril(upper, -1) == 0)
+        mine = upper + np.triu(upper, 1).T
+        ref = np.array(auto_hess(x0, p, lf, lg))
+        assert np.max(np.abs(mine - ref)) <= 1e-12 * np.max(np.abs(ref))
+        for a, b in zip(jac_g(x0, p), auto_jac(x0, p)):
+            a, b = np.array(ca.densify(a)), np.array(ca.densify(b))
+            assert np.max(np.abs(a - b)) <= 1e-12 * max(np.max(np.abs(b)), 1e-300)
+    # the band: no more structural nonzeros than AD's
+    assert hess_lag.sparsity_out(0).nnz() <= ca.triu(auto_hess.sparsity_out(0)).nnz()
+    assert jac_g.sparsity_out(1).nnz() <= auto_jac.sparsity_out(1).nnz()
+
+
+def test_angle_derivatives_cost_far_less_than_automatic_differentiation():
+    """The point of nlp-angles' assembled derivatives: AD differentiates the moments' series
+    and closed branches once more per order (with the pivot rows: their fourth partials)."""
+    import casadi as ca
+
+    form = nlp.AngleNLP(30, nlp.Flags(stability=True))
+    x, p_sym, f, g = (form._recipe[1][key] for key in ("x", "p", "f", "g"))
+    lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", g.numel())
+    auto = ca.Function("h", [x, p_sym, lam_f, lam_g],
+                       [ca.hessian(lam_f * f + ca.dot(lam_g, g), x)[0]]).expand()
+    jac_g, hess_lag = form._derivatives()
+    assert hess_lag.n_instructions() < auto.n_instructions() / 5
+    # and IPOPT is given them (the softest problem, EI a variable, keeps AD)
+    assert form._solver.get_function("nlp_hess_l").name() == "hess_lag"
+    assert form._solver.get_function("nlp_jac_g").name() == "jac_g"
+    softest = nlp.AngleNLP(30, nlp.Flags(softest=True))
+    assert softest._solver.get_function("nlp_hess_l").name() != "hess_lag"
+
+
 def test_curvature_derivatives_cost_far_less_than_automatic_differentiation(material):
     """The point of the structured derivatives: the Hessian in O(N^2) instructions where
     CasADi's AD of the dense graph sweeps it once per variable."""

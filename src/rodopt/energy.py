@@ -129,6 +129,14 @@ def _pad_end(x):
     return casadi.vertcat(_column(x), 0)
 
 
+def _pad_start(x):
+    if isinstance(x, np.ndarray):
+        return np.concatenate(([0.0], x))
+    import casadi
+
+    return casadi.vertcat(0, _column(x))
+
+
 def _column(x):
     """CasADi slices of a length-1 vector are 1x0, which vertcat rejects: make it 0x1."""
     import casadi
@@ -163,11 +171,12 @@ def potential_angles(lengths, angles, rest_curvatures, EI, q, moments=None):
     return _sum(_arc_energies(t, phi, lengths, rest_curvatures, EI, q))
 
 
-def gradient_angles(lengths, angles, rest_curvatures, EI, q):
-    """dE_p/dtheta_m for m = 1..N, shape (N,)."""
+def gradient_angles(lengths, angles, rest_curvatures, EI, q, moments=None):
+    """dE_p/dtheta_m for m = 1..N, shape (N,) (``moments``: the arcs' ``rotated_moments``
+    up to order 2 or more, if at hand)."""
     u, v = angles[:-1], angles[1:]
     phi = v - u
-    t = segment_gravity(u, phi, lengths, lever_arms(lengths), order=1)
+    t = segment_gravity(u, phi, lengths, lever_arms(lengths), order=1, moments=moments)
     return _gradient_of(t, phi, lengths, rest_curvatures, EI, q)
 
 
@@ -257,6 +266,9 @@ def hessian_derivative_angles(lengths, angles, q, direction, moments=None):
     partials ``g_ttt = -g_t``, ``g_ttp = -g_p``, ``g_tpp = -l (a Q2 - l Q3)``,
     ``g_ppp = -l (a Q3 - l Q4)`` and ``d/du = d/dtheta - d/dphi``, ``d/dv = d/dphi``.
 
+    Backend-generic: numpy arrays, or CasADi column vectors (the structured derivatives
+    of ``nlp-angles``, :meth:`rodopt.statics.formulations.angles.AngleNLP._derivatives`).
+
     Parameters
     ----------
     lengths : ndarray, shape (N,)
@@ -283,14 +295,12 @@ def hessian_derivative_angles(lengths, angles, q, direction, moments=None):
     f_uvv = g_tpp - g_ppp
     f_uuv = -g_p - 2.0 * g_tpp + g_ppp
     f_uuu = -g_t + 3.0 * g_p + 3.0 * g_tpp - g_ppp
-    lam_v = np.asarray(direction, dtype=float)
-    lam_u = np.concatenate(([0.0], lam_v[:-1]))      # the clamp's angle is fixed
+    lam_v = np.asarray(direction, dtype=float) if isinstance(l, np.ndarray) else direction
+    lam_u = _pad_start(lam_v[:-1])                   # the clamp's angle is fixed
     w_uu = q * (lam_u * f_uuu + lam_v * f_uuv)
     w_uv = q * (lam_u * f_uuv + lam_v * f_uvv)
     w_vv = q * (lam_u * f_uvv + lam_v * f_vvv)
-    diag = w_vv.copy()
-    diag[:-1] += w_uu[1:]
-    return diag, w_uv[1:]
+    return w_vv + _pad_end(w_uu[1:]), w_uv[1:]
 
 
 def elastic_stiffness(lengths):

@@ -383,7 +383,7 @@ class Formulation:
         ca = _sx()
         l = d["l"]
         full = ca.vertcat(d["theta0"], theta)
-        grad = gradient_angles(l, full, k0, EI, d["q"])
+        grad = gradient_angles(l, full, k0, EI, d["q"], moments=moments)
         diag, off = hessian_angles(l, full, EI, d["q"], moments=moments)
         inv = 1.0 / l
         scale = d["L"] / (self.n * d["EI_ref"])
