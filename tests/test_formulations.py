@@ -325,46 +325,75 @@ def test_structured_derivatives_equal_automatic_differentiation(wave, material, 
             assert np.max(np.abs(a - b)) <= 1e-13 * max(np.max(np.abs(b)), 1e-300)
 
 
+def _derivative_case(wave, material, n, ratio, curvature):
+    """A wave of ``n`` arcs, the material at ``EI = ratio q L^3`` (1e-4: k0 scaled, r > 1),
+    its closed form and the NLPs' data (curvature bounds +-``curvature``)."""
+    spline = wave(n, nonuniform=n > 3)
+    mat = material.with_EI(ratio * material.q * spline.length**3)
+    k0 = equilibrium_rest_curvatures(spline, mat.EI, mat.q)
+    data = nlp.ProblemData(lengths=spline.lengths, target=spline.nodes(),
+                           target_angles=spline.angles(), theta0=spline.theta0, EI=mat.EI,
+                           q=mat.q, rest_bounds=(np.full(n, k0.min()), np.full(n, k0.max())),
+                           curvature_bounds=(np.full(n, -curvature), np.full(n, curvature)),
+                           smoothness=0.37, tangent_weight=0.6, margin=0.2)
+    return spline, mat, k0, data
+
+
+def _automatic_derivatives(form):
+    """CasADi's AD of a formulation's own graph: ``(jac_g, full Hessian of the Lagrangian)``."""
+    import casadi as ca
+
+    x, p_sym, f, g = (form._recipe[1][key] for key in ("x", "p", "f", "g"))
+    lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", g.numel())
+    return (ca.Function("j", [x, p_sym], [g, ca.jacobian(g, x)]),
+            ca.Function("h", [x, p_sym, lam_f, lam_g],
+                        [ca.hessian(lam_f * f + ca.dot(lam_g, g), x)[0]]))
+
+
+def _check_derivatives(form, wave, material, n, ratio, curvature, straight):
+    """``form``'s assembled ``(jac_g, hess_lag)`` (upper triangle) against AD's of its own
+    graph, to 1e-12 of the largest entry, at three points near the closed form of
+    :func:`_derivative_case`'s wave (the third made straight by ``straight(x)``, in place;
+    stability pivots kept away from 0, where the rows divide by them)."""
+    import casadi as ca
+
+    spline, mat, k0, data = _derivative_case(wave, material, n, ratio, curvature)
+    auto_jac, auto_hess = _automatic_derivatives(form)
+    jac_g, hess_lag = form._derivatives()
+    rng = np.random.default_rng(n)
+    p = form._parameters(data)
+    start = {"angles": spline.angles(), "rest_curvatures": k0, "EI": mat.EI}
+    x_sketch = form._start(data, start)
+    pivots = form.layout.index("dhat") if "dhat" in form.layout else None
+    for trial in range(3):
+        x0 = x_sketch + 0.3 * rng.standard_normal(x_sketch.size)
+        if trial == 2:
+            straight(x0)
+        if pivots is not None:
+            x0[pivots::form._nb] = np.abs(x0[pivots::form._nb]) + 0.1
+        lf, lg = rng.uniform(0.5, 2.0), rng.standard_normal(form.ng)
+        upper = np.array(ca.densify(hess_lag(x0, p, lf, lg)))
+        assert np.all(np.tril(upper, -1) == 0)
+        mine = upper + np.triu(upper, 1).T
+        ref = np.array(auto_hess(x0, p, lf, lg))
+        assert np.max(np.abs(mine - ref)) <= 1e-12 * np.max(np.abs(ref))
+        for a, b in zip(jac_g(x0, p), auto_jac(x0, p)):
+            a, b = np.array(ca.densify(a)), np.array(ca.densify(b))
+            assert np.max(np.abs(a - b)) <= 1e-12 * max(np.max(np.abs(b)), 1e-300)
+
+
 @pytest.mark.parametrize("n", [1, 2, 3, 9, 31])
 @pytest.mark.parametrize("stability", [False, True])
 @pytest.mark.parametrize("ratio", [0.3, 1e-4])
 def test_curvature_derivatives_equal_automatic_differentiation(wave, material, n, stability, ratio):
     """nlp-curvature's Jacobian and Hessian, assembled from node angles, against CasADi's AD
     of its own (dense) graph; at straight arcs too (turning exactly 0)."""
-    import casadi as ca
-
-    spline = wave(n, nonuniform=n > 3)
-    mat = material.with_EI(ratio * material.q * spline.length**3)    # 1e-4: k0 scaled (r > 1)
-    k0 = equilibrium_rest_curvatures(spline, mat.EI, mat.q)
-    data = nlp.ProblemData(lengths=spline.lengths, target=spline.nodes(),
-                           target_angles=spline.angles(), theta0=spline.theta0, EI=mat.EI,
-                           q=mat.q, rest_bounds=(np.full(n, k0.min()), np.full(n, k0.max())),
-                           curvature_bounds=(np.full(n, -np.inf), np.full(n, np.inf)),
-                           smoothness=0.37, tangent_weight=0.6, margin=0.2)
     form = nlp.CurvatureNLP(n, nlp.Flags(stability=stability))
-    x, p_sym, f, g = (form._recipe[1][key] for key in ("x", "p", "f", "g"))
-    lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", g.numel())
-    auto_hess = ca.Function("h", [x, p_sym, lam_f, lam_g],
-                            [ca.hessian(lam_f * f + ca.dot(lam_g, g), x)[0]])
-    auto_jac = ca.Function("j", [x, p_sym], [g, ca.jacobian(g, x)])
-    jac_g, hess_lag = form._derivatives()
-    rng = np.random.default_rng(n)
-    p = form._parameters(data)
-    start = {"angles": spline.angles(), "rest_curvatures": k0, "EI": mat.EI}
-    x_sketch = form._start(data, start)
-    for trial in range(3):
-        x0 = x_sketch + 0.3 * rng.standard_normal(x_sketch.size)
-        if trial == 2:
-            x0[0::form._nb][::2] = 0.0              # straight arcs
-        lf, lg = rng.uniform(0.5, 2.0), rng.standard_normal(g.numel())
-        upper = np.array(hess_lag(x0, p, lf, lg))
-        assert np.all(np.tril(upper, -1) == 0)
-        mine = upper + np.triu(upper, 1).T
-        ref = np.array(auto_hess(x0, p, lf, lg))
-        assert np.max(np.abs(mine - ref)) <= 1e-12 * np.max(np.abs(ref))
-        for a, b in zip(jac_g(x0, p), auto_jac(x0, p)):
-            a, b = np.array(a), np.array(b)
-            assert np.max(np.abs(a - b)) <= 1e-12 * max(np.max(np.abs(b)), 1e-300)
+
+    def straight(x0):
+        x0[0::form._nb][::2] = 0.0                  # every other arc straight
+
+    _check_derivatives(form, wave, material, n, ratio, np.inf, straight)
 
 
 @pytest.mark.parametrize("n", [1, 2, 3, 9, 31])
@@ -378,42 +407,16 @@ def test_angle_derivatives_equal_automatic_differentiation(wave, material, n, st
     at straight arcs (turning exactly 0: the moments' series)."""
     import casadi as ca
 
-    spline = wave(n, nonuniform=n > 3)
-    mat = material.with_EI(ratio * material.q * spline.length**3)
-    k0 = equilibrium_rest_curvatures(spline, mat.EI, mat.q)
-    data = nlp.ProblemData(lengths=spline.lengths, target=spline.nodes(),
-                           target_angles=spline.angles(), theta0=spline.theta0, EI=mat.EI,
-                           q=mat.q, rest_bounds=(np.full(n, k0.min()), np.full(n, k0.max())),
-                           curvature_bounds=(np.full(n, -50.0), np.full(n, 50.0)),
-                           smoothness=0.37, tangent_weight=0.6, margin=0.2)
     form = nlp.AngleNLP(n, nlp.Flags(stability=stability, curvature_bounds=curvature_bounds))
-    x, p_sym, f, g = (form._recipe[1][key] for key in ("x", "p", "f", "g"))
-    lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", g.numel())
-    auto_hess = ca.Function("h", [x, p_sym, lam_f, lam_g],
-                            [ca.hessian(lam_f * f + ca.dot(lam_g, g), x)[0]])
-    auto_jac = ca.Function("j", [x, p_sym], [g, ca.jacobian(g, x)])
-    jac_g, hess_lag = form._derivatives()
-    rng = np.random.default_rng(n)
-    p = form._parameters(data)
-    start = {"angles": spline.angles(), "rest_curvatures": k0, "EI": mat.EI}
-    x_sketch = form._start(data, start)
-    nb = form._nb
-    for trial in range(3):
-        x0 = x_sketch + 0.3 * rng.standard_normal(x_sketch.size)
-        if trial == 2:
-            x0[1::nb] = spline.theta0                # every arc straight
-        if stability:
-            x0[4::nb] = np.abs(x0[4::nb]) + 0.1      # pivots away from 0 (they divide)
-        lf, lg = rng.uniform(0.5, 2.0), rng.standard_normal(g.numel())
-        upper = np.array(ca.densify(hess_lag(x0, p, lf, lg)))
-        assert np.all(np.tril(upper, -1) == 0)
-        mine = upper + np.triu(upper, 1).T
-        ref = np.array(auto_hess(x0, p, lf, lg))
-        assert np.max(np.abs(mine - ref)) <= 1e-12 * np.max(np.abs(ref))
-        for a, b in zip(jac_g(x0, p), auto_jac(x0, p)):
-            a, b = np.array(ca.densify(a)), np.array(ca.densify(b))
-            assert np.max(np.abs(a - b)) <= 1e-12 * max(np.max(np.abs(b)), 1e-300)
+    nb, theta0 = form._nb, wave(n).theta0
+
+    def straight(x0):
+        x0[1::nb] = theta0                          # every arc straight
+
+    _check_derivatives(form, wave, material, n, ratio, 50.0, straight)
     # the band: no more structural nonzeros than AD's
+    auto_jac, auto_hess = _automatic_derivatives(form)
+    jac_g, hess_lag = form._derivatives()
     assert hess_lag.sparsity_out(0).nnz() <= ca.triu(auto_hess.sparsity_out(0)).nnz()
     assert jac_g.sparsity_out(1).nnz() <= auto_jac.sparsity_out(1).nnz()
 
@@ -421,13 +424,8 @@ def test_angle_derivatives_equal_automatic_differentiation(wave, material, n, st
 def test_angle_derivatives_cost_far_less_than_automatic_differentiation():
     """The point of nlp-angles' assembled derivatives: AD differentiates the moments' series
     and closed branches once more per order (with the pivot rows: their fourth partials)."""
-    import casadi as ca
-
     form = nlp.AngleNLP(30, nlp.Flags(stability=True))
-    x, p_sym, f, g = (form._recipe[1][key] for key in ("x", "p", "f", "g"))
-    lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", g.numel())
-    auto = ca.Function("h", [x, p_sym, lam_f, lam_g],
-                       [ca.hessian(lam_f * f + ca.dot(lam_g, g), x)[0]]).expand()
+    auto = _automatic_derivatives(form)[1].expand()
     jac_g, hess_lag = form._derivatives()
     assert hess_lag.n_instructions() < auto.n_instructions() / 5
     # and IPOPT is given them (the softest problem, EI a variable, keeps AD)
@@ -440,13 +438,8 @@ def test_angle_derivatives_cost_far_less_than_automatic_differentiation():
 def test_curvature_derivatives_cost_far_less_than_automatic_differentiation(material):
     """The point of the structured derivatives: the Hessian in O(N^2) instructions where
     CasADi's AD of the dense graph sweeps it once per variable."""
-    import casadi as ca
-
     form = nlp.CurvatureNLP(30, nlp.Flags(stability=True))
-    x, p_sym, f, g = (form._recipe[1][key] for key in ("x", "p", "f", "g"))
-    lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", g.numel())
-    auto = ca.Function("h", [x, p_sym, lam_f, lam_g],
-                       [ca.hessian(lam_f * f + ca.dot(lam_g, g), x)[0]]).expand()
+    auto = _automatic_derivatives(form)[1].expand()
     _, hess_lag = form._derivatives()
     assert hess_lag.n_instructions() < auto.n_instructions() / 3
 

@@ -47,6 +47,9 @@ class AngleNLP(Formulation):
     """
 
     name = Method.NLP_ANGLES.value
+    # (CasADi's AD of the equilibrium rows differentiates the moments' series once more per
+    # order: at N = 30 the Hessian took 90k SX instructions, 185k with the pivot rows)
+    assembled = True
 
     def _build(self):
         ca = _sx()
@@ -80,13 +83,6 @@ class AngleNLP(Formulation):
         self.constraint_layout = names
         self._nb, self._ngb = nb, len(rows)
         return x, f, g
-
-    def _nlpsol(self, name, problem, opts):
-        # (the softest problem's, EI a variable, stay with AD)
-        if self.plugin == "ipopt" and not self.flags.softest:
-            jac_g, hess_lag = self._derivatives()
-            opts = dict(opts, jac_g=jac_g, hess_lag=hess_lag)
-        return super()._nlpsol(name, problem, opts)
 
     def _derivatives(self):
         r"""The constraints' Jacobian and the Lagrangian's Hessian (EI given), from the arcs'

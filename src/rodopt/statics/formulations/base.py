@@ -299,6 +299,10 @@ class Formulation:
     #: CasADi nlpsol plugin and the options it starts from.
     plugin = "ipopt"
     defaults = IPOPT_DEFAULTS
+    #: Whether IPOPT gets the constraint Jacobian and the Lagrangian's Hessian assembled by
+    #: the subclass's ``_derivatives()`` (given EI; the softest problem, EI a variable, keeps
+    #: CasADi's AD) instead of CasADi's AD of the graph.
+    assembled = False
 
     def __init__(self, n, flags, options=None):
         ca = _sx()
@@ -328,6 +332,9 @@ class Formulation:
         self.build_time = time.perf_counter() - start
 
     def _nlpsol(self, name, problem, opts):
+        if self.assembled and self.plugin == "ipopt" and not self.flags.softest:
+            jac_g, hess_lag = self._derivatives()
+            opts = dict(opts, jac_g=jac_g, hess_lag=hess_lag)
         return _sx().nlpsol(name, self.plugin, problem, opts)
 
     # -- parameters -------------------------------------------------------

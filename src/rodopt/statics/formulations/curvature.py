@@ -41,6 +41,9 @@ class CurvatureNLP(Formulation):
 
     name = Method.NLP_CURVATURE.value
     symbolic = "MX"
+    # (CasADi's AD of the dense graph costs a sweep of it per variable: at N = 32 the
+    # Hessian took 21 of IPOPT's 30 ms an iteration; the assembled derivatives are O(N^2))
+    assembled = True
 
     def _build(self):
         ca = _sx()
@@ -70,15 +73,6 @@ class CurvatureNLP(Formulation):
         self.constraint_layout = names
         self._nb, self._ngb = nb, len(rows)
         return x, f, g
-
-    def _nlpsol(self, name, problem, opts):
-        # (CasADi's AD of the dense graph costs a sweep of it per variable: at N = 32 the
-        # Hessian took 21 of IPOPT's 30 ms an iteration; the structured derivatives below
-        # are O(N^2) instructions; the softest problem keeps AD)
-        if self.plugin == "ipopt" and not self.flags.softest:
-            jac_g, hess_lag = self._derivatives()
-            opts = dict(opts, jac_g=jac_g, hess_lag=hess_lag)
-        return super()._nlpsol(name, problem, opts)
 
     def _derivatives(self):
         r"""The constraints' Jacobian and the Lagrangian's Hessian (given EI), from node angles.
