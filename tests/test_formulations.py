@@ -352,7 +352,7 @@ def _automatic_derivatives(form):
 
 def _check_derivatives(form, wave, material, n, ratio, curvature, straight):
     """``form``'s assembled ``(jac_g, hess_lag)`` (upper triangle) against AD's of its own
-    graph, to 1e-12 of the largest entry, at three points near the closed form of
+    graph, to 1e-12 entry by entry (of the largest in its row or column), at three points near the closed form of
     :func:`_derivative_case`'s wave (the third made straight by ``straight(x)``, in place;
     stability pivots kept away from 0, where the rows divide by them)."""
     import casadi as ca
@@ -375,11 +375,15 @@ def _check_derivatives(form, wave, material, n, ratio, curvature, straight):
         upper = np.array(ca.densify(hess_lag(x0, p, lf, lg)))
         assert np.all(np.tril(upper, -1) == 0)
         mine = upper + np.triu(upper, 1).T
-        ref = np.array(auto_hess(x0, p, lf, lg))
-        assert np.max(np.abs(mine - ref)) <= 1e-12 * np.max(np.abs(ref))
+        ref = np.abs(np.array(auto_hess(x0, p, lf, lg)))
+        # entry by entry, against the largest of its row and column: blocks of very
+        # different scales (the smoothness block of a soft rod ~1e8, node angles ~1)
+        size = np.maximum(ref.max(axis=1)[:, None], ref.max(axis=0)[None, :])
+        assert np.all(np.abs(mine - np.array(auto_hess(x0, p, lf, lg))) <= 1e-12 * size)
         for a, b in zip(jac_g(x0, p), auto_jac(x0, p)):
             a, b = np.array(ca.densify(a)), np.array(ca.densify(b))
-            assert np.max(np.abs(a - b)) <= 1e-12 * max(np.max(np.abs(b)), 1e-300)
+            size = np.max(np.abs(b), axis=1, keepdims=True)        # per row
+            assert np.all(np.abs(a - b) <= 1e-12 * np.maximum(size, 1e-300))
 
 
 @pytest.mark.parametrize("n", [1, 2, 3, 9, 31])

@@ -271,18 +271,18 @@ def hessian_derivative_angles(lengths, angles, q, direction, moments=None):
 
     Parameters
     ----------
-    lengths : ndarray, shape (N,)
-    angles : ndarray, shape (N+1,)
-    q : float
-    direction : ndarray, shape (N,)
+    lengths : ndarray or casadi column, shape (N,)
+    angles : ndarray or casadi column, shape (N+1,)
+    q : float or casadi scalar
+    direction : ndarray or casadi column, shape (N,)
         For ``theta_1 .. theta_N`` (the clamp does not move).
     moments : list, optional
         ``rotated_moments`` of the arcs up to order 4 or more, if at hand.
 
     Returns
     -------
-    diag : ndarray, shape (N,)
-    off : ndarray, shape (N-1,)
+    diag : ndarray or casadi column, shape (N,)
+    off : ndarray or casadi column, shape (N-1,)
     """
     u, v = angles[:-1], angles[1:]
     m = rotated_moments(u, v - u, 4) if moments is None else moments

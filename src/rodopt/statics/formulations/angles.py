@@ -1,8 +1,10 @@
 """``nlp-angles``: node angles and lifted node positions; banded KKT, O(N) per iteration."""
 
+from math import comb
+
 import numpy as np
 
-from ...energy import gradient_angles, hessian_angles, hessian_derivative_angles
+from ...energy import gradient_angles, hessian_angles, hessian_derivative_angles, lever_arms
 from ...geometry import chords
 from ...moments import rotated_moments
 from .base import Formulation, Method, _column, _k0_ratio, _stack_blocks, _sx
@@ -85,8 +87,7 @@ class AngleNLP(Formulation):
         return x, f, g
 
     def _derivatives(self):
-        r"""The constraints' Jacobian and the Lagrangian's Hessian (EI given), from the arcs'
-        moments.
+        r"""The constraints' Jacobian and the Lagrangian's Hessian from the arcs' moments.
 
         With ``d/dtheta P_n = Q_n``, ``d/dtheta Q_n = -P_n``, ``d/dphi P_n = Q_{n+1}``,
         ``d/dphi Q_n = -P_{n+1}`` (:func:`rodopt.moments.rotated_moments`) and ``d/du =
@@ -102,7 +103,9 @@ class AngleNLP(Formulation):
         ``H - m' EI K``) need the third and fourth partials of the arcs' gravity energies
         (:func:`_gravity_partials`); ``a_{j-1,j}`` is arc ``j``'s alone, so the Hessian
         stays tridiagonal in the node angles. Every entry is a structural nonzero of the
-        band.
+        band. EI given (not the softest problem). MX vector expressions: the build costs
+        O(1) graph nodes per operation at any N (SX took 1.5 s at N = 2000, and evaluated
+        no faster).
 
         Returns
         -------
@@ -111,9 +114,9 @@ class AngleNLP(Formulation):
             (upper triangle), in the decision vector's order.
         """
         ca = _sx()
-        n, nb, ngb = self.n, self._nb, self._ngb
-        x, p = ca.SX.sym("x", nb * n), ca.SX.sym("p", self._p.numel())
-        lam_f, lam_g = ca.SX.sym("lam_f"), ca.SX.sym("lam_g", ngb * n)
+        n, nb, ngb, stab = self.n, self._nb, self._ngb, self.flags.stability
+        x, p = ca.MX.sym("x", nb * n), ca.MX.sym("p", self._p.numel())
+        lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", ngb * n)
         d = self._unpack(p)
         l, L, EI, q = d["l"], d["L"], d["EI_ref"], d["q"]
         blocks = ca.reshape(x, nb, n)
@@ -122,109 +125,73 @@ class AngleNLP(Formulation):
         k0 = self._k0_of(U, d)
         full = ca.vertcat(d["theta0"], theta)
         u, phi = full[:-1], full[1:] - full[:-1]
-        stab = self.flags.stability
         m = rotated_moments(u, phi, 5 if stab else 4)
         (P0, Q0), (P1, Q1), (P2, Q2) = m[:3]
         grad = gradient_angles(l, full, k0, EI, q, moments=m)
         diag, off = hessian_angles(l, full, EI, q, moments=m)
-        h = 0.5 * (l + ca.vertcat(_column(l[1:]), 0))
+        off = _column(off)                      # (0x1 for one arc, as _later's columns)
+        h = 0.5 * (l + _zero_after(_later(l)))
         scale = L / (d["sigma"] * h)            # of the equilibrium rows
-        Xp = ca.vertcat(0, _column(X[:-1]))
-        Yp = ca.vertcat(0, _column(Y[:-1]))
-        rows = [(X - Xp) * L / l - Q0, (Y - Yp) * L / l - P0, grad * scale]
+        rows = [(X - _zero_before(X[:-1])) * L / l - Q0,
+                (Y - _zero_before(Y[:-1])) * L / l - P0, grad * scale]
         if self.flags.curvature_bounds:
             rows.append(L * phi / l)
         if stab:
             dhat = blocks[4, :].T
-            _, _, a_diag, a_off = self._physics(d, theta, k0, EI, moments=m)
+            a_diag, a_off = self._stability_matrix(d, diag, off, EI)
             rows.append(self._pivot_residual(dhat, a_diag, a_off))
         g = _stack_blocks(rows)
 
         j = np.arange(n)
         U_, T_, X_, Y_ = (nb * j + c for c in range(4))
-        entries = []                           # (rows, columns, values) of the Jacobian
-
-        def put(r, c, v):
-            entries.append((np.asarray(r), np.asarray(c), v))
-
         row = [ngb * j + t for t in range(ngb)]
         inv = L / l
-        put(row[0], X_, inv)
-        put(row[0][1:], X_[:-1], -inv[1:])
-        put(row[0], T_, P1)
-        put(row[0][1:], T_[:-1], P0[1:] - P1[1:])
-        put(row[1], Y_, inv)
-        put(row[1][1:], Y_[:-1], -inv[1:])
-        put(row[1], T_, -Q1)
-        put(row[1][1:], T_[:-1], Q1[1:] - Q0[1:])
-        put(row[2], T_, scale * diag)
-        put(row[2][1:], T_[:-1], scale[1:] * off)
-        put(row[2][:-1], T_[1:], scale[:-1] * off)
         elastic = EI * ratio / L                # d(grad_j)/dU_{j+1} = -d(grad_j)/dU_j
-        put(row[2], U_, -elastic * scale)
-        put(row[2][:-1], U_[1:], elastic * scale[:-1])
+        jac = [(row[0], X_, inv), (row[0][1:], X_[:-1], -_later(inv)),
+               (row[0], T_, P1), (row[0][1:], T_[:-1], _later(P0 - P1)),
+               (row[1], Y_, inv), (row[1][1:], Y_[:-1], -_later(inv)),
+               (row[1], T_, -Q1), (row[1][1:], T_[:-1], _later(Q1 - Q0)),
+               (row[2], T_, scale * diag), (row[2][1:], T_[:-1], _later(scale) * off),
+               (row[2][:-1], T_[1:], _column(scale[:-1]) * off),
+               (row[2], U_, -elastic * scale),
+               (row[2][:-1], U_[1:], elastic * _column(scale[:-1]))]
         if self.flags.curvature_bounds:
-            put(row[3], T_, inv)
-            put(row[3][1:], T_[:-1], -inv[1:])
-        if stab:
-            # pivot_j = dhat_j - a_jj + A^2 / D, A = a_{j-1,j} (arc j's), D = dhat_{j-1}
-            D_ = nb * j + 4
-            sq = q * L / (n * EI)               # the pivots' scale, times q
-            f3 = _gravity_partials(l, m, 3)     # f3[i]: i derivatives in u, 3 - i in v
-            A, D = _column(a_off), _column(dhat[:-1])
-            ratio_AD = 2.0 * A / D
-            put(row[-1], D_, ca.DM.ones(n))
-            put(row[-1][1:], D_[:-1], -A * A / (D * D))
-            put(row[-1][1:], T_[:-1], sq * (ratio_AD * _later(f3[2]) - _later(f3[1])))
-            put(row[-1], T_, sq * (ca.vertcat(0, _column(ratio_AD * _later(f3[1])))
-                                   - f3[0] - ca.vertcat(_column(_later(f3[3])), 0)))
-            put(row[-1][:-1], T_[1:], -sq * _later(f3[2]))
-        jac = _triplets(entries, ngb * n, nb * n)
+            jac += [(row[3], T_, inv), (row[3][1:], T_[:-1], -_later(inv))]
 
         # the Lagrangian's Hessian: chord rows per arc in (u, phi), then to (u, v)
         lam_x, lam_y, lam_eq = lam_g[0::ngb], lam_g[1::ngb], lam_g[2::ngb]
         f_uu = lam_x * Q0 + lam_y * P0
         f_up = lam_x * Q1 + lam_y * P1
         f_pp = lam_x * Q2 + lam_y * P2
-        c_uu, c_uv, c_vv = f_uu - 2.0 * f_up + f_pp, f_up - f_pp, f_pp
+        arc_uu, arc_uv, arc_vv = f_uu - 2.0 * f_up + f_pp, f_up - f_pp, f_pp
         w_d, w_o = hessian_derivative_angles(l, full, q, lam_eq * scale, moments=m)
+        hess = [(X_, X_, 2.0 * lam_f * ca.DM.ones(n)), (Y_, Y_, 2.0 * lam_f * ca.DM.ones(n))]
         if stab:
-            # each arc's (u, v) block from the pivot rows: -lam_i a_ii and -lam_{i-1}
-            # a_{i-1,i-1} (its f_vv and f_uu), and lam_i A^2 / D (i >= 1)
-            lam_p = lam_g[ngb - 1::ngb]
-            prev = ca.vertcat(0, _column(lam_p[:-1]))
-            f4 = _gravity_partials(l, m, 4)
-            c_uu -= sq * (lam_p * f4[2] + prev * f4[4])
-            c_uv -= sq * (lam_p * f4[1] + prev * f4[3])
-            c_vv -= sq * (lam_p * f4[0] + prev * f4[2])
+            pivots = _pivot_derivatives(l, m, q * L / (n * EI), a_off, dhat,
+                                        lam_g[ngb - 1::ngb])
+            D_ = nb * j + 4
+            jac += [(row[-1], D_, ca.DM.ones(n)), (row[-1][1:], D_[:-1], pivots["d_prev"]),
+                    (row[-1][1:], T_[:-1], pivots["t_prev"]), (row[-1], T_, pivots["t_own"]),
+                    (row[-1][:-1], T_[1:], pivots["t_next"])]
+            arc_uu += pivots["uu"]
+            arc_uv += pivots["uv"]
+            arc_vv += pivots["vv"]
             if n > 1:
-                # A = a_{i-1,i} of arc i, D = dhat_{i-1}: grad A = sq (f_uuv, f_uvv)
-                lam_a = _later(lam_p) * 2.0 / D
-                g_u, g_v = sq * _later(f3[2]), sq * _later(f3[1])
-                h_uu, h_uv, h_vv = sq * _later(f4[3]), sq * _later(f4[2]), sq * _later(f4[1])
-                pad = lambda v: ca.vertcat(0, _column(v))      # noqa: E731 (arc 0: none)
-                c_uu += pad(lam_a * (g_u * g_u + A * h_uu))
-                c_uv += pad(lam_a * (g_u * g_v + A * h_uv))
-                c_vv += pad(lam_a * (g_v * g_v + A * h_vv))
+                hess += [(T_[:-1], D_[:-1], pivots["t_d"]), (D_[:-1], T_[1:], pivots["d_t"]),
+                         (D_[:-1], D_[:-1], pivots["d_d"])]
         h_f = h / L
-        t_diag = c_vv + ca.vertcat(_column(c_uu[1:]), 0) + w_d + 2.0 * lam_f * d["wt"] * h_f * h_f
-        entries = [(T_, T_, t_diag), (X_, X_, 2.0 * lam_f * ca.DM.ones(n)),
-                   (Y_, Y_, 2.0 * lam_f * ca.DM.ones(n))]
-        if stab and n > 1:
-            # (theta_{i-1}, D), (D, theta_i) and (D, D) of lam_i A^2 / D, D = dhat_{i-1}
-            lam_d = -lam_a * A / D
-            entries += [(T_[:-1], D_[:-1], lam_d * g_u), (D_[:-1], T_[1:], lam_d * g_v),
-                        (D_[:-1], D_[:-1], lam_a * A * A / (D * D))]
+        hess.append((T_, T_, arc_vv + _zero_after(_later(arc_uu)) + w_d
+                     + 2.0 * lam_f * d["wt"] * h_f * h_f))
         smooth = 2.0 * lam_f * d["w"] * ratio * ratio      # w sum (U_{j+1} - U_j)^2 r^2
         if n > 1:
-            entries.append((T_[:-1], T_[1:], c_uv[1:] + w_o))
-            ends = np.ones(n)
-            ends[1:-1] = 2.0
-            entries.append((U_, U_, smooth * ca.DM(ends)))
-            entries.append((U_[:-1], U_[1:], -smooth * ca.DM.ones(n - 1)))
-        hess = _triplets(entries, nb * n, nb * n)
-        return (ca.Function("jac_g", [x, p], [g, jac], ["x", "p"], ["g", "jac_g"]),
-                ca.Function("hess_lag", [x, p, lam_f, lam_g], [hess],
+            ends = np.full(n, 2.0)
+            ends[[0, -1]] = 1.0
+            hess += [(T_[:-1], T_[1:], _later(arc_uv) + _column(w_o)),
+                     (U_, U_, smooth * ca.DM(ends)),
+                     (U_[:-1], U_[1:], -smooth * ca.DM.ones(n - 1))]
+        return (ca.Function("jac_g", [x, p], [g, _triplets(jac, ngb * n, nb * n)],
+                            ["x", "p"], ["g", "jac_g"]),
+                ca.Function("hess_lag", [x, p, lam_f, lam_g], [_triplets(hess, nb * n, nb * n)],
                             ["x", "p", "lam_f", "lam_g"], ["hess"]))
 
     def _start(self, data, start):
@@ -262,21 +229,68 @@ class AngleNLP(Formulation):
         return angles, blocks[:, 0] * self._k0_scale(data) / data.length, float(EI)
 
 
+def _pivot_derivatives(l, m, scale, a_off, dhat, lam):
+    """The pivot rows' derivatives, ``pivot_j = dhat_j - a_jj + A^2 / D`` with ``A =
+    a_{j-1,j}`` (arc ``j``'s alone) and ``D = dhat_{j-1}`` (none for ``j = 0``); ``a_jj``
+    holds the gravity partials ``f_vv`` of arc ``j`` and ``f_uu`` of arc ``j+1``, ``A``
+    arc ``j``'s ``f_uv``, each times ``scale`` (the pivots' scale times ``q``).
+
+    Returns
+    -------
+    dict
+        The Jacobian's ``d_prev`` (``dpivot_j/dD``), ``t_prev``, ``t_own``, ``t_next``
+        (in ``theta_{j-1}``, ``theta_j``, ``theta_{j+1}``); the Hessian of ``lam . pivot``
+        per arc in its end angles ``(u, v)``: ``uu``, ``uv``, ``vv``, and, for arcs 1 ..
+        N-1, ``t_d`` (``(u, D)``), ``d_t`` (``(D, v)``), ``d_d`` (``(D, D)``).
+    """
+    f3, f4 = _gravity_partials(l, m, 3), _gravity_partials(l, m, 4)   # [i]: i in u
+    prev = _zero_before(lam[:-1])
+    out = {"uu": -scale * (lam * f4[2] + prev * f4[4]),
+           "uv": -scale * (lam * f4[1] + prev * f4[3]),
+           "vv": -scale * (lam * f4[0] + prev * f4[2])}
+    A, D = _column(a_off), _column(dhat[:-1])
+    g_u, g_v = scale * _later(f3[2]), scale * _later(f3[1])          # grad A in (u, v)
+    twice = 2.0 * A / D
+    out.update(d_prev=-A * A / (D * D), t_prev=twice * g_u - scale * _later(f3[1]),
+               t_own=_zero_before(twice * g_v) - scale * (f3[0] + _zero_after(_later(f3[3]))),
+               t_next=-scale * _later(f3[2]))
+    # lam_i A^2 / D: 2 (grad A grad A^T + A hess A) / D, -2 A grad A / D^2, 2 A^2 / D^3
+    weight = 2.0 * _later(lam) / D
+    h_uu, h_uv, h_vv = (scale * _later(f4[k]) for k in (3, 2, 1))
+    out["uu"] += _zero_before(weight * (g_u * g_u + A * h_uu))
+    out["uv"] += _zero_before(weight * (g_u * g_v + A * h_uv))
+    out["vv"] += _zero_before(weight * (g_v * g_v + A * h_vv))
+    out.update(t_d=-weight * A / D * g_u, d_t=-weight * A / D * g_v, d_d=weight * A * A / (D * D))
+    return out
 
 
 def _triplets(entries, nrow, ncol):
-    """The sparse matrix of ``(rows, columns, values)`` entries (index arrays and a
-    column of values each, no position twice)."""
+    """The sparse matrix (MX) of ``(rows, columns, values)`` entries: index arrays and a
+    column of values each, no position twice."""
     ca = _sx()
-    rows = np.concatenate([r for r, _, _ in entries]).tolist()
-    cols = np.concatenate([c for _, c, _ in entries]).tolist()
-    values = ca.vertcat(*[_column(ca.SX(v)) for _, _, v in entries])
-    return ca.SX.triplet(rows, cols, values, nrow, ncol)
+    rows = np.concatenate([r for r, _, _ in entries])
+    cols = np.concatenate([c for _, c, _ in entries])
+    if np.unique(rows * ncol + cols).size != rows.size:
+        raise ValueError("_triplets: a position is given twice")
+    order = np.lexsort((rows, cols))          # the pattern's own (column-major) order
+    values = ca.vertcat(*[_column(ca.MX(v)) for _, _, v in entries])
+    pattern = ca.Sparsity.triplet(nrow, ncol, rows[order].tolist(), cols[order].tolist())
+    return ca.MX(pattern, values[order.tolist()])
 
 
 def _later(v):
-    """The entries of arcs 1 .. N-1 of a column (0x1 for one arc)."""
+    """The entries of arcs (or nodes) 1 .. N-1 of a column (0x1 for one)."""
     return _column(v[1:])
+
+
+def _zero_before(v):
+    """``[0, v]``: a column of arcs 1 .. N-1 (or nodes 0 .. N-2) as one of all N."""
+    return _sx().vertcat(0, _column(v))
+
+
+def _zero_after(v):
+    """``[v, 0]``: a column of arcs 1 .. N-1 as one of nodes 0 .. N-1."""
+    return _sx().vertcat(_column(v), 0)
 
 
 def _gravity_partials(l, m, order):
@@ -288,10 +302,6 @@ def _gravity_partials(l, m, order):
     -P -> -Q``, and ``d/du = d/dtheta - d/dphi``, ``d/dv = d/dphi``. ``m``: the arcs'
     ``rotated_moments`` up to order ``order + 1``.
     """
-    from math import comb
-
-    from ...energy import lever_arms
-
     a = lever_arms(l)
 
     def turned(r, k):                 # R^r [P]_k
@@ -301,5 +311,5 @@ def _gravity_partials(l, m, order):
     def g(s, b):                      # d^s/dtheta^s d^b/dphi^b g
         return l * (a * turned(s + b, b) - l * turned(s + b, b + 1))
 
-    return [sum(comb(i, s) * (-1) ** (i - s) * g(s, i - s + order - i) for s in range(i + 1))
+    return [sum(comb(i, s) * (-1) ** (i - s) * g(s, order - s) for s in range(i + 1))
             for i in range(order + 1)]

@@ -392,12 +392,18 @@ class Formulation:
         full = ca.vertcat(d["theta0"], theta)
         grad = gradient_angles(l, full, k0, EI, d["q"], moments=moments)
         diag, off = hessian_angles(l, full, EI, d["q"], moments=moments)
-        inv = 1.0 / l
+        return (full, grad) + self._stability_matrix(d, diag, off, EI)
+
+    def _stability_matrix(self, d, diag, off, EI):
+        """``A = (H - m' EI K) L / (N EI_ref)`` from ``H``'s diagonal and off-diagonal:
+        ``(a_diag, a_off)``."""
+        ca = _sx()
+        inv = 1.0 / d["l"]
         scale = d["L"] / (self.n * d["EI_ref"])
         kd = inv + ca.vertcat(_column(inv[1:]), 0)
         a_diag = (diag - d["mfrac"] * EI * kd) * scale
         a_off = (_column(off) + d["mfrac"] * EI * _column(inv[1:])) * scale
-        return full, grad, a_diag, a_off
+        return a_diag, a_off
 
     def _pivot_residual(self, dhat, a_diag, a_off):
         ca = _sx()
