@@ -105,13 +105,8 @@ class AngleNLP(Formulation):
         stays tridiagonal in the node angles. Every entry is a structural nonzero of the
         band. EI given (not the softest problem). MX vector expressions: the build costs
         O(1) graph nodes per operation at any N (SX took 1.5 s at N = 2000, and evaluated
-        no faster).
-
-        Returns
-        -------
-        (casadi.Function, casadi.Function)
-            ``jac_g(x, p) -> (g, jac_g)`` and ``hess_lag(x, p, lam_f, lam_g) -> hess``
-            (upper triangle), in the decision vector's order.
+        no faster). Returns ``(jac_g, hess_lag)`` as
+        :meth:`rodopt.statics.formulations.curvature.CurvatureNLP._derivatives` does.
         """
         ca = _sx()
         n, nb, ngb, stab = self.n, self._nb, self._ngb, self.flags.stability
