@@ -352,9 +352,10 @@ def _automatic_derivatives(form):
 
 def _check_derivatives(form, wave, material, n, ratio, curvature, straight):
     """``form``'s assembled ``(jac_g, hess_lag)`` (upper triangle) against AD's of its own
-    graph, to 1e-12 entry by entry (of the largest in its row or column), at three points near the closed form of
+    graph, to 1e-12 entry by entry (Hessian: of the largest in its row or column; Jacobian:
+    in its row), at three points near the closed form of
     :func:`_derivative_case`'s wave (the third made straight by ``straight(x)``, in place;
-    stability pivots kept away from 0, where the rows divide by them)."""
+    stability pivots kept away from 0, where the rows divide by them): both pairs."""
     import casadi as ca
 
     spline, mat, k0, data = _derivative_case(wave, material, n, ratio, curvature)
@@ -375,15 +376,16 @@ def _check_derivatives(form, wave, material, n, ratio, curvature, straight):
         upper = np.array(ca.densify(hess_lag(x0, p, lf, lg)))
         assert np.all(np.tril(upper, -1) == 0)
         mine = upper + np.triu(upper, 1).T
-        ref = np.abs(np.array(auto_hess(x0, p, lf, lg)))
+        ref = np.array(auto_hess(x0, p, lf, lg))
         # entry by entry, against the largest of its row and column: blocks of very
         # different scales (the smoothness block of a soft rod ~1e8, node angles ~1)
-        size = np.maximum(ref.max(axis=1)[:, None], ref.max(axis=0)[None, :])
-        assert np.all(np.abs(mine - np.array(auto_hess(x0, p, lf, lg))) <= 1e-12 * size)
+        size = np.maximum(np.abs(ref).max(axis=1)[:, None], np.abs(ref).max(axis=0)[None, :])
+        assert np.all(np.abs(mine - ref) <= 1e-12 * size)
         for a, b in zip(jac_g(x0, p), auto_jac(x0, p)):
             a, b = np.array(ca.densify(a)), np.array(ca.densify(b))
             size = np.max(np.abs(b), axis=1, keepdims=True)        # per row
             assert np.all(np.abs(a - b) <= 1e-12 * np.maximum(size, 1e-300))
+    return (jac_g, hess_lag), (auto_jac, auto_hess)
 
 
 @pytest.mark.parametrize("n", [1, 2, 3, 9, 31])
@@ -417,10 +419,9 @@ def test_angle_derivatives_equal_automatic_differentiation(wave, material, n, st
     def straight(x0):
         x0[1::nb] = theta0                          # every arc straight
 
-    _check_derivatives(form, wave, material, n, ratio, 50.0, straight)
+    (jac_g, hess_lag), (auto_jac, auto_hess) = _check_derivatives(form, wave, material, n,
+                                                                   ratio, 50.0, straight)
     # the band: no more structural nonzeros than AD's
-    auto_jac, auto_hess = _automatic_derivatives(form)
-    jac_g, hess_lag = form._derivatives()
     assert hess_lag.sparsity_out(0).nnz() <= ca.triu(auto_hess.sparsity_out(0)).nnz()
     assert jac_g.sparsity_out(1).nnz() <= auto_jac.sparsity_out(1).nnz()
 
@@ -431,7 +432,8 @@ def test_angle_derivatives_cost_far_less_than_automatic_differentiation():
     form = nlp.AngleNLP(30, nlp.Flags(stability=True))
     auto = _automatic_derivatives(form)[1].expand()
     jac_g, hess_lag = form._derivatives()
-    assert hess_lag.n_instructions() < auto.n_instructions() / 5
+    # (the assembled Hessian is an MX function: its scalar cost is that of its expansion)
+    assert hess_lag.expand().n_instructions() < auto.n_instructions() / 5
     # and IPOPT is given them (the softest problem, EI a variable, keeps AD)
     assert form._solver.get_function("nlp_hess_l").name() == "hess_lag"
     assert form._solver.get_function("nlp_jac_g").name() == "jac_g"

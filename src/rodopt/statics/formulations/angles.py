@@ -135,6 +135,8 @@ class AngleNLP(Formulation):
             dhat = blocks[4, :].T
             a_diag, a_off = self._stability_matrix(d, diag, off, EI)
             rows.append(self._pivot_residual(dhat, a_diag, a_off))
+            pivots = _pivot_derivatives(l, m, q * L / (n * EI), a_off, dhat,
+                                        lam_g[ngb - 1::ngb])
         g = _stack_blocks(rows)
 
         j = np.arange(n)
@@ -162,8 +164,6 @@ class AngleNLP(Formulation):
         w_d, w_o = hessian_derivative_angles(l, full, q, lam_eq * scale, moments=m)
         hess = [(X_, X_, 2.0 * lam_f * ca.DM.ones(n)), (Y_, Y_, 2.0 * lam_f * ca.DM.ones(n))]
         if stab:
-            pivots = _pivot_derivatives(l, m, q * L / (n * EI), a_off, dhat,
-                                        lam_g[ngb - 1::ngb])
             D_ = nb * j + 4
             jac += [(row[-1], D_, ca.DM.ones(n)), (row[-1][1:], D_[:-1], pivots["d_prev"]),
                     (row[-1][1:], T_[:-1], pivots["t_prev"]), (row[-1], T_, pivots["t_own"]),
@@ -245,9 +245,9 @@ def _pivot_derivatives(l, m, scale, a_off, dhat, lam):
            "vv": -scale * (lam * f4[0] + prev * f4[2])}
     A, D = _column(a_off), _column(dhat[:-1])
     g_u, g_v = scale * _later(f3[2]), scale * _later(f3[1])          # grad A in (u, v)
-    twice = 2.0 * A / D
-    out.update(d_prev=-A * A / (D * D), t_prev=twice * g_u - scale * _later(f3[1]),
-               t_own=_zero_before(twice * g_v) - scale * (f3[0] + _zero_after(_later(f3[3]))),
+    two_a_d = 2.0 * A / D
+    out.update(d_prev=-A * A / (D * D), t_prev=two_a_d * g_u - scale * _later(f3[1]),
+               t_own=_zero_before(two_a_d * g_v) - scale * (f3[0] + _zero_after(_later(f3[3]))),
                t_next=-scale * _later(f3[2]))
     # lam_i A^2 / D: 2 (grad A grad A^T + A hess A) / D, -2 A grad A / D^2, 2 A^2 / D^3
     weight = 2.0 * _later(lam) / D
@@ -268,7 +268,10 @@ def _triplets(entries, nrow, ncol):
     if np.unique(rows * ncol + cols).size != rows.size:
         raise ValueError("_triplets: a position is given twice")
     order = np.lexsort((rows, cols))          # the pattern's own (column-major) order
-    values = ca.vertcat(*[_column(ca.MX(v)) for _, _, v in entries])
+    values = [_column(ca.MX(v)) for _, _, v in entries]
+    if any(v.numel() != r.size for v, (r, _, _) in zip(values, entries)):
+        raise ValueError("_triplets: an entry's values and positions differ in number")
+    values = ca.vertcat(*values)
     pattern = ca.Sparsity.triplet(nrow, ncol, rows[order].tolist(), cols[order].tolist())
     return ca.MX(pattern, values[order.tolist()])
 
