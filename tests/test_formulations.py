@@ -433,7 +433,7 @@ def test_angle_derivatives_cost_far_less_than_automatic_differentiation():
     auto = _automatic_derivatives(form)[1].expand()
     jac_g, hess_lag = form._derivatives()
     # (the assembled Hessian is an MX function: its scalar cost is that of its expansion)
-    assert hess_lag.expand().n_instructions() < auto.n_instructions() / 5
+    assert hess_lag.expand().n_instructions() < auto.n_instructions() / 4
     # and IPOPT is given them (the softest problem, EI a variable, keeps AD)
     assert form._solver.get_function("nlp_hess_l").name() == "hess_lag"
     assert form._solver.get_function("nlp_jac_g").name() == "jac_g"

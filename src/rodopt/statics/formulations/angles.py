@@ -64,8 +64,11 @@ class AngleNLP(Formulation):
         l, L = d["l"], d["L"]
         EI = x[-1] * d["EI_ref"] if fl.softest else d["EI_ref"]
         k0 = self._k0_of(U, d)
-        full, grad, a_diag, a_off = self._physics(d, theta, k0, EI)
-        (p0, q0), = rotated_moments(full[:-1], full[1:] - full[:-1], 0)
+        # the arcs' moments once (chords, gradient and Hessian: up to order 3), not per term
+        full = ca.vertcat(d["theta0"], theta)
+        m = rotated_moments(full[:-1], full[1:] - full[:-1], 3)
+        full, grad, a_diag, a_off = self._physics(d, theta, k0, EI, moments=m)
+        p0, q0 = m[0]
         Xp = ca.vertcat(0, _column(X[:-1]))
         Yp = ca.vertcat(0, _column(Y[:-1]))
         h = 0.5 * (l + ca.vertcat(_column(l[1:]), 0))
