@@ -4,7 +4,8 @@ from math import comb
 
 import numpy as np
 
-from ...energy import gradient_angles, hessian_angles, hessian_derivative_angles, lever_arms
+from ...energy import (_pad_end, _pad_start, gradient_angles, hessian_angles,
+                       hessian_derivative_angles, lever_arms)
 from ...geometry import chords
 from ...moments import rotated_moments
 from .base import Formulation, Method, _column, _k0_ratio, _stack_blocks, _sx
@@ -67,7 +68,7 @@ class AngleNLP(Formulation):
         # the arcs' moments once (chords, gradient and Hessian: up to order 3), not per term
         full = ca.vertcat(d["theta0"], theta)
         m = rotated_moments(full[:-1], full[1:] - full[:-1], 3)
-        full, grad, a_diag, a_off = self._physics(d, theta, k0, EI, moments=m)
+        _, grad, a_diag, a_off = self._physics(d, theta, k0, EI, moments=m)
         p0, q0 = m[0]
         Xp = ca.vertcat(0, _column(X[:-1]))
         Yp = ca.vertcat(0, _column(Y[:-1]))
@@ -128,10 +129,10 @@ class AngleNLP(Formulation):
         grad = gradient_angles(l, full, k0, EI, q, moments=m)
         diag, off = hessian_angles(l, full, EI, q, moments=m)
         off = _column(off)                      # (0x1 for one arc, as _later's columns)
-        h = 0.5 * (l + _zero_after(_later(l)))
+        h = 0.5 * (l + _pad_end(_later(l)))
         scale = L / (d["sigma"] * h)            # of the equilibrium rows
-        rows = [(X - _zero_before(X[:-1])) * L / l - Q0,
-                (Y - _zero_before(Y[:-1])) * L / l - P0, grad * scale]
+        rows = [(X - _pad_start(X[:-1])) * L / l - Q0,
+                (Y - _pad_start(Y[:-1])) * L / l - P0, grad * scale]
         if self.flags.curvature_bounds:
             rows.append(L * phi / l)
         if stab:
@@ -178,7 +179,7 @@ class AngleNLP(Formulation):
                 hess += [(T_[:-1], D_[:-1], pivots["t_d"]), (D_[:-1], T_[1:], pivots["d_t"]),
                          (D_[:-1], D_[:-1], pivots["d_d"])]
         h_f = h / L
-        hess.append((T_, T_, arc_vv + _zero_after(_later(arc_uu)) + w_d
+        hess.append((T_, T_, arc_vv + _pad_end(_later(arc_uu)) + w_d
                      + 2.0 * lam_f * d["wt"] * h_f * h_f))
         smooth = 2.0 * lam_f * d["w"] * ratio * ratio      # w sum (U_{j+1} - U_j)^2 r^2
         if n > 1:
@@ -242,7 +243,7 @@ def _pivot_derivatives(l, m, scale, a_off, dhat, lam):
         N-1, ``t_d`` (``(u, D)``), ``d_t`` (``(D, v)``), ``d_d`` (``(D, D)``).
     """
     f3, f4 = _gravity_partials(l, m, 3), _gravity_partials(l, m, 4)   # [i]: i in u
-    prev = _zero_before(lam[:-1])
+    prev = _pad_start(lam[:-1])
     out = {"uu": -scale * (lam * f4[2] + prev * f4[4]),
            "uv": -scale * (lam * f4[1] + prev * f4[3]),
            "vv": -scale * (lam * f4[0] + prev * f4[2])}
@@ -250,14 +251,14 @@ def _pivot_derivatives(l, m, scale, a_off, dhat, lam):
     g_u, g_v = scale * _later(f3[2]), scale * _later(f3[1])          # grad A in (u, v)
     two_a_d = 2.0 * A / D
     out.update(d_prev=-A * A / (D * D), t_prev=two_a_d * g_u - scale * _later(f3[1]),
-               t_own=_zero_before(two_a_d * g_v) - scale * (f3[0] + _zero_after(_later(f3[3]))),
+               t_own=_pad_start(two_a_d * g_v) - scale * (f3[0] + _pad_end(_later(f3[3]))),
                t_next=-scale * _later(f3[2]))
     # lam_i A^2 / D: 2 (grad A grad A^T + A hess A) / D, -2 A grad A / D^2, 2 A^2 / D^3
     weight = 2.0 * _later(lam) / D
     h_uu, h_uv, h_vv = (scale * _later(f4[k]) for k in (3, 2, 1))
-    out["uu"] += _zero_before(weight * (g_u * g_u + A * h_uu))
-    out["uv"] += _zero_before(weight * (g_u * g_v + A * h_uv))
-    out["vv"] += _zero_before(weight * (g_v * g_v + A * h_vv))
+    out["uu"] += _pad_start(weight * (g_u * g_u + A * h_uu))
+    out["uv"] += _pad_start(weight * (g_u * g_v + A * h_uv))
+    out["vv"] += _pad_start(weight * (g_v * g_v + A * h_vv))
     out.update(t_d=-weight * A / D * g_u, d_t=-weight * A / D * g_v, d_d=weight * A * A / (D * D))
     return out
 
@@ -282,16 +283,6 @@ def _triplets(entries, nrow, ncol):
 def _later(v):
     """The entries of arcs (or nodes) 1 .. N-1 of a column (0x1 for one)."""
     return _column(v[1:])
-
-
-def _zero_before(v):
-    """``[0, v]``: a column of arcs 1 .. N-1 (or nodes 0 .. N-2) as one of all N."""
-    return _sx().vertcat(0, _column(v))
-
-
-def _zero_after(v):
-    """``[v, 0]``: a column of arcs 1 .. N-1 as one of nodes 0 .. N-1."""
-    return _sx().vertcat(_column(v), 0)
 
 
 def _gravity_partials(l, m, order):
