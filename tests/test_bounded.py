@@ -716,3 +716,47 @@ def test_polishes_join_only_ends_that_converged(monkeypatch):
     status, none = refine.run_projected(problem, col, seed, log, "polished", weight=weight)
     assert (status, none) == ("joined", None) and len(col.items) == count
     assert log[-1] == "polished: joined the end of the polish from baseline"
+
+
+def test_the_answer_is_never_worse_than_the_baseline_from_the_rest_shape():
+    """A wave with per-arc rest bounds (the seed-3 battery's ``0162``: N = 36, EI = 0.043
+    q L^3): projected Newton from the baseline settled from the sketch converges (the fast
+    path) to 0.1155 L rms, while the clipped closed form settled from its own rest shape
+    lies at 0.1086 L; that baseline is a candidate on every path, so the answer (its
+    polish) is no farther than it (0.064 L), verified independently."""
+    from rodopt.bench import battery, battery_run
+
+    p = battery.problem(162, 3)
+    res = rodopt.inverse_statics(p.spline, p.material, **p.kwargs)
+    check = battery_run.check_answer(p, res.equilibrium, res.rest_curvatures)
+    assert check.ok
+    base = battery_run.baseline(p)
+    assert base is not None and check.rms <= base
+    assert any(a["source"] == "baseline from rest" for a in res.alternatives)
+    assert res.stats["polished_from"] == "baseline from rest"
+
+
+def test_curvatures_at_rounding_level_beyond_a_bound_are_put_on_it():
+    """A drawn cusp with curvature bounds (the seed-3 battery's ``0425``: a tornado stroke,
+    N = 32, |k| up to 2.6e7 1/m): the NLP meets the curvature rows to its tolerance, 2.5e-12
+    of ``k`` beyond the bound; the answer's curvatures are put on it (within the
+    verification's allowance, the residual verified after), so they lie inside the bounds
+    exactly, and the battery's independent check (allowance 1e-12 of the bound plus the
+    rounding of ``diff(theta) / l``) passes."""
+    from rodopt.bench import battery, battery_run
+
+    p = battery.problem(425, 3)
+    res = rodopt.inverse_statics(p.spline, p.material, **p.kwargs)
+    assert battery_run.check_answer(p, res.equilibrium, res.rest_curvatures).ok
+    lo, hi = p.kwargs["curvature_bounds"]
+    k = res.equilibrium.curvatures
+    assert np.all(k >= lo) and np.all(k <= hi)
+    assert res.stats["bound_violation"] == 0.0
+
+
+def test_snap_curvatures_moves_only_rounding_level_excesses():
+    spline = rodopt.ArcSpline([0.5, 0.5, 0.5], [1.0 + 1e-11, 2.0, -3.0 - 1e-3])
+    bounds = (np.full(3, -3.0), np.full(3, 1.0))
+    out = acceptance.snap_curvatures(spline, bounds)
+    np.testing.assert_array_equal(out.curvatures, [1.0, 2.0, -3.0 - 1e-3])
+    assert acceptance.snap_curvatures(out, (np.full(3, -4.0), np.full(3, 2.0))) is out

@@ -21,7 +21,7 @@ from ..errors import InfeasibleError
 from .forward import RESIDUAL_TOL, ratio_of_gradient
 from .stability import report as stability_report_of
 
-__all__ = ["BOUND_RTOL", "CURVATURE_RTOL", "snap", "verify", "reachable_curvatures",
+__all__ = ["BOUND_RTOL", "CURVATURE_RTOL", "snap", "snap_curvatures", "verify", "reachable_curvatures",
            "check_reachable", "excess_by_entry", "excess"]
 
 #: Relative allowance on bounds for rounding (of ``max(1/L, |bound|)``).
@@ -45,6 +45,25 @@ def snap(k0, rest, length):
         slack_hi = BOUND_RTOL * np.maximum(1.0 / length, np.abs(hi))
         out = np.where(np.isfinite(lo) & (k0 < lo) & (k0 >= lo - slack_lo), lo, k0)
         return np.where(np.isfinite(hi) & (out > hi) & (out <= hi + slack_hi), hi, out)
+
+
+def snap_curvatures(spline, curvature):
+    """``spline`` with curvatures outside ``curvature`` bounds by at most the allowance
+    of :data:`CURVATURE_RTOL` (of ``max(1/L, |bound|)``, :func:`excess_by_entry`) put on
+    the bound: an answer's curvatures then lie inside the bounds exactly, as its rest
+    curvatures do (:func:`snap`). The NLPs meet the curvature rows to their tolerance
+    (0425 of the seed-3 battery, a drawn cusp: ``k = 2.6e7`` 1/m, 2.5e-12 of it above
+    its bound). Moving ``k_j`` by that much changes an arc's moment imbalance by at
+    most ``EI CURVATURE_RTOL max(1/L, |bound|)``, a tenth of the residual tolerance of
+    the moment scale; the caller verifies the snapped spline."""
+    k = spline.curvatures
+    lo, hi = curvature
+    over = excess_by_entry(k, curvature, CURVATURE_RTOL, spline.length)
+    near = (over <= 0) & ((k < lo) | (k > hi))
+    if not near.any():
+        return spline
+    return type(spline)(spline.lengths, np.where(near, np.clip(k, lo, hi), k),
+                        spline.theta0, spline.origin)
 
 
 def reachable_curvatures(lengths, rest, EI, q):

@@ -8,21 +8,22 @@ passes the project's own verification (the steps' code, constants and helpers na
 below are those of :mod:`rodopt.statics.refine`, unless defined here):
 
 1. **baseline**: clipped closed form, settled from the (clipped) sketch and from
-   its own rest shape (with curvature bounds the latter only when the first NLP's
-   answer is not the best candidate); with curvature bounds also the clipped sketch
+   its own rest shape (both always candidates, so the answer is never worse than
+   either; the latter after step 2's first run, or with curvature bounds after the
+   first NLP, which it does not change); with curvature bounds also the clipped sketch
    and the rod turning down as fast as the bounds allow, each with its closed-form
    ``k0``;
 2. **projected** (rest bounds only, N <= :data:`rodopt.statics.projected.MAX_N`):
    projected Newton on ``k0`` along stable equilibria from the baseline settled
    from the sketch (:mod:`rodopt.statics.projected`), every iterate an admissible
    stable equilibrium, continued by the polish of step 6 once converged. Converged
-   and verified, it is the answer and no NLP runs (nor, unless the rod is soft,
-   ``EI < SOFT_STIFFNESS q L^3``, the baseline from the rest shape; when another
-   candidate is closer than the polished answer, or its start than the optimum before
-   the polish, the closest unpolished candidate is polished too); else (also when
-   the iterates stopped on the stability limit, which is then a constraint of their
-   model: :mod:`rodopt.statics.limit`) the baseline from the rest shape follows, and
-   projected Newton again from it when it is the better start;
+   and verified, it is the answer and no NLP runs (when another candidate, such as
+   the baseline from the rest shape, is closer than the polished answer, or its start
+   than the optimum before the polish, the closest unpolished candidate is polished
+   too); else (also when the iterates stopped on the stability limit, which is then a
+   constraint of their model: :mod:`rodopt.statics.limit`), and for a soft rod,
+   ``EI < SOFT_STIFFNESS q L^3``, in any case, projected Newton runs again from the
+   baseline from the rest shape when it is the better start;
 3. **nlp**: ``nlp-angles`` from the baseline settled from the sketch (exactly
    the start of ``method="nlp-angles"``), stability constrained when asked
    (``stability="enforce"``), at most :func:`auto_max_iter` iterations; its last
@@ -153,9 +154,8 @@ def solve_bounded(problem, start, tic):
     log = []
     # 1. the baseline: the clipped closed form, settled from the sketch and from its
     #    own rest shape (the latter reaches soft rods whose rest turning is huge; with rest
-    #    bounds only it is settled only for soft rods or when the projected candidate from
-    #    the former is not the answer: on the battery the answer was then the same on all
-    #    150 problems where it was, the soft ones aside)
+    #    bounds only it is settled before projected Newton only for soft rods, else after
+    #    its first run; with curvature bounds after the first NLP)
     kc, sketch_angles = start["rest_curvatures"], start["angles"]
     rest_angles = node_angles(lengths, kc, problem.spline.theta0)
 
@@ -165,7 +165,7 @@ def solve_bounded(problem, start, tic):
     base = add_baseline("baseline", start["angles"])
     projectable = not problem.curvature_bounded and problem.n <= PROJECTED_MAX_N
     # with curvature bounds the baseline from the rest shape was never the answer on the
-    # battery (91 problems): it is settled only when the first NLP's answer is not the best
+    # battery (91 problems): it is settled after the first NLP, which it would not change
     defer_rest = problem.curvature_bounded and base is not None
     if not projectable and not defer_rest:
         add_baseline("baseline from rest", rest_angles)
@@ -202,6 +202,13 @@ def solve_bounded(problem, start, tic):
                 if again[1] is not None:       # (else the first run's status stands)
                     status, cand = again
                     runs.append((other, status, cand))
+        else:
+            # (after the run, which it does not change: the baseline from the rest shape is
+            # a candidate on every path, so that the answer is never worse than either
+            # baseline; the polish below starts from it when it is the closest. Seed-3
+            # battery, 0162: a wave with per-arc bounds at EI = 0.043 q L^3 settled from
+            # its rest shape 6 % closer than the fast path's answer)
+            add_baseline("baseline from rest", rest_angles)
         # (a run that converged on the stability limit, its cut active, is no fast path:
         # from there the NLPs found closer answers on the battery)
         done = [(s, c) for s, st, c in runs if st == "converged" and c.verified
@@ -253,7 +260,9 @@ def solve_bounded(problem, start, tic):
     #    projected Newton's stop at the stability limit, when there was one
     best = col.best()
     solved = best is not None and best.from_nlp
-    if defer_rest and not solved:
+    if defer_rest:
+        # (after the first NLP, so that it does not change that NLP's start; on every path,
+        # so that the answer is never worse than this baseline)
         add_baseline("baseline from rest", rest_angles)
         best = col.best()
         solved = best is not None and best.from_nlp

@@ -12,7 +12,7 @@ import numpy as np
 from ..energy import equilibrium_rest_curvatures
 from ..errors import SolverError
 from ..geometry import ArcSpline, node_angles
-from .acceptance import snap, verify
+from .acceptance import snap, snap_curvatures, verify
 from .forward import newton_statics
 from .objective import objective_and_score
 
@@ -120,9 +120,15 @@ class Collector:
     def add(self, source, angles, k0, stats=None):
         p = self.problem
         eq = ArcSpline.from_angles(p.spline.lengths, angles, p.spline.origin)
+        shape_angles = angles
+        if p.curvature_bounded:
+            # (rounding-level excesses put on the bounds; ranked as the snapped shape)
+            snapped = snap_curvatures(eq, p.curvature)
+            if snapped is not eq:
+                eq, shape_angles = snapped, snapped.angles()
         ok, reason, report = verify(p, eq, k0, p.material)
         k0 = np.asarray(k0, float)
-        value, score = objective_and_score(self.data, angles, k0)
+        value, score = objective_and_score(self.data, shape_angles, k0)
         cand = Candidate(source=source, equilibrium=eq, rest_curvatures=k0, objective=value,
                          score=score, verified=ok, reason=reason, report=report,
                          stats=dict(stats or {}), angles=np.array(angles, dtype=float))
