@@ -755,8 +755,41 @@ def test_curvatures_at_rounding_level_beyond_a_bound_are_put_on_it():
 
 
 def test_snap_curvatures_moves_only_rounding_level_excesses():
-    spline = rodopt.ArcSpline([0.5, 0.5, 0.5], [1.0 + 1e-11, 2.0, -3.0 - 1e-3])
-    bounds = (np.full(3, -3.0), np.full(3, 1.0))
-    out = acceptance.snap_curvatures(spline, bounds)
-    np.testing.assert_array_equal(out.curvatures, [1.0, 2.0, -3.0 - 1e-3])
-    assert acceptance.snap_curvatures(out, (np.full(3, -4.0), np.full(3, 2.0))) is out
+    """Each side's allowance is ``1e-9 max(1/L, |that bound|)`` (L = 1.5 here): entries
+    beyond a finite bound by at most that are put on it, from above and from below;
+    others, infinite sides and NaN stay; nothing to move returns the same object."""
+    spline = rodopt.ArcSpline([0.5] * 6, [1.0 + 1e-11, 2.0, -3.0 - 1e-3, -3.0 - 2e-9,
+                                          5.0, -7.0])
+    lo = np.array([-3.0, -3.0, -3.0, -3.0, -np.inf, -np.inf])
+    hi = np.array([1.0, 1.0, 1.0, 1.0, np.inf, 0.0])
+    out = acceptance.snap_curvatures(spline, (lo, hi))
+    np.testing.assert_array_equal(out.curvatures, [1.0, 2.0, -3.0 - 1e-3, -3.0, 5.0, -7.0])
+    np.testing.assert_array_equal(out.lengths, spline.lengths)
+    assert out.theta0 == spline.theta0
+    assert acceptance.snap_curvatures(out, (np.full(6, -9.0), np.full(6, 9.0))) is out
+    # an asymmetric box: the allowance of the side crossed, not of the wider one (the
+    # verification's, which sizes by both, still accepts this entry as it is)
+    near_zero = rodopt.ArcSpline([1.0], [5e-6])
+    assert acceptance.snap_curvatures(near_zero, (np.array([-1e4]), np.array([0.0]))) \
+        is near_zero
+    assert acceptance.excess(near_zero.curvatures, (np.array([-1e4]), np.array([0.0])),
+                             acceptance.CURVATURE_RTOL, 1.0) == 0.0
+
+
+def test_polishes_crawling_on_the_limit_far_above_the_best_stop(monkeypatch):
+    """A curl with symmetric rest bounds (the battery's ``0014``: N = 7): most random starts'
+    polishes end on the stability limit, crawling along it for tens of iterations well above
+    the best candidate's score. They stop as ``"outranked"`` there (more than 5 % above the
+    best, falling by less than 0.3 % an iteration), with the same answer as when every one
+    crawls on to its end."""
+    from rodopt.bench import battery
+    from rodopt.statics import projected
+
+    p = battery.problem(14)
+    res = rodopt.inverse_statics(p.spline, p.material, **p.kwargs)
+    assert res.stats["strategy"].count("polished: outranked") >= 5
+    monkeypatch.setattr(projected, "OUTRANKED_RTOL", np.inf)
+    full = rodopt.inverse_statics(p.spline, p.material, **p.kwargs)
+    assert "outranked" not in full.stats["strategy"]
+    np.testing.assert_array_equal(res.rest_curvatures, full.rest_curvatures)
+    assert res.alternatives[0]["score"] == full.alternatives[0]["score"]

@@ -48,22 +48,28 @@ def snap(k0, rest, length):
 
 
 def snap_curvatures(spline, curvature):
-    """``spline`` with curvatures outside ``curvature`` bounds by at most the allowance
-    of :data:`CURVATURE_RTOL` (of ``max(1/L, |bound|)``, :func:`excess_by_entry`) put on
-    the bound: an answer's curvatures then lie inside the bounds exactly, as its rest
-    curvatures do (:func:`snap`). The NLPs meet the curvature rows to their tolerance
-    (0425 of the seed-3 battery, a drawn cusp: ``k = 2.6e7`` 1/m, 2.5e-12 of it above
-    its bound). Moving ``k_j`` by that much changes an arc's moment imbalance by at
-    most ``EI CURVATURE_RTOL max(1/L, |bound|)``, a tenth of the residual tolerance of
-    the moment scale; the caller verifies the snapped spline."""
+    """``spline`` with curvatures outside a ``curvature`` bound by at most
+    ``CURVATURE_RTOL max(1/L, |that bound|)`` put on it: an answer's curvatures then lie
+    inside the bounds exactly, as its rest curvatures do (:func:`snap`). The NLPs meet
+    the curvature rows to their constraint tolerance, and an equilibrium's curvatures
+    are differences of node angles over lengths (0425 of the seed-3 battery, a drawn
+    cusp: ``k = 2.6e7`` 1/m, 2.5e-12 of it above its bound). Moving ``k_j`` by that much
+    changes arc j's moment imbalance by at most ``CURVATURE_RTOL`` of its moment scale
+    (which holds ``EI |k_j|``), a tenth of the residual tolerance; the caller verifies the
+    snapped spline (:class:`rodopt.statics.candidates.Collector` keeps the unsnapped one
+    when only that verifies). The same object when nothing moves."""
     k = spline.curvatures
     lo, hi = curvature
-    over = excess_by_entry(k, curvature, CURVATURE_RTOL, spline.length)
-    near = (over <= 0) & ((k < lo) | (k > hi))
-    if not near.any():
+    L = spline.length
+    with np.errstate(invalid="ignore"):
+        slack_lo = CURVATURE_RTOL * np.maximum(1.0 / L, np.abs(lo))
+        slack_hi = CURVATURE_RTOL * np.maximum(1.0 / L, np.abs(hi))
+        below = np.isfinite(lo) & (k < lo) & (k >= lo - slack_lo)
+        above = np.isfinite(hi) & (k > hi) & (k <= hi + slack_hi)
+    if not (below.any() or above.any()):
         return spline
-    return type(spline)(spline.lengths, np.where(near, np.clip(k, lo, hi), k),
-                        spline.theta0, spline.origin)
+    out = np.where(below, lo, np.where(above, hi, k))
+    return type(spline)(spline.lengths, out, spline.theta0, spline.origin)
 
 
 def reachable_curvatures(lengths, rest, EI, q):

@@ -7,10 +7,12 @@ solver's failure; it collects candidate answers and returns the best one that
 passes the project's own verification (the steps' code, constants and helpers named
 below are those of :mod:`rodopt.statics.refine`, unless defined here):
 
-1. **baseline**: clipped closed form, settled from the (clipped) sketch and from
-   its own rest shape (both always candidates, so the answer is never worse than
-   either; the latter after step 2's first run, or with curvature bounds after the
-   first NLP, which it does not change); with curvature bounds also the clipped sketch
+1. **baseline**: clipped closed form, settled from the (clipped) sketch, from its
+   own rest shape (with rest bounds only and N <= ``PROJECTED_MAX_N`` after step 2's
+   first run) and, where the sketch misses the curvature bounds, from the sketch
+   itself (after step 8: it changes no step's start): all candidates on every path, so the answer ranks no lower than any (by
+   the ranking score below; with the default ``smoothness=0``, by node distances to
+   the sketch); with curvature bounds also the clipped sketch
    and the rod turning down as fast as the bounds allow, each with its closed-form
    ``k0``;
 2. **projected** (rest bounds only, N <= :data:`rodopt.statics.projected.MAX_N`):
@@ -152,22 +154,21 @@ def solve_bounded(problem, start, tic):
     q, EI = problem.q, problem.material.EI
     lengths = problem.spline.lengths
     log = []
-    # 1. the baseline: the clipped closed form, settled from the sketch and from its
-    #    own rest shape (the latter reaches soft rods whose rest turning is huge; with rest
-    #    bounds only it is settled before projected Newton only for soft rods, else after
-    #    its first run; with curvature bounds after the first NLP)
+    # 1. the baseline: the clipped closed form, settled from the (clipped) sketch and from
+    #    its own rest shape (the latter reaches soft rods whose rest turning is huge), and,
+    #    with curvature bounds the sketch misses, from the sketch itself (at the end): every
+    #    one a candidate on every path, so the answer ranks no lower than any. With rest
+    #    bounds only and N <= PROJECTED_MAX_N the rest shape's is settled after projected
+    #    Newton's first run (which starts from the best candidate so far)
     kc, sketch_angles = start["rest_curvatures"], start["angles"]
     rest_angles = node_angles(lengths, kc, problem.spline.theta0)
 
     def add_baseline(source, angles):
         return col.settle_and_add(source, angles, kc)
 
-    base = add_baseline("baseline", start["angles"])
+    add_baseline("baseline", start["angles"])
     projectable = not problem.curvature_bounded and problem.n <= PROJECTED_MAX_N
-    # with curvature bounds the baseline from the rest shape was never the answer on the
-    # battery (91 problems): it is settled after the first NLP, which it would not change
-    defer_rest = problem.curvature_bounded and base is not None
-    if not projectable and not defer_rest:
+    if not projectable:
         add_baseline("baseline from rest", rest_angles)
     if problem.curvature_bounded:
         # shapes inside the curvature bounds with their own closed-form k0: the clipped
@@ -260,12 +261,6 @@ def solve_bounded(problem, start, tic):
     #    projected Newton's stop at the stability limit, when there was one
     best = col.best()
     solved = best is not None and best.from_nlp
-    if defer_rest:
-        # (after the first NLP, so that it does not change that NLP's start; on every path,
-        # so that the answer is never worse than this baseline)
-        add_baseline("baseline from rest", rest_angles)
-        best = col.best()
-        solved = best is not None and best.from_nlp
     if problem.stability != "any" and (not solved or limit is not None):
         seed = best if not solved and best is not None else limit if solved else first
         s_start = dict(start) if seed is None else {
@@ -295,6 +290,13 @@ def solve_bounded(problem, start, tic):
     # 8. the NLP's polish of an NLP's answer (on the stability limit, or beyond projected
     #    Newton's reach), or of a polish that stopped on the limit
     nlp_stats = nlp_polish(problem, col, log, nlp_stats)
+    if problem.curvature_bounded and not np.array_equal(sketch_angles, problem.spline.angles()):
+        # the clipped closed form released from the sketch itself, where the sketch misses
+        # the curvature bounds (the NLPs start from the clipped sketch): last, a candidate
+        # that changes no step's start (seed-3 battery, 0038: settled from the unclipped
+        # sketch it outranked the first NLP's settled answer, and the stability-constrained
+        # NLP then started from it answered 6 % farther than the polish of that answer)
+        add_baseline("baseline from sketch", problem.spline.angles())
     return _answer(problem, col, log, nlp_stats, tic)
 
 

@@ -121,12 +121,16 @@ class Collector:
         p = self.problem
         eq = ArcSpline.from_angles(p.spline.lengths, angles, p.spline.origin)
         shape_angles = angles
-        if p.curvature_bounded:
-            # (rounding-level excesses put on the bounds; ranked as the snapped shape)
-            snapped = snap_curvatures(eq, p.curvature)
-            if snapped is not eq:
+        snapped = snap_curvatures(eq, p.curvature) if p.curvature_bounded else eq
+        ok = False
+        if snapped is not eq:
+            # (rounding-level excesses put on the bounds, ranked as the snapped shape; the
+            # shape as given when only that verifies)
+            ok, reason, report = verify(p, snapped, k0, p.material)
+            if ok:
                 eq, shape_angles = snapped, snapped.angles()
-        ok, reason, report = verify(p, eq, k0, p.material)
+        if not ok:
+            ok, reason, report = verify(p, eq, k0, p.material)
         k0 = np.asarray(k0, float)
         value, score = objective_and_score(self.data, shape_angles, k0)
         cand = Candidate(source=source, equilibrium=eq, rest_curvatures=k0, objective=value,
