@@ -775,21 +775,3 @@ def test_snap_curvatures_moves_only_rounding_level_excesses():
     assert acceptance.excess(near_zero.curvatures, (np.array([-1e4]), np.array([0.0])),
                              acceptance.CURVATURE_RTOL, 1.0) == 0.0
 
-
-def test_polishes_crawling_on_the_limit_far_above_the_best_stop(monkeypatch):
-    """A curl with symmetric rest bounds (the battery's ``0014``: N = 7): most random starts'
-    polishes end on the stability limit, crawling along it for tens of iterations well above
-    the best candidate's score. They stop as ``"outranked"`` there (more than 5 % above the
-    best, falling by less than 0.3 % an iteration), with the same answer as when every one
-    crawls on to its end."""
-    from rodopt.bench import battery
-    from rodopt.statics import projected
-
-    p = battery.problem(14)
-    res = rodopt.inverse_statics(p.spline, p.material, **p.kwargs)
-    assert res.stats["strategy"].count("polished: outranked") >= 5
-    monkeypatch.setattr(projected, "OUTRANKED_RTOL", np.inf)
-    full = rodopt.inverse_statics(p.spline, p.material, **p.kwargs)
-    assert "outranked" not in full.stats["strategy"]
-    np.testing.assert_array_equal(res.rest_curvatures, full.rest_curvatures)
-    assert res.alternatives[0]["score"] == full.alternatives[0]["score"]

@@ -101,16 +101,6 @@ GAUSS_NEWTON_FLOOR = 1e-10
 HALVINGS = 12
 #: Iterations of forward statics' globalised Newton for a trial the fast settle misses.
 FALLBACK_ITERATIONS = 20
-#: A polish on the stability limit stops as ``"outranked"`` (:func:`solve_projected`'s
-#: ``outranked``) where its ranking score is more than ``1 + OUTRANKED_RTOL`` times the best
-#: candidate's and its last step lowered it by less than ``OUTRANKED_DECREASE`` of it: the
-#: crawl along the limit (a median of 21 of its 24 iterations on the battery's polishes
-#: that end there, 79 % of the polishes' time up to 40 arcs) of a run that will not rank
-#: first. Chosen on traces of the seed-0 battery (2026-12-25: every polish's score at every
-#: iterate, the rule replayed): at 0.05 and 3e-3 no polish that ended below the best
-#: score at its start was stopped, at 0.02 and 1e-2 four were.
-OUTRANKED_RTOL = 0.05
-OUTRANKED_DECREASE = 3e-3
 #: A run given the ends of earlier runs on the same objective (``joins``) stops as
 #: ``"joined"`` at an iterate whose node angles are within this (rad) of one of them, its
 #: objective not below that end's: it is on its way there. (Not swept: on the battery no
@@ -140,9 +130,8 @@ class ProjectedResult:
         bounds), ``status``: ``"converged"``, ``"stability limit"`` (the iterates
         stopped next to a fold: the longer trials left the stable branch, the cut held
         the last step, or trials kept leaving despite it),
-        ``"stalled"``, ``"max_iter"``, ``"joined"`` (an iterate reached one of the
-        ``joins`` given, ``stats["joined"]`` its index) or ``"outranked"`` (a crawl along
-        the stability limit above the caller's best score: ``outranked``); ``polished`` (whether a polish
+        ``"stalled"``, ``"max_iter"`` or ``"joined"`` (an iterate reached one of the
+        ``joins`` given, ``stats["joined"]`` its index); ``polished`` (whether a polish
         ran), and when it did ``polish_status``, ``polish_iterations``, ``polish_decrease``,
         ``first_stage_kkt`` (whether the projected gradient agreed at the hand-over) and
         ``first_stage_score`` (the ranking score there); ``limit_iterations`` (those with
@@ -327,7 +316,7 @@ def _cauchy_agrees(cur, lo, hi, rtol, shift=0.0):
 
 
 def solve_projected(problem, rest_curvatures, angles, *, max_iter=60, polish_weight=None,
-                    rtol=DECREASE_RTOL, unwind=False, joins=(), outranked=None):
+                    rtol=DECREASE_RTOL, unwind=False, joins=()):
     """Minimise ``F`` over the rest-curvature box from a stable equilibrium.
 
     Each iteration solves the box QP of Newton's model (:func:`box_qp`; the
@@ -368,12 +357,6 @@ def solve_projected(problem, rest_curvatures, angles, *, max_iter=60, polish_wei
         angle, at the same targets, its ``F`` not below that end's (it is on its way to
         that end, which a caller has already: a caller passes ends that are local minima,
         since a run passing by one that stopped short could still go lower).
-    outranked : float, optional
-        The ranking score of the best answer a caller has (:func:`objective_and_score`):
-        the run stops as ``"outranked"`` at an iterate on the stability limit (the cut
-        in the model) whose score is above ``1 + OUTRANKED_RTOL`` times this while the
-        last step lowered it by less than :data:`OUTRANKED_DECREASE` of it (a crawl along
-        the limit that will not reach that answer; without ``polish_weight``).
 
     Returns
     -------
@@ -393,8 +376,6 @@ def solve_projected(problem, rest_curvatures, angles, *, max_iter=60, polish_wei
         return None
     status, decrease, converged, it, limit = "max_iter", np.inf, False, 0, max_iter
     joins = () if polish is not None else joins
-    outranked = None if polish is not None else outranked
-    score = None          # the ranking score of the last iterate, with `outranked`
     joined = _joined(cur, joins, ctx.data.target_angles)
     if joined is not None:
         status, limit = "joined", 0
@@ -466,12 +447,6 @@ def solve_projected(problem, rest_curvatures, angles, *, max_iter=60, polish_wei
         if joined is not None:
             status = "joined"
             break
-        if outranked is not None:
-            last, score = score, objective_and_score(ctx.data, cur.theta, cur.k0)[1]
-            if (at_limit and last is not None and score > (1.0 + OUTRANKED_RTOL) * outranked
-                    and last - score < OUTRANKED_DECREASE * score):
-                status = "outranked"
-                break
         cap = 4.0 * cap if alpha == first else max(alpha * reach, STEP_CAP / 8.0)
         fenced = fenced + 1 if left else 0
         if left and not at_limit:

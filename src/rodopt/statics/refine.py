@@ -327,25 +327,18 @@ def run_projected(problem, col, seed, log, source="projected", weight=None, poli
     every other run at that weight that converged (a local minimum: not one stopped on the
     stability limit, stalled or out of iterations, where a run passing by may still go
     lower) and verified is added to ``col.ends``. (Every run given ``col.ends`` is at the
-    polish weight, :func:`polish_weight`: the ends' objectives compare.) Such a run also
-    stops as ``"outranked"`` where it crawls along the stability limit well above the best
-    candidate's score (``solve_projected``'s ``outranked``); its last iterate is a
-    candidate."""
+    polish weight, :func:`polish_weight`: the ends' objectives compare.)"""
     if seed is None:
         return None, None
     if weight is not None:
         problem = dataclasses.replace(problem, tangent_weight=weight)
-    # a polish stops where it reaches the end of an earlier one (col.ends): no new answer;
-    # or where it crawls along the stability limit well above the best candidate
-    polishing = weight is not None and not polish
-    joins = col.ends if polishing else ()
-    best = col.best() if polishing else None
+    # a polish stops where it reaches the end of an earlier one (col.ends): no new answer
+    joins = col.ends if weight is not None and not polish else ()
     res = solve_projected(problem, seed.rest_curvatures, seed.angles,
                           max_iter=projected_max_iter(problem.n),
                           polish_weight=polish_weight(problem) if polish else None,
                           rtol=POLISH_RTOL if weight is not None else DECREASE_RTOL,
-                          unwind=weight is not None, joins=joins,
-                          outranked=None if best is None else best.score)
+                          unwind=weight is not None, joins=joins)
     if res is None:
         return None, None
     if res.stats["status"] == "joined":
