@@ -97,3 +97,22 @@ def test_core_does_not_import_scipy():
             "rodopt.bench.reference, rodopt.statics.eigen; "
             "sys.exit(1 if 'scipy' in sys.modules else 0)")
     assert subprocess.run([sys.executable, "-c", code]).returncode == 0
+
+
+def test_bench_battery_seed_gives_held_out_problems(tmp_path, monkeypatch):
+    """``--battery-seed`` solves the battery of another seed (problems the defaults were
+    not chosen on): rows of that seed's problems, the seed in targets.json; a bad seed is
+    refused by name."""
+    from rodopt.bench import battery
+
+    monkeypatch.setattr(bench, "_BATTERY", {"quick": (3, ("auto",)), "full": (3, ("auto",))})
+    code = main(["bench", "--quick", "--out", str(tmp_path), "--problems", "battery",
+                 "--battery-seed", "3", "--no-plots"])
+    assert code == 0
+    rows = read(tmp_path / "battery.csv")
+    assert [r["problem"] for r in rows] == [p.name for p in battery.generate(3, 3)]
+    assert {r["battery_seed"] for r in rows} == {"3"}
+    assert [r["problem"] for r in rows] != [p.name for p in battery.generate(3, 0)]
+    assert json.loads((tmp_path / "targets.json").read_text())["machine"]["battery_seed"] == 3
+    with pytest.raises(rodopt.InputError, match="battery_seed"):
+        bench.run(tmp_path, problems=["battery"], battery_seed=-1)

@@ -471,15 +471,16 @@ def summarize(rows):
     return out
 
 
-def bench_battery(count, methods, progress):
-    """``rodopt bench``'s battery: rows of ``count`` problems and the per-method summary.
+def bench_battery(count, methods, progress, seed=0):
+    """``rodopt bench``'s battery: rows of ``count`` problems of the battery ``seed`` and
+    the per-method summary.
 
     The default is solved a second time with the problems in reverse order; its
     summary's ``order_differs`` counts answers whose rest curvatures changed (bitwise).
     """
     from .battery import generate
 
-    problems = generate(count)
+    problems = generate(count, seed)
     rows = run(problems, methods, repeat_limit=0.5)
     reverse = {r["problem"]: r for r in run(problems[::-1], ("auto",), repeat_limit=0.5)}
     summary = summarize(rows)

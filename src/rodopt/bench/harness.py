@@ -458,7 +458,7 @@ def _targets(results):
 # entry points
 
 def run(out="bench-out", *, quick=False, problems=None, max_n=None, repeats=None,
-        time_cap=None, plots=True, blas_threads=1, progress=None):
+        time_cap=None, plots=True, blas_threads=1, progress=None, battery_seed=0):
     """Run the benchmarks and write CSVs, plots and ``targets.json`` into ``out``.
 
     Parameters
@@ -481,6 +481,9 @@ def run(out="bench-out", *, quick=False, problems=None, max_n=None, repeats=None
         OpenBLAS threads (0: leave as is).
     progress : callable, optional
         ``progress(str)``; default prints to stderr.
+    battery_seed : int
+        Seed of the bounded battery (:func:`rodopt.bench.battery.generate`): 0, the one the
+        defaults were chosen on; any other is held out (problems the defaults never saw).
 
     Returns
     -------
@@ -492,6 +495,8 @@ def run(out="bench-out", *, quick=False, problems=None, max_n=None, repeats=None
     for name, value in (("max_n", max_n), ("repeats", repeats), ("time_cap", time_cap)):
         if value is not None and not value > 0:
             raise InputError(f"{name}: expected a positive number, got {value!r}")
+    if isinstance(battery_seed, bool) or not isinstance(battery_seed, int) or battery_seed < 0:
+        raise InputError(f"battery_seed: expected an integer >= 0, got {battery_seed!r}")
     chosen = list(PROBLEM_NAMES if problems is None else problems)
     bad = [p for p in chosen if p not in PROBLEM_NAMES]
     if bad:
@@ -529,7 +534,9 @@ def run(out="bench-out", *, quick=False, problems=None, max_n=None, repeats=None
         elif name == "battery":
             from .battery_run import bench_battery
 
-            rows, results["battery_summary"] = bench_battery(*_BATTERY[mode], progress)
+            rows, results["battery_summary"] = bench_battery(*_BATTERY[mode], progress,
+                                                             seed=battery_seed)
+            results["machine"]["battery_seed"] = battery_seed
         else:
             problem = PROBLEMS[name]()
             rows = []
@@ -559,7 +566,7 @@ def _cmd_bench(args):
     problems = None if args.problems is None else [p.strip() for p in args.problems.split(",") if p.strip()]
     res = run(args.out, quick=args.quick, problems=problems, max_n=args.max_n,
               repeats=args.repeats, time_cap=args.time_cap, plots=not args.no_plots,
-              blas_threads=args.blas_threads)
+              blas_threads=args.blas_threads, battery_seed=args.battery_seed)
     print(json.dumps(res["targets"], indent=1, default=float))
     print(f"results in {args.out} ({res['machine']['total_s']:.1f} s)")
     return 0
@@ -591,5 +598,8 @@ def register(subparsers):
     p.add_argument("--blas-threads", type=int, default=1, metavar="T",
                    help="OpenBLAS threads during the runs (default 1; 0 leaves them alone)")
     p.add_argument("--no-plots", action="store_true", help="CSV and JSON only")
+    p.add_argument("--battery-seed", type=int, default=0, metavar="S",
+                   help="seed of the bounded battery (default 0, the one the defaults were "
+                        "chosen on; any other gives held-out problems)")
     p.set_defaults(func=_cmd_bench)
     return p
