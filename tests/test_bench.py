@@ -101,8 +101,8 @@ def test_core_does_not_import_scipy():
 
 def test_bench_battery_seed_gives_held_out_problems(tmp_path, monkeypatch):
     """``--battery-seed`` solves the battery of another seed (problems the defaults were
-    not chosen on): rows of that seed's problems, the seed in targets.json; a bad seed is
-    refused by name."""
+    not chosen on): rows of that seed's problems, the seed in the summary of targets.json; a
+    bad seed is refused by name."""
     from rodopt.bench import battery
 
     monkeypatch.setattr(bench, "_BATTERY", {"quick": (3, ("auto",)), "full": (3, ("auto",))})
@@ -113,6 +113,7 @@ def test_bench_battery_seed_gives_held_out_problems(tmp_path, monkeypatch):
     assert [r["problem"] for r in rows] == [p.name for p in battery.generate(3, 3)]
     assert {r["battery_seed"] for r in rows} == {"3"}
     assert [r["problem"] for r in rows] != [p.name for p in battery.generate(3, 0)]
-    assert json.loads((tmp_path / "targets.json").read_text())["machine"]["battery_seed"] == 3
+    summary = json.loads((tmp_path / "targets.json").read_text())["targets"]["battery"]
+    assert [rec["battery_seed"] for rec in summary] == [3]
     with pytest.raises(rodopt.InputError, match="battery_seed"):
         bench.run(tmp_path, problems=["battery"], battery_seed=-1)

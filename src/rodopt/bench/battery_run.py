@@ -485,6 +485,7 @@ def bench_battery(count, methods, progress, seed=0):
     reverse = {r["problem"]: r for r in run(problems[::-1], ("auto",), repeat_limit=0.5)}
     summary = summarize(rows)
     for rec in summary:
+        rec["battery_seed"] = seed
         if rec["method"] == "auto":
             rec["order_differs"] = sum(
                 r["method"] == "auto" and r["k0_digest"] != reverse[r["problem"]]["k0_digest"]

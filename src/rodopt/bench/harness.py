@@ -3,29 +3,27 @@ r"""``rodopt bench``: time against error for every problem and formulation.
 ::
 
     rodopt bench [--quick] [--out DIR] [--problems P,...] [--max-n N] [--repeats R]
-                 [--time-cap S] [--blas-threads T] [--no-plots]
+                 [--time-cap S] [--blas-threads T] [--no-plots] [--battery-seed S]
 
-For each problem (:mod:`rodopt.bench.problems`: ``fit``, ``inverse``
-(unbounded inverse statics), ``bounded``, ``forward``, ``critical``) and each
-of its formulations, over N from 10 up (10^5 for the O(N) closed forms; the
-others until one solve exceeds the time cap), it records the wall time
-(median of repeats after a first call; solver construction in ``build_s``)
-and errors against ground truth (:mod:`rodopt.bench.reference`), and writes
+For each problem (:mod:`rodopt.bench.problems`: ``fit``, ``inverse`` (unbounded inverse
+statics), ``bounded``, ``forward``, ``critical``) and each of its formulations, over N from
+10 up (10^5 for the O(N) closed forms; the others until one solve exceeds the time cap), it
+records the wall time (median of repeats after a first call; solver construction in
+``build_s``) and errors against ground truth (:mod:`rodopt.bench.reference`), and writes
 
-* ``DIR/<problem>.csv``: columns ``method, N, time_s, build_s, error_*``
-  (``bounded`` also ``iterations``);
-* ``DIR/ipopt.csv``: IPOPT settings compared on the bounded problem
+* ``DIR/<problem>.csv``: columns ``method, N, time_s, build_s, error_*`` (``bounded`` also
+  ``iterations``); ``DIR/ipopt.csv``: IPOPT settings compared on the bounded problem
   (exact Hessian vs limited memory, MX vs SX, MUMPS options, tolerances);
-* ``DIR/stress.csv``: the stress suite (:mod:`rodopt.bench.stress`), one row
-  per case and solver with its worst error and the solves that failed;
-* ``DIR/targets.json``: the three headline measurements of the issue;
-* ``DIR/img/<problem>-pareto.png`` (error against time, log-log) and
-  ``DIR/img/<problem>-cost.png`` (time against N with fitted slopes).
+* ``DIR/stress.csv``: the stress suite (:mod:`rodopt.bench.stress`), one row per case and
+  solver with its worst error and the solves that failed; ``DIR/battery.csv``: the
+  bounded battery (:mod:`rodopt.bench.battery_run`, of seed ``--battery-seed``);
+* ``DIR/targets.json``: the headline measurements; ``DIR/img/<problem>-pareto.png``
+  (error against time) and ``DIR/img/<problem>-cost.png`` (time against N, slopes).
 
-Timing notes: ``time.perf_counter``; OpenBLAS threads are limited to
-``--blas-threads`` (default 1) in every loaded OpenBLAS, because on a shared
-2-core machine multithreaded BLAS made scipy's SLSQP 100x slower (0.25 s ->
-93 s at N = 60); ``0`` leaves them alone. The report records the load average.
+Timing notes: ``time.perf_counter``; OpenBLAS threads are limited to ``--blas-threads``
+(default 1) in every loaded OpenBLAS, because on a shared 2-core machine multithreaded BLAS
+made scipy's SLSQP 100x slower (0.25 s -> 93 s at N = 60); ``0`` leaves them alone. The
+report records the load average.
 """
 
 import csv
@@ -40,6 +38,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .._validate import integer
 from ..errors import InputError, RodoptError
 
 __all__ = ["register", "run", "Timer", "limit_blas_threads", "PROBLEM_NAMES"]
@@ -482,8 +481,7 @@ def run(out="bench-out", *, quick=False, problems=None, max_n=None, repeats=None
     progress : callable, optional
         ``progress(str)``; default prints to stderr.
     battery_seed : int
-        Seed of the bounded battery (:func:`rodopt.bench.battery.generate`): 0, the one the
-        defaults were chosen on; any other is held out (problems the defaults never saw).
+        Seed of the bounded battery (:func:`rodopt.bench.battery.generate`; 0: the defaults').
 
     Returns
     -------
@@ -495,8 +493,7 @@ def run(out="bench-out", *, quick=False, problems=None, max_n=None, repeats=None
     for name, value in (("max_n", max_n), ("repeats", repeats), ("time_cap", time_cap)):
         if value is not None and not value > 0:
             raise InputError(f"{name}: expected a positive number, got {value!r}")
-    if isinstance(battery_seed, bool) or not isinstance(battery_seed, int) or battery_seed < 0:
-        raise InputError(f"battery_seed: expected an integer >= 0, got {battery_seed!r}")
+    battery_seed = integer("battery_seed", battery_seed, minimum=0)
     chosen = list(PROBLEM_NAMES if problems is None else problems)
     bad = [p for p in chosen if p not in PROBLEM_NAMES]
     if bad:
@@ -535,8 +532,7 @@ def run(out="bench-out", *, quick=False, problems=None, max_n=None, repeats=None
             from .battery_run import bench_battery
 
             rows, results["battery_summary"] = bench_battery(*_BATTERY[mode], progress,
-                                                             seed=battery_seed)
-            results["machine"]["battery_seed"] = battery_seed
+                                                             battery_seed)
         else:
             problem = PROBLEMS[name]()
             rows = []
@@ -598,8 +594,7 @@ def register(subparsers):
     p.add_argument("--blas-threads", type=int, default=1, metavar="T",
                    help="OpenBLAS threads during the runs (default 1; 0 leaves them alone)")
     p.add_argument("--no-plots", action="store_true", help="CSV and JSON only")
-    p.add_argument("--battery-seed", type=int, default=0, metavar="S",
-                   help="seed of the bounded battery (default 0, the one the defaults were "
-                        "chosen on; any other gives held-out problems)")
+    p.add_argument("--battery-seed", type=int, default=0, metavar="S", help="seed of the "
+                   "bounded battery (default 0, the defaults' own; others are held out)")
     p.set_defaults(func=_cmd_bench)
     return p
