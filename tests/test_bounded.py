@@ -775,3 +775,43 @@ def test_snap_curvatures_moves_only_rounding_level_excesses():
     assert acceptance.excess(near_zero.curvatures, (np.array([-1e4]), np.array([0.0])),
                              acceptance.CURVATURE_RTOL, 1.0) == 0.0
 
+
+
+@pytest.mark.parametrize("n, scale, curvature, stability", [
+    (12, 1.0, False, "check"),        # stiff: projected Newton converges (the fast path)
+    (12, 1e-3, False, "check"),       # soft: the rest shape's baseline before the second run
+    (16, 1e-2, False, "enforce"),     # a margin: the NLPs
+    (120, 1.0, False, "check"),       # above projected Newton's range
+    (12, 1.0, True, "check"),         # curvature bounds the sketch misses
+])
+def test_every_path_settles_both_baselines(wave, monkeypatch, n, scale, curvature, stability):
+    """The clipped closed form settled from the sketch and from its own rest shape (and, with
+    curvature bounds the sketch misses, from the unclipped sketch) are candidates on every path
+    of ``auto``, each exactly once; the answer ranks no lower than any of them."""
+    from rodopt.statics import candidates
+
+    settled = []
+    original = candidates.Collector.settle_and_add
+
+    def record(self, source, *args, **kwargs):
+        cand = original(self, source, *args, **kwargs)
+        settled.append((source, cand))
+        return cand
+
+    monkeypatch.setattr(candidates.Collector, "settle_and_add", record)
+    sketch = wave(n, origin=(0.0, 0.0))
+    mat = rodopt.Material(EI=scale * 0.981 * sketch.length**3, rhoS=0.1)
+    k0 = equilibrium_rest_curvatures(sketch, mat.EI, mat.q)
+    bound = 0.5 * np.max(np.abs(k0))
+    kw = {"rest_curvature_bounds": (-bound, bound), "stability": stability}
+    if curvature:
+        kw["curvature_bounds"] = (-0.8 * np.max(np.abs(sketch.curvatures)),
+                                  0.8 * np.max(np.abs(sketch.curvatures)))
+    res = rodopt.inverse_statics(sketch, mat, **kw)
+    sources = [s for s, _ in settled]
+    expected = ["baseline", "baseline from rest"] + (["baseline from sketch"] if curvature else [])
+    for name in expected:
+        assert sources.count(name) == 1, (name, sources)
+    best = res.alternatives[0]["score"]
+    assert all(c.score >= best for s, c in settled if s in expected and c is not None
+               and c.verified)
