@@ -815,3 +815,29 @@ def test_every_path_settles_both_baselines(wave, monkeypatch, n, scale, curvatur
     best = res.alternatives[0]["score"]
     assert all(c.score >= best for s, c in settled if s in expected and c is not None
                and c.verified)
+
+
+def test_a_formulation_by_name_does_not_answer_with_an_unstable_optimum(wave):
+    """With ``stability="check"`` (the default) a bounded solve answers only with a stable
+    equilibrium, so a formulation by name whose optimum is unstable raises, naming the
+    remedies; ``stability="any"`` returns that equilibrium, reported unstable; ``auto`` a
+    stable one. Bounds the closed form meets, EI half the sketch's EI_c: ``nlp-reduced``'s
+    optimum is the sketch itself. A curved arch with curvature bounds (the seed-3 battery's
+    ``0037``, N = 59): ``nlp-angles`` converges to an unstable equilibrium."""
+    from rodopt.bench import battery
+
+    sketch = wave(16, theta0=1.2)
+    ec = rodopt.critical_stiffness(sketch, 1.0, 9.81)
+    mat = rodopt.Material(EI=0.5 * ec, rhoS=1.0)
+    k0 = equilibrium_rest_curvatures(sketch, mat.EI, mat.q)
+    kw = {"rest_curvature_bounds": (k0.min() - 1.0, k0.max() + 1.0)}
+    p = battery.problem(37, 3)
+    for spline, material, kwargs, method in ((sketch, mat, kw, "nlp-reduced"),
+                                             (p.spline, p.material, p.kwargs, "nlp-angles")):
+        with pytest.raises(rodopt.SolverError, match="unstable equilibrium.*method='auto'") as err:
+            rodopt.inverse_statics(spline, material, **kwargs, method=method)
+        assert err.value.stats["status"] == "unstable optimum"
+        anyway = rodopt.inverse_statics(spline, material, **dict(kwargs, stability="any"),
+                                        method=method)
+        assert anyway.stable is False
+    assert rodopt.inverse_statics(sketch, mat, **kw).stable

@@ -21,7 +21,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from ..energy import equilibrium_rest_curvatures
-from ..errors import InfeasibleError, InputError
+from ..errors import InfeasibleError, InputError, SolverError
 from ..geometry import ArcSpline
 from ..material import Material
 from .acceptance import check_reachable, verify
@@ -229,7 +229,8 @@ def inverse_statics(spline, material, *, rest_curvature_bounds=None, curvature_b
         form, ``nlp-angles`` from it, its settled iterate, ``nlp-angles`` with
         the stability constraint): it never fails where an answer exists;
         for the softest EI, ``"nlp-angles"``. An explicit NLP method runs that
-        formulation alone and raises when it does not converge. ``"nlp-reduced"`` (rest
+        formulation alone and raises when it does not converge (or, with
+        ``stability="check"`` and bounds, when its optimum is unstable). ``"nlp-reduced"`` (rest
         curvatures eliminated, dense SQP; ``stability="check"`` and
         ``stiffness="given"`` only) is the fastest for small N but is not
         chosen automatically: on some sketches it finds a worse local optimum
@@ -263,7 +264,9 @@ def inverse_statics(spline, material, *, rest_curvature_bounds=None, curvature_b
     InfeasibleError
         Inverted or contradictory bounds; the solver found the NLP infeasible.
     SolverError
-        The solver did not converge.
+        The solver did not converge; or a formulation by name, with
+        ``stability="check"`` on a bounded problem, converged to an unstable
+        equilibrium (no answer: ``method="auto"`` finds a stable one).
     """
     tic = time.perf_counter()
     problem = InverseProblem.from_arguments(
@@ -370,7 +373,7 @@ def _verify_stall(problem, form, data, equilibrium, k0, material, stats):
     (:meth:`~rodopt.statics.formulations.base.Formulation.stalled_near_optimum`) is an
     answer when its polished iterate passes the project's verification: inside the bounds,
     equilibrium residual, and with ``stability="enforce"`` the margin (with ``"check"``
-    stability is reported, as for a converged solve); ``stats["success"]`` then True.
+    stability is tested after, as for a converged solve); ``stats["success"]`` then True.
     Otherwise the error a strict solve raises, with the reason.
     """
     judged = problem if problem.stability == "enforce" else replace(problem, stability="any")
@@ -410,6 +413,16 @@ def _solve_nlp(problem, flags, start, data_EI, tic):
     if sol.stats.get("stalled"):
         _verify_stall(problem, form, data, equilibrium, k0, mat, stats)
     result = _finish(problem, equilibrium, k0, mat, stats, tic)
+    if (problem.stability == "check" and problem.bounded and not flags.softest
+            and result.stable is False):
+        # an unstable rod falls over: no answer to a bounded solve unless stability="any"
+        raise SolverError(
+            f"method={name!r}: its optimum is an unstable equilibrium (least eigenvalue "
+            f"{result.min_eigenvalue:.3g} N m^2, EI = {mat.EI:.6g} < EI_c = "
+            f"{result.critical_stiffness:.6g}), and stability='check' answers with a stable "
+            "one: use method='auto' (the best verified stable equilibrium), "
+            "stability='enforce' (the stability constraint in this formulation), or "
+            "stability='any' for this equilibrium", dict(stats, status="unstable optimum"))
     if flags.softest and problem.stiffness_bounds[0] == 0.0 and result.critical_stiffness == 0.0:
         # the NLP only drove EI towards 0: no least EI exists (as with shape_tolerance = 0)
         raise InputError(_NO_SOFTEST.format(what="a shape within shape_tolerance of the sketch"))
