@@ -837,6 +837,9 @@ def test_a_formulation_by_name_does_not_answer_with_an_unstable_optimum(wave):
         with pytest.raises(rodopt.SolverError, match="unstable equilibrium.*method='auto'") as err:
             rodopt.inverse_statics(spline, material, **kwargs, method=method)
         assert err.value.stats["status"] == "unstable optimum"
+        assert err.value.stats["success"] is False and "shape_rms" in err.value.stats
+        # (the remedies offered are ones the formulation accepts)
+        assert ("stability='enforce'" in str(err.value)) == (method == "nlp-angles")
         anyway = rodopt.inverse_statics(spline, material, **dict(kwargs, stability="any"),
                                         method=method)
         assert anyway.stable is False

@@ -29,7 +29,9 @@ class InfeasibleError(RodoptError):
 
 
 class SolverError(RodoptError):
-    """A numerical solver did not converge; no result is returned.
+    """A numerical solver did not converge, or what it reached is no answer (a formulation
+    by name whose optimum is an unstable equilibrium, status ``"unstable optimum"``, where a
+    stable one was asked for); no result is returned.
 
     Attributes
     ----------

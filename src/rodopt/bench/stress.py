@@ -162,8 +162,10 @@ def _stiffness(rows):
         k0 = equilibrium_rest_curvatures(sk, mat.EI, mat.q)
         span = k0.max() - k0.min()
         sigma = mat.q + mat.EI
+        # (the formulation's equilibrium accuracy across EI decades, whatever its stability:
+        # by name with "check" an unstable optimum of a soft rod would raise instead)
         for m, case in bounded.items():
-            case(30, lambda: inverse_statics(sk, mat, method=m,
+            case(30, lambda: inverse_statics(sk, mat, method=m, stability="any",
                                              rest_curvature_bounds=(k0.min() + 0.1 * span,
                                                                     k0.max() - 0.1 * span)),
                  lambda r: r.stats["nlp_moment_residual"] / sigma)

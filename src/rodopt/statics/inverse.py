@@ -416,13 +416,15 @@ def _solve_nlp(problem, flags, start, data_EI, tic):
     if (problem.stability == "check" and problem.bounded and not flags.softest
             and result.stable is False):
         # an unstable rod falls over: no answer to a bounded solve unless stability="any"
+        enforce = ("" if name in (Method.NLP_REDUCED.value, Method.SCIPY.value) else
+                   "stability='enforce' (the stability constraint in this formulation), ")
         raise SolverError(
             f"method={name!r}: its optimum is an unstable equilibrium (least eigenvalue "
-            f"{result.min_eigenvalue:.3g} N m^2, EI = {mat.EI:.6g} < EI_c = "
+            f"{result.min_eigenvalue:.3g} N m^2, EI = {mat.EI:.6g} <= EI_c = "
             f"{result.critical_stiffness:.6g}), and stability='check' answers with a stable "
-            "one: use method='auto' (the best verified stable equilibrium), "
-            "stability='enforce' (the stability constraint in this formulation), or "
-            "stability='any' for this equilibrium", dict(stats, status="unstable optimum"))
+            f"one: use method='auto' (the best verified stable equilibrium), {enforce}or "
+            "stability='any' for this equilibrium",
+            dict(result.stats, status="unstable optimum", success=False))
     if flags.softest and problem.stiffness_bounds[0] == 0.0 and result.critical_stiffness == 0.0:
         # the NLP only drove EI towards 0: no least EI exists (as with shape_tolerance = 0)
         raise InputError(_NO_SOFTEST.format(what="a shape within shape_tolerance of the sketch"))
