@@ -261,8 +261,9 @@ def test_explicit_reduced_reports_infeasibility_as_a_solver_failure(material):
 
 def test_reduced_refuses_stability_and_softest(wave, material):
     spline = wave(10)
-    with pytest.raises(InputError, match="method='nlp-reduced': supports stability='check' and "
-                                         "stiffness='given' only, got stability='enforce'"):
+    with pytest.raises(InputError, match="method='nlp-reduced': supports stability='check' or "
+                                         "'any' and stiffness='given' only, got "
+                                         "stability='enforce'"):
         rodopt.inverse_statics(spline, material, method="nlp-reduced", stability="enforce",
                                rest_curvature_bounds=(0, 1))
     with pytest.raises(InputError, match="got stability='check', stiffness='softest'"):

@@ -230,9 +230,10 @@ def inverse_statics(spline, material, *, rest_curvature_bounds=None, curvature_b
         the stability constraint): it never fails where an answer exists;
         for the softest EI, ``"nlp-angles"``. An explicit NLP method runs that
         formulation alone and raises when it does not converge (or, with
-        ``stability="check"`` and bounds, when its optimum is unstable). ``"nlp-reduced"`` (rest
-        curvatures eliminated, dense SQP; ``stability="check"`` and
-        ``stiffness="given"`` only) is the fastest for small N but is not
+        ``stability="check"`` and bounds, when its optimum is unstable).
+        ``"nlp-reduced"`` (rest curvatures eliminated, dense SQP; ``stability``
+        ``"check"`` or ``"any"`` and ``stiffness="given"`` only: no stability
+        constraint) is the fastest for small N but is not
         chosen automatically: on some sketches it finds a worse local optimum
         than ``"nlp-angles"`` (docs/statics.md). ``"scipy"``: the problem of
         ``"nlp-curvature"`` solved by scipy.optimize (the baseline; same
@@ -392,8 +393,8 @@ def _solve_nlp(problem, flags, start, data_EI, tic):
     # optima on some sketches and depends on earlier solves (docs/statics.md)
     name = Method.NLP_ANGLES.value if meth == "auto" else meth
     if name in (Method.NLP_REDUCED.value, Method.SCIPY.value) and (flags.stability or flags.softest):
-        raise InputError(f"method={name!r}: supports stability='check' and stiffness='given' "
-                         f"only, got stability={problem.stability!r}, "
+        raise InputError(f"method={name!r}: supports stability='check' or 'any' and "
+                         f"stiffness='given' only, got stability={problem.stability!r}, "
                          f"stiffness={problem.stiffness!r}; use method='nlp-angles'")
     q, spline, rest, curv = problem.q, problem.spline, problem.rest, problem.curvature
     data = problem.data(data_EI)
