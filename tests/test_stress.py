@@ -55,6 +55,32 @@ def test_single_turning_value_against_oracle(phi):
     assert oracle.relative_error(energy.gravity_hessian(spline, MAT.q), ref_h) < 1e-13
 
 
+def _split_quadrature_gradient(lengths, curvatures, theta0, q, dps=40):
+    """dE_g/dk by tanh-sinh quadrature on pieces of at most a radian of each arc."""
+    import mpmath as mp
+    with mp.workdps(dps):
+        arcs = oracle._arcs(lengths, curvatures, theta0)
+        first, second = [], []
+        for l, k, th, a in arcs:
+            n = int(abs(k * l)) + 2
+            pieces = [l * i / n for i in range(n + 1)]
+            first.append(mp.quad(lambda u: (a - u) * mp.cos(th + k * u), pieces))
+            second.append(mp.quad(lambda u: u * (a - u) * mp.cos(th + k * u), pieces))
+        return [q * (second[j] + arcs[j][0] * mp.fsum(first[j + 1:])) for j in range(len(arcs))]
+
+
+@pytest.mark.parametrize("turning", [(300.0, -120.0, 0.5, 1e-9), (-40.0, 2 * np.pi, 0.0, 7.0)])
+def test_gravity_gradient_of_coiled_arcs(turning):
+    """Arcs turning hundreds of radians (a soft rod's coils): the closed-form oracle agrees
+    with quadrature on pieces of a radian, and rodopt's gradient with both."""
+    lengths = np.random.default_rng(3).uniform(0.1, 0.4, 4)
+    spline = rodopt.ArcSpline(lengths, np.array(turning) / lengths, theta0=0.7)
+    ref = _split_quadrature_gradient(lengths, spline.curvatures, 0.7, 2.0)
+    closed = oracle.gravity_gradient_coiled(lengths, spline.curvatures, 0.7, 2.0)
+    assert max(abs((c - r) / r) for c, r in zip(closed, ref)) < 1e-30
+    assert oracle.relative_error(energy.gravity_gradient(spline, 2.0), ref) < 1e-12
+
+
 @pytest.mark.parametrize("phi", [0.0, 1e-16, 1e-12, 1e-8, 1e-4, 1e-1, 1.0, 2 * np.pi - 1e-6, 2 * np.pi])
 def test_inverse_statics_at_extreme_turning_against_oracle(phi):
     lengths = np.array([0.2, 0.15, 0.25, 0.1, 0.3])

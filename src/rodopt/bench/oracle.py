@@ -20,8 +20,8 @@ import numpy as np
 from ..errors import InputError
 from ..geometry import ArcSpline
 
-__all__ = ["mixed_rod", "energy", "gravity_gradient", "gravity_hessian", "rest_curvatures_mp",
-           "relative_error"]
+__all__ = ["mixed_rod", "energy", "gravity_gradient", "gravity_gradient_coiled", "gravity_hessian",
+           "rest_curvatures_mp", "relative_error"]
 
 
 def _mp():
@@ -86,6 +86,49 @@ def gravity_gradient(lengths, curvatures, theta0, q, dps=34):
                 l, k, th, a = arcs[i]
                 acc += mp.quad(lambda u: (a - u) * mp.cos(th + k * u) * _dtheta(j, i, arcs, u), [0, l])
             out.append(q * acc)
+        return out
+
+
+def _weighted_cosines(l, k, theta, a, mp):
+    """``int_0^l (a - u) cos(theta + k u) du`` and ``int_0^l u (a - u) cos(theta + k u) du``:
+    by quadrature where the arc turns less than a radian, else by the antiderivatives
+    ``p sin/k + p' cos/k^2 - p'' sin/k^3`` (``p`` the polynomial weight), whose
+    cancellation costs ``3 log10(1/|k l|)`` digits at most there."""
+    if abs(k * l) < 1:
+        return (mp.quad(lambda u: (a - u) * mp.cos(theta + k * u), [0, l]),
+                mp.quad(lambda u: u * (a - u) * mp.cos(theta + k * u), [0, l]))
+
+    def prim(u):
+        c, s = mp.cos(theta + k * u), mp.sin(theta + k * u)
+        first = (a - u) * s / k - c / k**2
+        second = u * (a - u) * s / k + (a - 2 * u) * c / k**2 + 2 * s / k**3
+        return first, second
+
+    (f1, s1), (f0, s0) = prim(l), prim(0)
+    return f1 - f0, s1 - s0
+
+
+def gravity_gradient_coiled(lengths, curvatures, theta0, q, dps=50):
+    """``dE_g/dk_j`` as :func:`gravity_gradient`, for arcs turning any number of times.
+
+    ``dE_g/dk_j = q (int_j u (a_j - u) cos + l_j sum_{i > j} int_i (a_i - u) cos)``, each
+    arc's integrals by :func:`_weighted_cosines` (tanh-sinh quadrature of an integrand
+    that oscillates thousands of times on an arc, a soft coiled rod's, is wrong in the
+    third digit; the closed antiderivatives are not), O(N) integrals in all.
+
+    Returns
+    -------
+    list of mpmath.mpf, length N
+    """
+    mp = _mp()
+    with mp.workdps(dps):
+        arcs = _arcs(lengths, curvatures, theta0)
+        q = mp.mpf(float(q))
+        pairs = [_weighted_cosines(l, k, th, a, mp) for l, k, th, a in arcs]
+        out, after = [None] * len(arcs), mp.mpf(0)
+        for j in range(len(arcs) - 1, -1, -1):
+            out[j] = q * (pairs[j][1] + arcs[j][0] * after)
+            after += pairs[j][0]
         return out
 
 

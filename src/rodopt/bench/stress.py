@@ -144,6 +144,8 @@ def _stiffness(rows):
                     "the N = 3200 solution below (m)")
     bounded = {m: _Case(f"EI-decades/bounded-{m}", "residual / (q L^2 + EI/L)")
                for m in ("nlp-angles", "nlp-reduced")}
+    auto = _Case("EI-decades/bounded-auto", "mpmath residual / (q L^2 + EI/L); unstable or "
+                 "outside the bounds counted wrong")
     n = 400
     s = np.linspace(0.0, 1.0, n + 1)
     for scale in (1e-6, 1e-3, 1.0, 1e3, 1e6):
@@ -169,7 +171,24 @@ def _stiffness(rows):
                                              rest_curvature_bounds=(k0.min() + 0.1 * span,
                                                                     k0.max() - 0.1 * span)),
                  lambda r: r.stats["nlp_moment_residual"] / sigma)
-    rows += [closed.row, forward.row] + [c.row for c in bounded.values()]
+        bounds = (k0.min() + 0.1 * span, k0.max() - 0.1 * span)
+        auto(30, lambda: inverse_statics(sk, mat, rest_curvature_bounds=bounds),
+             lambda r: _checked_residual(r, mat, bounds) / sigma)
+    rows += [closed.row, forward.row] + [c.row for c in bounded.values()] + [auto.row]
+
+
+def _checked_residual(result, mat, bounds):
+    """The largest moment imbalance of an arc (N m) of a bounded answer, its gradient
+    from the mpmath quadrature; inf (a wrong answer) when its rest curvatures leave
+    ``bounds`` or the dense curvature-coordinate Hessian says it is not stable."""
+    eq, k0 = result.equilibrium, result.rest_curvatures
+    if np.any(k0 < bounds[0]) or np.any(k0 > bounds[1]):
+        return np.inf
+    if not mat.EI + ground_truth.dense_min_eigenvalue(eq, mat.q) > 0.0:
+        return np.inf
+    gravity = np.array(oracle.gravity_gradient_coiled(eq.lengths, eq.curvatures, eq.theta0,
+                                                      mat.q), dtype=float)
+    return float(np.max(np.abs(mat.EI * (eq.curvatures - k0) + gravity / eq.lengths)))
 
 
 def _near_critical(rows):
