@@ -28,6 +28,7 @@ from .acceptance import check_reachable, verify
 from .bounded import clipped_angles, equilibrium_start, polish, solve_bounded
 from .forward import moment_scales, moments
 from .formulations.base import Flags, Formulation, Method
+from .instability import check_stable_reachable
 from .problem import InverseProblem, violation
 from .stability import closed_form_with_stability, critical_stiffness, stability_report
 
@@ -263,7 +264,12 @@ def inverse_statics(spline, material, *, rest_curvature_bounds=None, curvature_b
     InputError
         Bad arguments (the message names the field and the value).
     InfeasibleError
-        Inverted or contradictory bounds; the solver found the NLP infeasible.
+        Inverted or contradictory bounds; curvature bounds that no equilibrium can meet
+        (:func:`rodopt.statics.acceptance.check_reachable`), or, with ``"check"`` or
+        ``"enforce"``, under which every shape is unstable
+        (:func:`rodopt.statics.instability.check_stable_reachable`), both before any
+        solve; with curvature bounds, ``auto`` found no stable answer; the solver found
+        the NLP infeasible.
     SolverError
         The solver did not converge; or a formulation by name, with
         ``stability="check"`` on a bounded problem, converged to an unstable
@@ -326,6 +332,7 @@ def _given(problem):
     if meth in ("auto", Method.CLOSED_FORM.value) and not violations:
         return (k0, material, _closed_stats(), report), None
     check_reachable(problem)         # curvature bounds no equilibrium can meet: no solve
+    check_stable_reachable(problem)  # ... or none that is stable
     flags = Flags(stability=problem.stability == "enforce",
                   curvature_bounds=problem.curvature_bounded)
     start = {"angles": clipped_angles(spline, curv), "EI": material.EI,
