@@ -822,8 +822,11 @@ def test_a_formulation_by_name_does_not_answer_with_an_unstable_optimum(wave):
     equilibrium, so a formulation by name whose optimum is unstable raises, naming the
     remedies; ``stability="any"`` returns that equilibrium, reported unstable; ``auto`` a
     stable one. Bounds the closed form meets, EI half the sketch's EI_c: ``nlp-reduced``'s
-    optimum is the sketch itself. A curved arch with curvature bounds (the seed-3 battery's
-    ``0037``, N = 59): ``nlp-angles`` converges to an unstable equilibrium."""
+    optimum is the sketch itself. A curl with curvature bounds (the seed-3 battery's
+    ``0086``, N = 7): ``nlp-angles`` converges to an unstable equilibrium. A curved arch
+    with curvature bounds (seed 3's ``0037``, N = 59), where ``nlp-angles`` converged to an
+    unstable equilibrium too, is now refused before any solve: no shape inside its
+    curvature bounds is stable (:mod:`rodopt.statics.instability`)."""
     from rodopt.bench import battery
 
     sketch = wave(16, theta0=1.2)
@@ -832,6 +835,10 @@ def test_a_formulation_by_name_does_not_answer_with_an_unstable_optimum(wave):
     k0 = equilibrium_rest_curvatures(sketch, mat.EI, mat.q)
     kw = {"rest_curvature_bounds": (k0.min() - 1.0, k0.max() + 1.0)}
     p = battery.problem(37, 3)
+    for method in ("auto", "nlp-angles"):
+        with pytest.raises(rodopt.InfeasibleError, match="no stable equilibrium exists"):
+            rodopt.inverse_statics(p.spline, p.material, **p.kwargs, method=method)
+    p = battery.problem(86, 3)
     for spline, material, kwargs, method in ((sketch, mat, kw, "nlp-reduced"),
                                              (p.spline, p.material, p.kwargs, "nlp-angles")):
         with pytest.raises(rodopt.SolverError, match="unstable equilibrium.*method='auto'") as err:

@@ -9,7 +9,10 @@ import pytest
 import rodopt
 from rodopt import energy
 from rodopt.bench import oracle
+from rodopt.energy import equilibrium_rest_curvatures
 from rodopt.statics import instability as ins
+from rodopt.statics.acceptance import verify
+from rodopt.statics.problem import InverseProblem
 
 MAT = rodopt.Material(EI=1.0, rhoS=1.0, g=1.0)       # q = 1
 
@@ -89,11 +92,13 @@ def test_greenhill_column():
     spline, bounds = _column(200, 1e-7)
     ec = rodopt.critical_stiffness(spline, MAT.rhoS, MAT.g)
     assert ec == pytest.approx(1.0 / 7.8373, rel=2e-3)
-    assert ins.instability_certificate(spline.lengths, spline.theta0, bounds, 0.99 * ec, 1.0) is not None
-    assert ins.instability_certificate(spline.lengths, spline.theta0, bounds, 1.01 * ec, 1.0) is None
+    assert ins.instability_certificate(spline.lengths, spline.theta0, bounds, 0.999 * ec, 1.0) is not None
+    assert ins.instability_certificate(spline.lengths, spline.theta0, bounds, 1.001 * ec, 1.0) is None
     # with a margin m: stable with margin needs EI > (1 + m) EI_c
-    f = 0.1 / 1.1
-    assert ins.instability_certificate(spline.lengths, spline.theta0, bounds, 1.05 * ec, 1.0, f) is not None
+    f = 0.5 / 1.5
+    for factor, fires in ((0.99, True), (1.01, False)):
+        got = ins.instability_certificate(spline.lengths, spline.theta0, bounds, factor * 1.5 * ec, 1.0, f)
+        assert (got is not None) == fires
     # wide bounds let the column bend over and hang: no proof
     assert ins.instability_certificate(spline.lengths, spline.theta0,
                                        (np.full(200, -10.0), np.full(200, 10.0)), 0.5 * ec, 1.0) is None
@@ -132,3 +137,62 @@ def test_inverse_statics_refuses_what_the_certificate_proves():
     # a stiff rod in the same bounds stands: answered, stable
     stiff = rodopt.inverse_statics(sketch, MAT.with_EI(1.0), curvature_bounds=bounds)
     assert stiff.stable
+
+
+def _problem(spline, EI, bounds, **kwargs):
+    args = dict(rest_curvature_bounds=None, curvature_bounds=bounds, stability="check",
+                stiffness="given", method="auto", stiffness_bounds=None, smoothness=0.0,
+                tangent_weight=1.0, stability_margin=0.0, shape_tolerance=0.0, options=None)
+    args.update(kwargs)
+    return InverseProblem.from_arguments(spline, MAT.with_EI(EI), **args)
+
+
+def test_the_least_stiffness_in_the_message_is_where_the_proof_ends():
+    spline, bounds = _column(60, 0.3)
+    with pytest.raises(rodopt.InfeasibleError) as err:
+        ins.check_stable_reachable(_problem(spline, 0.05, bounds))
+    needed = float(str(err.value).split("EI must exceed ")[1].split(" ")[0])
+    assert 0.05 < needed
+    for factor, fires in ((0.9999, True), (1.0001, False)):
+        got = ins.instability_certificate(spline.lengths, spline.theta0,
+                                          ins._with_allowance(bounds, 1.0), factor * needed, 1.0)
+        assert (got is not None) == fires
+
+
+def test_no_proof_where_verification_accepts_a_shape():
+    """Within verification's own allowances (the margin's relative 1e-9, the curvature
+    bounds' 1e-9 of their size) the certificate stays silent."""
+    # a margin so large that verify's slack on it exceeds the certificate's tolerance
+    n = 40
+    column, bounds = _column(n, 1e-7)
+    ec = rodopt.critical_stiffness(column, MAT.rhoS, MAT.g)
+    m = 100.0 / (ec - 5e-8) - 1.0
+    problem = _problem(column, 100.0, bounds, stability="enforce", stability_margin=m)
+    k0 = equilibrium_rest_curvatures(column, 100.0, MAT.q)
+    assert verify(problem, column, k0, problem.material)[0]
+    ins.check_stable_reachable(problem)
+    # a shape just outside zero-width curvature bounds, within their allowance, is stable
+    lengths = np.r_[1e-3, np.full(n, 1.0 / n)]
+    k = np.r_[2e3 * np.pi / 1e-3, np.zeros(n)]
+    inside = rodopt.ArcSpline(lengths, k, theta0=np.pi / 2 - 0.3)
+    outside = rodopt.ArcSpline(lengths, k - 0.99e-9 * np.maximum(1.0 / lengths.sum(), np.abs(k)),
+                               theta0=inside.theta0)
+    EI = 0.5 * (rodopt.critical_stiffness(inside, 1.0, 1.0) + rodopt.critical_stiffness(outside, 1.0, 1.0))
+    problem = _problem(inside, EI, (k, k))
+    assert verify(problem, outside, equilibrium_rest_curvatures(outside, EI, MAT.q), problem.material)[0]
+    ins.check_stable_reachable(problem)
+
+
+def test_certificate_applies_only_where_a_stable_answer_is_asked_for():
+    spline, bounds = _column(20, 0.3)
+    for kwargs in (dict(stability="any"), dict(stiffness="softest")):
+        ins.check_stable_reachable(_problem(spline, 1e-3, bounds, **kwargs))
+    with pytest.raises(rodopt.InfeasibleError):
+        ins.check_stable_reachable(_problem(spline, 1e-3, bounds))
+    # an argument error of a formulation by name comes before the certificate
+    with pytest.raises(rodopt.InputError, match="nlp-reduced"):
+        rodopt.inverse_statics(spline, MAT.with_EI(1e-3), curvature_bounds=bounds,
+                               method="nlp-reduced", stability="enforce")
+    with pytest.raises(rodopt.InfeasibleError, match="no stable equilibrium exists"):
+        rodopt.inverse_statics(spline, MAT.with_EI(1e-3), curvature_bounds=bounds,
+                               method="nlp-reduced")

@@ -32,6 +32,7 @@ import math
 import numpy as np
 
 from ..errors import InfeasibleError
+from .acceptance import CURVATURE_RTOL
 
 __all__ = ["least_sine", "bound_matrix", "instability_certificate", "check_stable_reachable",
            "PIECES", "CERTIFICATE_RTOL"]
@@ -87,14 +88,12 @@ def bound_matrix(lengths, theta0, curvature_bounds, q, pieces=PIECES):
                        theta0 + np.where(np.isnan(a_hi), np.inf, a_hi))
         c += m * np.array(_weights(L - start, u0, u1))
     c0, c1, c2 = -q * c
-    # arc i contributes c0_i e e^T + c1_i (e e_i^T + e_i e^T) + c2_i e_i e_i^T, e = (l_0..l_{i-1}, 0..)
-    after = np.concatenate((np.cumsum(c0[::-1])[::-1][1:], [0.0]))      # sum over i > j
-    j = np.arange(n)
-    big = np.maximum.outer(j, j)
-    M = np.outer(l, l) * after[big]
-    upper = np.triu(np.outer(l, c1), k=1)         # (j, m), j < m: l_j c1_m
-    M += upper + upper.T
-    M[j, j] += c2
+    # arc i contributes c0_i e e^T + c1_i (e e_i^T + e_i e^T) + c2_i e_i e_i^T, e = (l_0..l_{i-1}, 0..):
+    # entry (j, m), j < m, is l_j (l_m after_m + c1_m), after_m the sum of c0_i over i > m
+    after = np.concatenate((np.cumsum(c0[::-1])[::-1][1:], [0.0]))
+    M = np.triu(np.outer(l, l * after + c1), k=1)
+    M += M.T
+    M[np.diag_indices(n)] = l * l * after + c2
     return M
 
 
@@ -117,17 +116,19 @@ def instability_certificate(lengths, theta0, curvature_bounds, EI, q, fraction=0
 
     Returns
     -------
-    (float, ndarray) or None
+    float or None
         None when ``(1 - f) EI diag(l) + M`` (:func:`bound_matrix`) is positive definite
-        in the metric ``diag(l)`` up to :data:`CERTIFICATE_RTOL` (no proof: an admissible
-        shape may be stable); else its least eigenvalue in that metric (N m^2, below
-        ``-CERTIFICATE_RTOL ((1 - f) EI + q L^3)``) and the eigenvector (curvature
-        coordinates, shape (N,)), a direction in which every admissible shape is unstable.
+        in the metric ``diag(l)`` up to the tolerance (no proof: an admissible shape may be
+        stable); else its least eigenvalue in that metric (N m^2, below
+        ``-CERTIFICATE_RTOL ((1 - f) EI + q L^3) - 1e-9 f EI``): its eigenvector is a
+        direction in which every admissible shape is unstable.
     """
     l = np.asarray(lengths, float)
     root = np.sqrt(l)
     scaled = bound_matrix(l, theta0, curvature_bounds, q) / np.outer(root, root)
-    tol = CERTIFICATE_RTOL * ((1.0 - fraction) * EI + q * float(np.sum(l)) ** 3)
+    # (acceptance.verify accepts a margin 1e-9 of f EI short of it)
+    tol = CERTIFICATE_RTOL * ((1.0 - fraction) * EI + q * float(np.sum(l)) ** 3) \
+        + 1e-9 * fraction * EI
     diagonal = np.diag_indices(l.size)
     scaled[diagonal] += (1.0 - fraction) * EI
     shifted = scaled.copy()
@@ -137,10 +138,20 @@ def instability_certificate(lengths, theta0, curvature_bounds, EI, q, fraction=0
         return None
     except np.linalg.LinAlgError:
         pass
-    values, vectors = np.linalg.eigh(scaled)
-    if not values[0] < -tol:
-        return None
-    return float(values[0]), vectors[:, 0] / root
+    least = float(np.linalg.eigvalsh(scaled)[0])
+    return least if least < -tol else None
+
+
+def _with_allowance(bounds, length):
+    """The curvature bounds widened by the allowance of :func:`rodopt.statics.acceptance.verify`
+    (``CURVATURE_RTOL max(1/L, |lo_j|, |hi_j|)``): the certificate covers every shape that
+    verification could accept."""
+    lo, hi = (np.asarray(b, float) for b in bounds)
+    with np.errstate(invalid="ignore"):
+        size = np.maximum(np.where(np.isfinite(lo), np.abs(lo), 0.0),
+                          np.where(np.isfinite(hi), np.abs(hi), 0.0))
+    allow = CURVATURE_RTOL * np.maximum(1.0 / length, size)
+    return lo - allow, hi + allow
 
 
 def check_stable_reachable(problem):
@@ -154,14 +165,14 @@ def check_stable_reachable(problem):
     spline, EI, q = problem.spline, problem.material.EI, problem.q
     m = problem.margin if problem.stability == "enforce" else 0.0
     fraction = m / (1.0 + m)
-    proof = instability_certificate(spline.lengths, spline.theta0, problem.curvature, EI, q,
+    value = instability_certificate(spline.lengths, spline.theta0,
+                                    _with_allowance(problem.curvature, spline.length), EI, q,
                                     fraction)
-    if proof is None:
+    if value is None:
         return
-    value = proof[0]
-    what = "stable" if m == 0.0 else f"stable with margin {m:g}"
+    what = "stable equilibrium" if m == 0.0 else f"equilibrium stable with margin {m:g}"
     raise InfeasibleError(
-        f"curvature_bounds: no {what} equilibrium exists inside them at EI = {EI:.6g} N m^2, "
+        f"curvature_bounds: no {what} exists inside them at EI = {EI:.6g} N m^2, "
         f"whatever the rest curvatures: every shape they allow loses stability in one "
         f"direction (least eigenvalue of an upper bound on the Hessian {value:.3g} N m^2; "
         f"the bounds keep a rising rod from bending over, a heavy column above its buckling "

@@ -331,6 +331,7 @@ def _given(problem):
                               "use method='auto' or an NLP formulation")
     if meth in ("auto", Method.CLOSED_FORM.value) and not violations:
         return (k0, material, _closed_stats(), report), None
+    _check_supported(problem)
     check_reachable(problem)         # curvature bounds no equilibrium can meet: no solve
     check_stable_reachable(problem)  # ... or none that is stable
     flags = Flags(stability=problem.stability == "enforce",
@@ -391,6 +392,17 @@ def _verify_stall(problem, form, data, equilibrium, k0, material, stats):
     stats["success"] = True
 
 
+def _check_supported(problem):
+    """InputError when the formulation by name cannot take the stability or stiffness asked
+    for (before any certificate or solve: an argument error comes first)."""
+    name = problem.method
+    if name in (Method.NLP_REDUCED.value, Method.SCIPY.value) and (
+            problem.stability == "enforce" or problem.stiffness == "softest"):
+        raise InputError(f"method={name!r}: supports stability='check' or 'any' and "
+                         f"stiffness='given' only, got stability={problem.stability!r}, "
+                         f"stiffness={problem.stiffness!r}; use method='nlp-angles'")
+
+
 def _solve_nlp(problem, flags, start, data_EI, tic):
     """Build (or reuse) the formulation, solve, polish ``k0``, verify, build the result."""
     from .formulations import get_formulation
@@ -399,10 +411,7 @@ def _solve_nlp(problem, flags, start, data_EI, tic):
     # auto keeps nlp-angles: nlp-reduced is faster at small N but finds worse local
     # optima on some sketches and depends on earlier solves (docs/statics.md)
     name = Method.NLP_ANGLES.value if meth == "auto" else meth
-    if name in (Method.NLP_REDUCED.value, Method.SCIPY.value) and (flags.stability or flags.softest):
-        raise InputError(f"method={name!r}: supports stability='check' or 'any' and "
-                         f"stiffness='given' only, got stability={problem.stability!r}, "
-                         f"stiffness={problem.stiffness!r}; use method='nlp-angles'")
+    _check_supported(problem)
     q, spline, rest, curv = problem.q, problem.spline, problem.rest, problem.curvature
     data = problem.data(data_EI)
     form, built = get_formulation(name, problem.n, flags, problem.options)
