@@ -127,9 +127,13 @@ def test_inverse_statics_refuses_what_the_certificate_proves():
         with pytest.raises(rodopt.InfeasibleError, match="no stable equilibrium exists") as err:
             rodopt.inverse_statics(sketch, soft, curvature_bounds=bounds, method=method)
         assert "EI must exceed" in str(err.value)
-    with pytest.raises(rodopt.InfeasibleError, match="stable with margin 0.5"):
+    with pytest.raises(rodopt.InfeasibleError, match="stable with margin 0.5") as margin:
         rodopt.inverse_statics(sketch, soft, curvature_bounds=bounds, stability="enforce",
                                stability_margin=0.5)
+    # the battery counts these errors as proven ("inf cert") by these words, in its first 200
+    # characters of the message
+    from rodopt.bench.battery_run import CERTIFIED
+    assert CERTIFIED in str(err.value)[:200] and CERTIFIED in str(margin.value)[:200]
     # stability="any" asks for any equilibrium: the certificate does not apply
     res = rodopt.inverse_statics(sketch, soft, curvature_bounds=bounds, stability="any",
                                  method="nlp-angles")

@@ -33,7 +33,11 @@ from .battery import (BASELINE_RTOL, BOUND_RTOL, GAP_RTOL, MARGIN_TOL, MAX_N, ME
                       write_csv)
 
 __all__ = ["Verdict", "check_answer", "verify", "shape_rms", "baseline", "run", "summarize",
-           "format_summary", "bench_battery", "main"]
+           "format_summary", "bench_battery", "main", "CERTIFIED"]
+
+#: The words by which an InfeasibleError carries the solver's proof that no stable equilibrium
+#: exists (:func:`rodopt.statics.instability.check_stable_reachable`; a test keeps them in step).
+CERTIFIED = "exists inside them at EI"
 
 
 # ---------------------------------------------------------------------------
@@ -412,7 +416,10 @@ def summarize(rows):
         Per method: ``count`` (problems attempted, skipped ones excluded),
         ``skipped``, ``ok``, ``failed`` (``failed:*``), ``infeasible_correct``
         (InfeasibleError on a provably infeasible problem),
-        ``infeasible_wrong`` (on a provably feasible one), ``infeasible_unknown``,
+        ``infeasible_wrong`` (on a provably feasible one), ``infeasible_unknown``
+        (where no stable answer is guaranteed), ``infeasible_certified`` (those whose error
+        carries the solver's proof that no stable equilibrium exists,
+        :mod:`rodopt.statics.instability`),
         ``missed_infeasible`` (a provably infeasible problem answered otherwise
         than by InfeasibleError), ``unstable``, ``invalid``, ``worse_than_baseline``
         (verified answers with ``rms > baseline (1 + BASELINE_RTOL) + RMS_FLOOR L``),
@@ -449,6 +456,8 @@ def summarize(rows):
                                     for r in ran),
             "infeasible_unknown": sum(r["status"] == "infeasible" and r["expected"] == "unknown"
                                       for r in ran),
+            "infeasible_certified": sum(r["status"] == "infeasible" and r["expected"] == "unknown"
+                                        and CERTIFIED in r["reason"] for r in ran),
             "missed_infeasible": sum(r["expected"] == "infeasible" and r["status"] != "infeasible"
                                      for r in ran),
             "unstable": sum(r["status"] == "unstable" for r in ran),
@@ -502,12 +511,13 @@ def _fmt_time(t):
 
 def format_summary(summary):
     """The summary of :func:`summarize` as a plain-text table (two blocks)."""
-    head1 = ("method", "count", "skip", "ok", "fail", "inf ok", "inf bad", "inf ?", "miss inf",
-             "unstab", "invalid", "<base", "gap>1%", "max gap", "flag bad", "repeat")
+    head1 = ("method", "count", "skip", "ok", "fail", "inf ok", "inf bad", "inf ?", "inf cert",
+             "miss inf", "unstab", "invalid", "<base", "gap>1%", "max gap", "flag bad", "repeat")
     lines = ["  ".join(f"{h:>8}" if i else f"{h:<14}" for i, h in enumerate(head1))]
     for s in summary:
         vals = (s["count"], s["skipped"], s["ok"], s["failed"], s["infeasible_correct"],
-                s["infeasible_wrong"], s["infeasible_unknown"], s["missed_infeasible"],
+                s["infeasible_wrong"], s["infeasible_unknown"], s["infeasible_certified"],
+                s["missed_infeasible"],
                 s["unstable"], s["invalid"], s["worse_than_baseline"], s["gap_over_1pct"],
                 f"{s['max_gap']:.3g}", s["stable_flag_wrong"], s["repeat_differs"])
         lines.append("  ".join([f"{s['method']:<14}"] + [f"{v:>8}" for v in vals]))
