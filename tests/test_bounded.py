@@ -851,3 +851,4 @@ def test_a_formulation_by_name_does_not_answer_with_an_unstable_optimum(wave):
                                         method=method)
         assert anyway.stable is False
     assert rodopt.inverse_statics(sketch, mat, **kw).stable
+    assert rodopt.inverse_statics(p.spline, p.material, **p.kwargs).stable

@@ -113,8 +113,8 @@ def gravity_gradient_coiled(lengths, curvatures, theta0, q, dps=50):
 
     ``dE_g/dk_j = q (int_j u (a_j - u) cos + l_j sum_{i > j} int_i (a_i - u) cos)``, each
     arc's integrals by :func:`_weighted_cosines` (tanh-sinh quadrature of an integrand
-    that oscillates thousands of times on an arc, a soft coiled rod's, is wrong in the
-    third digit; the closed antiderivatives are not), O(N) integrals in all.
+    that oscillates thousands of times on an arc, a soft coiled rod's, is wrong in every
+    digit; the closed antiderivatives are not), O(N) integrals in all.
 
     Returns
     -------

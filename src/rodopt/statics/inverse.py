@@ -394,7 +394,7 @@ def _verify_stall(problem, form, data, equilibrium, k0, material, stats):
 
 def _check_supported(problem):
     """InputError when the formulation by name cannot take the stability or stiffness asked
-    for (before any certificate or solve: an argument error comes first)."""
+    for (with a given EI, before any certificate or solve: an argument error comes first)."""
     name = problem.method
     if name in (Method.NLP_REDUCED.value, Method.SCIPY.value) and (
             problem.stability == "enforce" or problem.stiffness == "softest"):
