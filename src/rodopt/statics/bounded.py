@@ -31,8 +31,7 @@ below are those of :mod:`rodopt.statics.refine`, unless defined here):
    (``stability="enforce"``), at most :func:`auto_max_iter` iterations; its last
    iterate is kept even when IPOPT stops without converging (``strict=False``):
    a stalled solve that verifies is an answer; with rest bounds only and N <=
-   :data:`CURVATURE_START_MAX_N`, ``nlp-curvature`` from the same start too (above N = 100
-   at most :data:`CURVATURE_HIGH_MAX_ITER` iterations; another
+   :data:`CURVATURE_START_MAX_N`, ``nlp-curvature`` from the same start too (another
    path, often to another optimum: where projected Newton did not end the solve, most
    stopped on the stability limit, whose optima are many), and then one more candidate
    polished in step 6;
@@ -101,8 +100,8 @@ from .candidates import (Candidate, Collector, clipped_angles, distinct, equilib
 from .formulations.base import Flags, Method
 from .problem import violation
 from .projected import MAX_N as PROJECTED_MAX_N
-from .refine import (auto_max_iter, nlp_polish, polish_best, polishable, random_starts,
-                     run_nlp, run_projected)
+from .refine import (nlp_polish, polish_best, polishable, random_starts, run_nlp,
+                     run_projected)
 
 __all__ = ["Candidate", "solve_bounded", "settle", "equilibrium_start", "clipped_angles",
            "polish", "random_rest_curvatures"]
@@ -124,14 +123,6 @@ SOFT_STIFFNESS = 1e-2
 #: median time at 101 to 200 arcs from 0.49 to 1.61 s (that machine; 150: 16 and 1.14 s):
 #: docs/statics.md, "nlp-curvature up to 200 arcs".
 CURVATURE_START_MAX_N = 200
-#: Above projected Newton's range (N > 100), IPOPT iterations of that ``nlp-curvature`` start
-#: at most (below :func:`auto_max_iter`'s 300 to 500 there): its dense iterations cost
-#: 10 to 30 ms at 101 to 200 arcs, and 12 of 67 seed-0 solves ran to their limit, 3 to 8 s
-#: each. On the battery's rest-bounded problems of 101 to 200 arcs (seeds 0 and 8, 148
-#: problems, 2026-12-25): the sum of times -35 % and -20 %, the 95th percentile 10.8 -> 6.7 s
-#: and 9.3 -> 7.2 s; 15 answers changed, 4 of them > 1 % closer (to 4.5 %), 4 > 1 % farther
-#: (to 7.0 %): docs/statics.md, "nlp-curvature up to 200 arcs".
-CURVATURE_HIGH_MAX_ITER = 150
 
 
 def solve_bounded(problem, start, tic):
@@ -261,10 +252,8 @@ def solve_bounded(problem, start, tic):
         # (most of these stopped on the stability limit, whose optima are many:
         # nlp-curvature from the same start takes another path, in curvature coordinates,
         # and often ends in another one)
-        cap = (min(auto_max_iter(problem.n), CURVATURE_HIGH_MAX_ITER)
-               if problem.n > PROJECTED_MAX_N else None)
         other, _, why_c = run_nlp(problem, flags, start, col, "nlp-curvature",
-                                   method=Method.NLP_CURVATURE.value, max_iter=cap)
+                                   method=Method.NLP_CURVATURE.value)
         log.append("nlp-curvature: "
                    f"{'verified' if other is not None and other.verified else why_c}")
     # 4. a second NLP, stability constrained, from the best verified candidate, when no
