@@ -22,7 +22,7 @@ from .forward import RESIDUAL_TOL, ratio_of_gradient
 from .stability import report as stability_report_of
 
 __all__ = ["BOUND_RTOL", "CURVATURE_RTOL", "snap", "snap_curvatures", "verify", "reachable_curvatures",
-           "check_reachable", "excess_by_entry", "excess"]
+           "check_reachable", "allowance_by_entry", "excess_by_entry", "excess"]
 
 #: Relative allowance on bounds for rounding (of ``max(1/L, |bound|)``).
 BOUND_RTOL = 1e-12
@@ -158,14 +158,21 @@ def verify(problem, equilibrium, k0, material):
     return True, "", report
 
 
+def allowance_by_entry(bounds, rtol, length):
+    """Each entry's rounding allowance on ``bounds``: ``rtol max(1/L, |lo_j|, |hi_j|)``
+    (finite sides only)."""
+    lo, hi = bounds
+    size = np.maximum(np.where(np.isfinite(lo), np.abs(lo), 0.0),
+                      np.where(np.isfinite(hi), np.abs(hi), 0.0))
+    return rtol * np.maximum(1.0 / length, size)
+
+
 def excess_by_entry(values, bounds, rtol, length):
     """Each entry's violation of ``bounds`` beyond its own allowance
-    ``rtol max(1/L, |lo_j|, |hi_j|)`` (finite sides; as :func:`snap`); <= 0 within."""
+    (:func:`allowance_by_entry`; as :func:`snap`); <= 0 within."""
     lo, hi = bounds
+    allow = allowance_by_entry(bounds, rtol, length)
     with np.errstate(invalid="ignore"):
-        size = np.maximum(np.where(np.isfinite(lo), np.abs(lo), 0.0),
-                          np.where(np.isfinite(hi), np.abs(hi), 0.0))
-        allow = rtol * np.maximum(1.0 / length, size)
         excess = np.maximum(lo - values, values - hi) - allow
     return np.where(np.isnan(excess), -np.inf, excess)
 

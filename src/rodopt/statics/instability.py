@@ -27,12 +27,10 @@ of the polynomial weights are exact. The eigenvalue is accepted as negative only
 :data:`CERTIFICATE_RTOL` of the problem's stiffness scale.
 """
 
-import math
-
 import numpy as np
 
 from ..errors import InfeasibleError
-from .acceptance import CURVATURE_RTOL
+from .acceptance import CURVATURE_RTOL, allowance_by_entry
 
 __all__ = ["least_sine", "bound_matrix", "instability_certificate", "check_stable_reachable",
            "PIECES", "CERTIFICATE_RTOL"]
@@ -147,10 +145,7 @@ def _with_allowance(bounds, length):
     (``CURVATURE_RTOL max(1/L, |lo_j|, |hi_j|)``): the certificate covers every shape that
     verification could accept."""
     lo, hi = (np.asarray(b, float) for b in bounds)
-    with np.errstate(invalid="ignore"):
-        size = np.maximum(np.where(np.isfinite(lo), np.abs(lo), 0.0),
-                          np.where(np.isfinite(hi), np.abs(hi), 0.0))
-    allow = CURVATURE_RTOL * np.maximum(1.0 / length, size)
+    allow = allowance_by_entry((lo, hi), CURVATURE_RTOL, length)
     return lo - allow, hi + allow
 
 

@@ -374,6 +374,7 @@ def _softest(problem):
     start = {"angles": spline.angles() if tol == 0 else clipped_angles(spline, curv),
              "EI": guess, "rest_curvatures": np.clip(
                  equilibrium_rest_curvatures(spline, guess, q), *rest)}
+    _check_supported(problem)
     return None, (flags, start, guess)
 
 
@@ -394,7 +395,8 @@ def _verify_stall(problem, form, data, equilibrium, k0, material, stats):
 
 def _check_supported(problem):
     """InputError when the formulation by name cannot take the stability or stiffness asked
-    for (with a given EI, before any certificate or solve: an argument error comes first)."""
+    for: with a given EI before any certificate or solve (an argument error comes first),
+    with the softest EI once its start is chosen (:func:`_given`, :func:`_softest`)."""
     name = problem.method
     if name in (Method.NLP_REDUCED.value, Method.SCIPY.value) and (
             problem.stability == "enforce" or problem.stiffness == "softest"):
@@ -411,7 +413,6 @@ def _solve_nlp(problem, flags, start, data_EI, tic):
     # auto keeps nlp-angles: nlp-reduced is faster at small N but finds worse local
     # optima on some sketches and depends on earlier solves (docs/statics.md)
     name = Method.NLP_ANGLES.value if meth == "auto" else meth
-    _check_supported(problem)
     q, spline, rest, curv = problem.q, problem.spline, problem.rest, problem.curvature
     data = problem.data(data_EI)
     form, built = get_formulation(name, problem.n, flags, problem.options)
