@@ -341,6 +341,34 @@ def test_random_rest_curvatures_are_admissible_and_repeatable(wave, material):
     assert np.ptp(draws[1::2], axis=0).min() > 0.5 * (kc + 10.0 / sketch.length - lo).min()
 
 
+def test_blocky_random_starts_hold_stretches_of_the_rod(wave, material):
+    """The even draws are piecewise constant fractions of the box (per-arc bounds): at most
+    RANDOM_BLOCKS runs along the rod, whole stretches on a side of the box in some, and a
+    spread of the first turn's angle that does not shrink with N, unlike draws that are
+    independent in every arc (the reason for the blocks)."""
+    from test_projected import make_problem
+
+    from rodopt.statics.candidates import RANDOM_BLOCKS, random_rest_curvatures
+
+    spreads = {}
+    for n in (10, 160):
+        sketch = wave(n)
+        kc = equilibrium_rest_curvatures(sketch, material.EI, material.q)
+        lo, hi = kc - np.linspace(1.0, 2.0, n), kc + 1.5
+        problem = make_problem(sketch, material, rest_curvature_bounds=(lo, hi))
+        draws = random_rest_curvatures(problem, kc, 200, 7)
+        frac = (draws[0::2] - lo) / (hi - lo)
+        assert np.all((frac >= -1e-12) & (frac <= 1 + 1e-12))
+        runs = 1 + np.sum(np.abs(np.diff(frac, axis=1)) > 1e-12, axis=1)
+        assert runs.max() <= RANDOM_BLOCKS and runs.min() == 1
+        assert np.mean(np.all(np.isclose(frac, 0.0) | np.isclose(frac, 1.0), axis=1)) > 0.05
+        # the total rest turning's spread (radians) over the draws of each kind
+        turn = draws @ sketch.lengths
+        spreads[n] = (np.std(turn[0::2]), np.std(turn[1::2]))
+    assert spreads[160][0] > 0.5 * spreads[10][0]
+    assert spreads[160][1] < 0.5 * spreads[10][1]
+
+
 @pytest.mark.parametrize("n, curvature, fast, asked, count", [
     (12, False, True, None, 2), (12, False, False, None, 8), (100, False, False, None, 8),
     (101, False, False, None, 2), (300, False, False, None, 2), (301, False, False, None, 0),
@@ -419,8 +447,8 @@ def test_random_starts_run_by_default_where_the_nlps_ran():
 def test_random_starts_draw_on_when_the_first_paid(monkeypatch):
     """A soft hanging rod (the battery's ``0286``: N = 29, EI = 7.1e-3 q L^3, one-sided rest
     bounds): the fast path's first two random starts polish to a closer optimum, so the
-    default draws the next six of the same sequence too, and one of those lands 1.3 times
-    closer still (rms 0.0035 against 0.0046 L without the rule, ``PAID_RTOL`` infinite);
+    default draws the next six of the same sequence too, and one of those lands 1.19 times
+    closer still (rms 0.0036 against 0.0043 L without the rule, ``PAID_RTOL`` infinite);
     both verified independently. Where the first two do not pay (the bench's wave, N = 30)
     no more are drawn."""
     from rodopt.bench import battery
@@ -435,7 +463,7 @@ def test_random_starts_draw_on_when_the_first_paid(monkeypatch):
     monkeypatch.setattr(refine, "PAID_RTOL", np.inf)
     before = rodopt.inverse_statics(p.spline, p.material, **p.kwargs)
     assert "paid" not in before.stats["strategy"]
-    assert_closer_verified(p, res, before, 1.25)
+    assert_closer_verified(p, res, before, 1.15)
     monkeypatch.undo()
     spline, bounds = bounded_case(30)
     wave = rodopt.inverse_statics(spline, MAT, rest_curvature_bounds=bounds)
@@ -550,20 +578,20 @@ def test_battery_command_passes_random_starts(capsys, tmp_path):
 
 def test_battery_wide_variant_is_auto_with_random_starts(tmp_path):
     """The battery's ``auto-wide`` is ``auto`` with ``SolverOptions(random_starts=8)``: on
-    ``0428`` (a curl, N = 26, whose first two random starts polish back to the fast path's
-    answer, so the default draws no more) the same answer, bitwise, as ``--random-starts 8``,
-    closer than ``auto``'s (rms 0.0497 against 0.0660 L), and ``auto``'s is counted in the gap
-    against it."""
+    ``0283`` (an arch with zero-excluding bounds, N = 17, where the default's answer is the
+    fast path's polish and its first two random starts do not pay) the same answer, bitwise,
+    as ``--random-starts 8``, closer than ``auto``'s (rms 0.0307 against 0.0506 L), and
+    ``auto``'s is counted in the gap against it."""
     from rodopt.bench import battery, battery_run
 
     path = tmp_path / "rows.csv"
-    assert battery_run.main(["--first", "428", "--count", "1", "--methods", "auto,auto-wide",
+    assert battery_run.main(["--first", "283", "--count", "1", "--methods", "auto,auto-wide",
                              "--csv", str(path)]) == 0
     auto, wide = battery_run.load_rows(path)
     assert (auto["method"], wide["method"]) == ("auto", "auto-wide")
     assert auto["status"] == wide["status"] == "ok"
     assert float(wide["rms"]) < 0.8 * float(auto["rms"])
-    p = battery.problem(428)
+    p = battery.problem(283)
     asked = rodopt.inverse_statics(p.spline, p.material, options=rodopt.SolverOptions(
         random_starts=8), **p.kwargs)
     assert wide["k0_digest"] == hashlib.sha1(np.ascontiguousarray(
@@ -617,15 +645,15 @@ def test_nlp_curvature_start_beyond_projected_newton(monkeypatch):
 
 
 def test_nlp_polish_starts_from_a_polish_that_stopped(monkeypatch):
-    """The battery's ``0411`` (a rising rod, N = 141, ``stability="enforce"``): a random
-    start's polish stops on the stability limit at its iteration limit and ranks first
-    (score 4.21 against the NLP's 7.76, beyond ``NLP_POLISH_START_RATIO``); step 8 starts
-    from that polish and its answer is 1.24 times closer to the sketch than the polish
-    itself, verified independently."""
+    """The battery's ``0203`` (a fiddlehead stroke with zero-excluding rest bounds, N = 128,
+    EI = 5.1 q L^3): the random starts' polishes stop at their iteration limit and one of
+    them ranks first (score 0.561 against the NLPs' farther answers); step 8 starts from that
+    polish and its answer is 1.13 times closer to the sketch than the polish itself, verified
+    independently. (Until the blocky random starts of 2026-12-25 this was ``0411``.)"""
     from rodopt.bench import battery
     from rodopt.statics import refine
 
-    p = battery.problem(411)
+    p = battery.problem(203)
     res = rodopt.inverse_statics(p.spline, p.material, **p.kwargs)
     assert res.stats["answer_source"] == "nlp-polish"
     assert res.stats["polished_from"] == "polished"
@@ -633,7 +661,7 @@ def test_nlp_polish_starts_from_a_polish_that_stopped(monkeypatch):
     before = rodopt.inverse_statics(p.spline, p.material, **p.kwargs)
     assert before.stats["answer_source"] == "polished"
     assert "nlp-polish" not in before.stats["strategy"]
-    assert_closer_verified(p, res, before, 1.2)
+    assert_closer_verified(p, res, before, 1.1)
 
 
 def test_nlp_polish_stops_at_its_largest_n(monkeypatch):
@@ -665,12 +693,12 @@ def test_nlp_polish_starts_from_a_close_nlp_answer(monkeypatch):
     assert_closer_verified(p, res, before, 1.05)
 
 
-@pytest.mark.parametrize("index, gain", [(479, 1.2), (247, 1.05)])
+@pytest.mark.parametrize("index, gain", [(312, 1.2), (247, 1.05)])
 def test_random_starts_all_polished_and_up_to_100_arcs(monkeypatch, index, gain):
-    """Every distinct random start is polished, up to 100 arcs where the NLPs ran: ``0479``
-    (a stroke, N = 8) 1.22 times closer to the sketch than with the best three polished
-    (the earlier rule), ``0247`` (an arch, N = 41) 1.07 times closer than without random
-    starts (the earlier limit, 30 arcs); verified independently."""
+    """Every distinct random start is polished, up to 100 arcs where the NLPs ran: ``0312``
+    (a wave with per-arc bounds, N = 20) 1.31 times closer to the sketch than with the best
+    three polished (the earlier rule), ``0247`` (an arch, N = 41) 1.07 times closer than
+    without random starts (the earlier limit, 30 arcs); verified independently."""
     from rodopt.bench import battery
     from rodopt.statics import refine
 

@@ -189,12 +189,24 @@ def same_shape(a, b):
     return not np.max(np.abs(a.equilibrium.nodes() - b.equilibrium.nodes())) > tol
 
 
+#: Blocks of a piecewise-constant random start (:func:`random_rest_curvatures`): 1 to this
+#: many along the rod.
+RANDOM_BLOCKS = 4
+
+
 def random_rest_curvatures(problem, kc, count, seed):
-    """``count`` admissible rest-curvature vectors, shape (count, N): alternately the closed
-    form ``kc`` plus a normal deviation of 0.3 of the box's width, clipped to the bounds,
-    each entry (the first), and uniform in the box. For both, an infinite side of the box is taken
-    ``10 / L`` beyond ``kc`` (about 1.6 turns over the rod). The same draws for the same
-    arguments (``seed``: a seed of :func:`numpy.random.default_rng`)."""
+    """``count`` admissible rest-curvature vectors, shape (count, N): alternately
+    piecewise constant along the rod (the first; :func:`_block_fractions`) and uniform in
+    the box, each entry on its own. For both, an infinite side of the box is taken ``10 / L``
+    beyond the closed form ``kc`` (about 1.6 turns over the rod). The same draws for the
+    same arguments (``seed``: a seed of :func:`numpy.random.default_rng`).
+
+    Why blocks: a draw independent in every arc averages out along the rod (its node
+    angles are a random walk whose spread shrinks like ``1/sqrt(N)``), while the optima of
+    bounded problems hold whole stretches of the rod on a bound. Until 2026-12-25 the
+    blocky draw was the closed form plus a normal deviation of 0.3 of the box's width in
+    every arc, clipped to the box (``benchmarks/README.md``, "Blocky random starts").
+    """
     rng = np.random.default_rng(seed)
     lo, hi = problem.rest
     reach = 10.0 / problem.spline.length
@@ -205,5 +217,19 @@ def random_rest_curvatures(problem, kc, count, seed):
         if s % 2:
             out[s] = flo + (fhi - flo) * rng.random(kc.size)
         else:
-            out[s] = np.clip(kc + 0.3 * (fhi - flo) * rng.normal(size=kc.size), lo, hi)
+            out[s] = flo + (fhi - flo) * _block_fractions(rng, problem.spline.lengths)
     return out
+
+
+def _block_fractions(rng, lengths):
+    """Fractions of the box's width, shape (N,), constant on each of 1 to
+    :data:`RANDOM_BLOCKS` blocks of the rod cut at uniform random arc lengths (an arc
+    belongs to the block of its midpoint); each block's level uniform in [0, 1], and
+    rounded to a side of the box (0 or 1) with probability one half."""
+    n = lengths.size
+    blocks = int(rng.integers(1, min(RANDOM_BLOCKS, n) + 1))
+    mid = np.cumsum(lengths) - 0.5 * lengths
+    cuts = np.sort(rng.random(blocks - 1)) * float(np.sum(lengths))
+    level = rng.random(blocks)
+    level = np.where(rng.random(blocks) < 0.5, np.round(level), level)
+    return level[np.searchsorted(cuts, mid)]
