@@ -344,8 +344,9 @@ def test_random_rest_curvatures_are_admissible_and_repeatable(wave, material):
 def test_blocky_random_starts_hold_stretches_of_the_rod(wave, material):
     """The even draws are piecewise constant fractions of the box (per-arc bounds): at most
     RANDOM_BLOCKS runs along the rod, whole stretches on a side of the box in some, and a
-    spread of the first turn's angle that does not shrink with N, unlike draws that are
-    independent in every arc (the reason for the blocks)."""
+    spread of the total rest turning that does not shrink with N, unlike draws that are
+    independent in every arc (the reason for the blocks); inside a box with one infinite
+    side too."""
     from test_projected import make_problem
 
     from rodopt.statics.candidates import RANDOM_BLOCKS, random_rest_curvatures
@@ -367,6 +368,16 @@ def test_blocky_random_starts_hold_stretches_of_the_rod(wave, material):
         spreads[n] = (np.std(turn[0::2]), np.std(turn[1::2]))
     assert spreads[160][0] > 0.5 * spreads[10][0]
     assert spreads[160][1] < 0.5 * spreads[10][1]
+    for n in (1, 2, 7):
+        sketch = wave(n)
+        kc = equilibrium_rest_curvatures(sketch, material.EI, material.q)
+        for bounds in ((None, kc + 0.7), (kc - 0.7, None)):
+            problem = make_problem(sketch, material, rest_curvature_bounds=bounds)
+            draws = random_rest_curvatures(problem, kc, 400, 3)
+            lo, hi = problem.rest
+            assert np.all((draws >= lo) & (draws <= hi))
+            side = hi if np.isfinite(hi).all() else lo
+            assert np.any(np.isclose(draws, side, rtol=1e-12, atol=0.0))   # (blocks there)
 
 
 @pytest.mark.parametrize("n, curvature, fast, asked, count", [
@@ -445,7 +456,7 @@ def test_random_starts_run_by_default_where_the_nlps_ran():
 
 
 def test_random_starts_draw_on_when_the_first_paid(monkeypatch):
-    """A soft hanging rod (the battery's ``0286``: N = 29, EI = 7.1e-3 q L^3, one-sided rest
+    """A hanging rod (the battery's ``0286``: N = 29, EI = 0.66 q L^3, one-sided rest
     bounds): the fast path's first two random starts polish to a closer optimum, so the
     default draws the next six of the same sequence too, and one of those lands 1.19 times
     closer still (rms 0.0036 against 0.0043 L without the rule, ``PAID_RTOL`` infinite);
@@ -578,8 +589,8 @@ def test_battery_command_passes_random_starts(capsys, tmp_path):
 
 def test_battery_wide_variant_is_auto_with_random_starts(tmp_path):
     """The battery's ``auto-wide`` is ``auto`` with ``SolverOptions(random_starts=8)``: on
-    ``0283`` (an arch with zero-excluding bounds, N = 17, where the default's answer is the
-    fast path's polish and its first two random starts do not pay) the same answer, bitwise,
+    ``0283`` (an arch with zero-excluding bounds, N = 17, where the default's first two
+    random starts do not pay) the same answer, bitwise,
     as ``--random-starts 8``, closer than ``auto``'s (rms 0.0307 against 0.0506 L), and
     ``auto``'s is counted in the gap against it."""
     from rodopt.bench import battery, battery_run
@@ -596,6 +607,9 @@ def test_battery_wide_variant_is_auto_with_random_starts(tmp_path):
         random_starts=8), **p.kwargs)
     assert wide["k0_digest"] == hashlib.sha1(np.ascontiguousarray(
         asked.rest_curvatures).tobytes()).hexdigest()
+    default = rodopt.inverse_statics(p.spline, p.material, **p.kwargs)
+    assert "random starts: " in default.stats["strategy"]
+    assert "paid" not in default.stats["strategy"]
     (rec_auto, rec_wide) = battery_run.summarize([auto, wide])
     assert (rec_auto["gap_over_1pct"], rec_wide["gap_over_1pct"]) == (1, 0)
 
@@ -646,15 +660,16 @@ def test_nlp_curvature_start_beyond_projected_newton(monkeypatch):
 
 def test_nlp_polish_starts_from_a_polish_that_stopped(monkeypatch):
     """The battery's ``0203`` (a fiddlehead stroke with zero-excluding rest bounds, N = 128,
-    EI = 5.1 q L^3): the random starts' polishes stop at their iteration limit and one of
-    them ranks first (score 0.561 against the NLPs' farther answers); step 8 starts from that
-    polish and its answer is 1.13 times closer to the sketch than the polish itself, verified
+    EI = 5.1 q L^3): polishes stop at their iteration limit (random starts' among them)
+    and one that stopped ranks first (score 0.561; the NLPs' answers are farther); step 8
+    starts from that polish and its answer is 1.13 times closer to the sketch than the polish itself, verified
     independently. (Until the blocky random starts of 2026-12-25 this was ``0411``.)"""
     from rodopt.bench import battery
     from rodopt.statics import refine
 
     p = battery.problem(203)
     res = rodopt.inverse_statics(p.spline, p.material, **p.kwargs)
+    assert "polished: max_iter" in res.stats["strategy"]
     assert res.stats["answer_source"] == "nlp-polish"
     assert res.stats["polished_from"] == "polished"
     monkeypatch.setattr(refine, "stopped_polish", lambda cand: False)

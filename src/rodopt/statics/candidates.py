@@ -17,6 +17,7 @@ from .forward import newton_statics
 from .objective import objective_and_score
 
 __all__ = ["Candidate", "Collector", "clipped_angles", "settle", "equilibrium_start", "polish",
+           "RANDOM_BLOCKS",
            "distinct", "same_shape", "random_rest_curvatures", "DISTINCT_RTOL"]
 
 #: Two verified candidates are the same answer when their nodes agree to this (in L).
@@ -198,13 +199,14 @@ def random_rest_curvatures(problem, kc, count, seed):
     """``count`` admissible rest-curvature vectors, shape (count, N): alternately
     piecewise constant along the rod (the first; :func:`_block_fractions`) and uniform in
     the box, each entry on its own. For both, an infinite side of the box is taken ``10 / L``
-    beyond the closed form ``kc`` (about 1.6 turns over the rod). The same draws for the
-    same arguments (``seed``: a seed of :func:`numpy.random.default_rng`).
+    beyond ``kc``, the closed form clipped to the box (about 1.6 turns over the rod); every
+    draw is clipped to the box (the side ``1`` of a block lands there up to rounding). The
+    same draws for the same arguments (``seed``: a seed of :func:`numpy.random.default_rng`).
 
     Why blocks: a draw independent in every arc averages out along the rod (its node
     angles are a random walk whose spread shrinks like ``1/sqrt(N)``), while the optima of
     bounded problems hold whole stretches of the rod on a bound. Until 2026-12-25 the
-    blocky draw was the closed form plus a normal deviation of 0.3 of the box's width in
+    first kind of draw was the closed form plus a normal deviation of 0.3 of the box's width in
     every arc, clipped to the box (``benchmarks/README.md``, "Blocky random starts").
     """
     rng = np.random.default_rng(seed)
@@ -215,17 +217,18 @@ def random_rest_curvatures(problem, kc, count, seed):
     out = np.empty((count, kc.size))
     for s in range(count):
         if s % 2:
-            out[s] = flo + (fhi - flo) * rng.random(kc.size)
+            fraction = rng.random(kc.size)
         else:
-            out[s] = flo + (fhi - flo) * _block_fractions(rng, problem.spline.lengths)
+            fraction = _block_fractions(rng, problem.spline.lengths)
+        out[s] = np.clip(flo + (fhi - flo) * fraction, lo, hi)
     return out
 
 
 def _block_fractions(rng, lengths):
     """Fractions of the box's width, shape (N,), constant on each of 1 to
     :data:`RANDOM_BLOCKS` blocks of the rod cut at uniform random arc lengths (an arc
-    belongs to the block of its midpoint); each block's level uniform in [0, 1], and
-    rounded to a side of the box (0 or 1) with probability one half."""
+    belongs to the block of its midpoint); each block's level uniform in [0, 1), and with
+    probability one half rounded to the nearer side of the box (0 or 1)."""
     n = lengths.size
     blocks = int(rng.integers(1, min(RANDOM_BLOCKS, n) + 1))
     mid = np.cumsum(lengths) - 0.5 * lengths

@@ -194,9 +194,9 @@ def nlp_polish(problem, col, log, stats):
 def stopped_polish(cand):
     """Whether ``cand`` is a polish (step 6 or 7) that did not converge: stopped on the
     stability limit, where projected Newton's trials leave the stable branch and the NLP
-    moves along it, or at its iteration limit. (``0411``, a rising rod, N = 141, margin
-    enforced: a random start's polish stopped so ranks first, 1.24 times farther from the
-    sketch than the NLP's polish of it.)"""
+    moves along it, or at its iteration limit. (``0203``, a fiddlehead stroke, N = 128: a
+    polish stopped at its iteration limit ranks first, 1.13 times farther from the sketch
+    than the NLP's polish of it; ``0411`` until the blocky random starts of 2026-12-25.)"""
     return cand.source == "polished" and cand.stats.get("status") != "converged"
 
 
